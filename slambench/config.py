@@ -7,14 +7,16 @@ path (`algorithms.2.params`), or the map file and its line.
 
 Identity and randomness (DESIGN.md section 1):
 - `run_id` is the first 16 hex digits of the sha256 of the canonical JSON of everything that determines a
-  stored run row: the map entry (file paths replaced by the sha256 of the files' contents, so the id is the
-  same on any machine and changes when a file does), the problem, the algorithm's registry name, label and
-  parameters as given, the seed, population, generations, objective and success thresholds. The grid's
+  stored run row: the instance's map entry (file paths replaced by the sha256 of the files' contents, so the
+  id is the same on any machine and changes when a file does) and its instance id, the problem, the
+  algorithm's registry name, label and parameters as given, the seed, population, generations (and the
+  budget when given), objective and success thresholds. The grid's
   name and the folder the grid file lives in are not part of it.
 - The run's Generator is `default_rng(SeedSequence(entropy=seed, spawn_key=(stream_key,)))` where
-  `stream_key` is derived (sha256) from the computation alone: map, problem, algorithm name, parameters,
-  population and objective. Label, success thresholds and generations are left out on purpose: renaming a
-  label gives bit-identical numbers, and a run with more generations extends the shorter run exactly.
+  `stream_key` is derived (sha256) from the computation alone: the instance's map entry, problem, algorithm
+  name, parameters, population, objective (and budget, which methods with restarts or stages plan with).
+  Label, success thresholds and generations are left out on purpose: renaming a label gives bit-identical
+  numbers, and a run with more generations extends the shorter run exactly.
 
 Plugins: SLAMBENCH_PLUGINS="pkg.module,other.module" names modules imported before a grid is validated
 and in every worker process, so that algorithms (or map sources) they register can be used in grid files.
@@ -25,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
+import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -32,7 +35,16 @@ from typing import Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, StrictInt, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    StrictInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from slambench.errors import InputError, SlambenchError, read_text
 
@@ -45,12 +57,43 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+def _seed_list(value: Any) -> Any:
+    """A seed count n means the seeds 0..n-1."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        if value <= 0:
+            raise ValueError("a seed count must be at least 1 (or give a list of seeds)")
+        return list(range(value))
+    return value
+
+
+def _checked_seeds(seeds: list[int]) -> list[int]:
+    if any(seed < 0 for seed in seeds):
+        raise ValueError("seeds must be non-negative integers")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError("seeds must not repeat")
+    return seeds
+
+
 class AlgorithmEntry(_Strict):
-    """One algorithm of a grid: a registry name, a label (unique in the grid; the name by default), params."""
+    """One algorithm of a grid: a registry name, a label (unique in the grid; the name by default), params.
+
+    `seeds` replaces the grid's seeds for this algorithm (a deterministic method such as `bnb` needs one).
+    """
 
     name: str = Field(min_length=1)
     label: str = Field(min_length=1)
     params: dict[str, Any] = Field(default_factory=dict)
+    seeds: list[StrictInt] | None = Field(None, min_length=1)
+
+    @field_validator("seeds", mode="before")
+    @classmethod
+    def _seed_count(cls, value: Any) -> Any:
+        return _seed_list(value)
+
+    @field_validator("seeds")
+    @classmethod
+    def _seed_values(cls, seeds: list[int] | None) -> list[int] | None:
+        return None if seeds is None else _checked_seeds(seeds)
 
     @classmethod
     def from_yaml(cls, value: Any) -> Any:
@@ -73,8 +116,10 @@ class Grid(_Strict):
 
     name: str = Field(pattern=NAME_PATTERN)
     seeds: list[StrictInt] = Field(min_length=1)
-    generations: StrictInt = Field(gt=0)
+    generations: StrictInt | None = Field(None, gt=0)  # steps per run; follows from `budget` when that is given
+    budget: StrictInt | None = Field(None, gt=0)  # evaluations per run, in place of `generations`
     population: StrictInt = Field(gt=0)
+    timeout_s: float | None = Field(None, gt=0, allow_inf_nan=False)  # per run: a run past it is stored as failed
     objective: Literal["field", "exact"] = "field"
     maps: list[dict[str, Any]] = Field(min_length=1)
     problems: list[Literal["local", "global"]] = Field(min_length=1)
@@ -87,20 +132,20 @@ class Grid(_Strict):
     @field_validator("seeds", mode="before")
     @classmethod
     def _seed_count(cls, value: Any) -> Any:
-        if isinstance(value, int) and not isinstance(value, bool):
-            if value <= 0:
-                raise ValueError("a seed count must be at least 1 (or give a list of seeds)")
-            return list(range(value))
-        return value
+        return _seed_list(value)
 
     @field_validator("seeds")
     @classmethod
     def _seed_values(cls, seeds: list[int]) -> list[int]:
-        if any(seed < 0 for seed in seeds):
-            raise ValueError("seeds must be non-negative integers")
-        if len(set(seeds)) != len(seeds):
-            raise ValueError("seeds must not repeat")
-        return seeds
+        return _checked_seeds(seeds)
+
+    @model_validator(mode="after")
+    def _generations_or_budget(self) -> Grid:
+        if (self.generations is None) == (self.budget is None):
+            raise ValueError("give either 'generations' (steps per run) or 'budget' (evaluations per run), not both")
+        if self.generations is None:  # frozen model: the derived value is set once, here
+            object.__setattr__(self, "generations", math.ceil(self.budget / self.population))
+        return self
 
     @field_validator("maps", mode="before")
     @classmethod
@@ -140,7 +185,8 @@ class RunSpec(_Strict):
     stream_key: int  # the spawn key of the run's SeedSequence
     grid_name: str
     map_label: str
-    map_entry: dict[str, Any]  # file paths absolute
+    instance: str  # the instance's stable id within its map entry (a suite has many)
+    map_entry: dict[str, Any]  # the instance's own entry; file paths absolute
     base_dir: str
     problem: str
     algorithm: str  # registry name
@@ -149,6 +195,8 @@ class RunSpec(_Strict):
     seed: int
     population: int
     generations: int
+    budget: int | None  # evaluations per run when the grid gives a budget
+    timeout_s: float | None
     objective: str
     success: SuccessThresholds
 
@@ -158,7 +206,8 @@ class RunSpec(_Strict):
     @property
     def cell(self) -> str:
         """A human name: map/problem/label/seed."""
-        return f"{self.map_label}/{self.problem}/{self.label}/seed {self.seed}"
+        where = self.map_label if self.instance == self.map_label else f"{self.map_label}/{self.instance}"
+        return f"{where}/{self.problem}/{self.label}/seed {self.seed}"
 
 
 # ---------------------------------------------------------------------------------------------- loading
@@ -171,6 +220,7 @@ def load_grid(path: str | Path) -> Grid:
     if not isinstance(data, Mapping):
         found = "an empty file" if data is None else f"a {type(data).__name__}"
         raise InputError(f"a grid file is a mapping (name, seeds, generations, ...), found {found}", source=path)
+    _check_length_keys(data, path, root)
     try:
         grid = Grid.model_validate(data)
     except ValidationError as error:
@@ -181,6 +231,21 @@ def load_grid(path: str | Path) -> Grid:
     grid = grid.model_copy(update={"maps": _resolved_maps(grid, path, root, base_dir)})
     grid._base_dir = str(base_dir)
     return grid
+
+
+def _check_length_keys(data: Mapping[str, Any], path: Path, root: yaml.Node | None) -> None:
+    """A run's length is `generations` or `budget`: exactly one of them."""
+    given = [key for key in ("generations", "budget") if data.get(key) is not None]
+    if not given:
+        raise InputError(
+            "required key missing (or give 'budget', evaluations per run)",
+            source=path,
+            line=_line_of(root, ()),
+            key="generations",
+        )
+    if len(given) == 2:
+        message = "give either 'generations' (steps per run) or 'budget' (evaluations per run), not both"
+        raise InputError(message, source=path, line=_line_of(root, ("budget",)), key="budget")
 
 
 def import_plugins() -> list[str]:
@@ -368,48 +433,60 @@ def _absolute_paths(entry: dict[str, Any], base_dir: Path) -> dict[str, Any]:
 
 
 def expand(grid: Grid) -> list[RunSpec]:
-    """The grid's runs, map x problem x algorithm x seed, in that nesting order (a worker reuses a map)."""
+    """The grid's runs, map x instance x problem x algorithm x seed, in that nesting order (a worker reuses a map).
+
+    An algorithm entry's own `seeds` replace the grid's for it.
+    """
+    from slambench.maps.suites import instances
+
     specs = []
-    for entry in grid.maps:
-        identity = map_identity(entry)
-        for problem in grid.problems:
-            for algorithm in grid.algorithms:
-                computation = {
-                    "map": identity,
-                    "problem": problem,
-                    "algorithm": algorithm.name,
-                    "params": algorithm.params,
-                    "population": grid.population,
-                    "objective": grid.objective,
-                }
-                stream_key = int.from_bytes(_digest(computation)[:16], "little")
-                for seed in grid.seeds:
-                    run = {
-                        **computation,
-                        "label": algorithm.label,
-                        "seed": seed,
-                        "generations": grid.generations,
-                        "success": grid.success.model_dump(),
+    for map_entry in grid.maps:
+        for instance in instances(map_entry, grid.base_dir):
+            identity = map_identity(instance.entry)
+            for problem in grid.problems:
+                for algorithm in grid.algorithms:
+                    computation = {
+                        "map": identity,  # the instance's own entry: instances of a suite differ here
+                        "problem": problem,
+                        "algorithm": algorithm.name,
+                        "params": algorithm.params,
+                        "population": grid.population,
+                        "objective": grid.objective,
                     }
-                    specs.append(
-                        RunSpec(
-                            run_id=_digest(run).hex()[:16],
-                            stream_key=stream_key,
-                            grid_name=grid.name,
-                            map_label=str(entry["name"]),
-                            map_entry=entry,
-                            base_dir=grid.base_dir,
-                            problem=problem,
-                            algorithm=algorithm.name,
-                            label=algorithm.label,
-                            params=algorithm.params,
-                            seed=seed,
-                            population=grid.population,
-                            generations=grid.generations,
-                            objective=grid.objective,
-                            success=grid.success,
+                    if grid.budget is not None:  # absent otherwise, so that grids without a budget keep their ids
+                        computation["budget"] = grid.budget
+                    stream_key = int.from_bytes(_digest(computation)[:16], "little")
+                    for seed in algorithm.seeds or grid.seeds:
+                        run = {
+                            **computation,
+                            "instance": instance.id,
+                            "label": algorithm.label,
+                            "seed": seed,
+                            "generations": grid.generations,
+                            "success": grid.success.model_dump(),
+                        }
+                        specs.append(
+                            RunSpec(
+                                run_id=_digest(run).hex()[:16],
+                                stream_key=stream_key,
+                                grid_name=grid.name,
+                                map_label=str(map_entry["name"]),
+                                instance=instance.id,
+                                map_entry=instance.entry,
+                                base_dir=grid.base_dir,
+                                problem=problem,
+                                algorithm=algorithm.name,
+                                label=algorithm.label,
+                                params=algorithm.params,
+                                seed=seed,
+                                population=grid.population,
+                                generations=grid.generations,
+                                budget=grid.budget,
+                                timeout_s=grid.timeout_s,
+                                objective=grid.objective,
+                                success=grid.success,
+                            )
                         )
-                    )
     return specs
 
 

@@ -45,6 +45,10 @@ class Problem:
         self.evaluations += poses.shape[0]
         return self.objective(poses)
 
+    def count_evaluations(self, count: int) -> None:
+        """Count work that costs an evaluation without calling `error` (ICP's nearest-neighbour pass)."""
+        self.evaluations += count
+
     def exact_error(self, poses: np.ndarray) -> np.ndarray:
         return self.exact(np.atleast_2d(np.asarray(poses, dtype=float)))
 

@@ -44,6 +44,7 @@ from slambench import __version__, store
 from slambench.config import Grid, RunSpec, canonical_json, expand, import_plugins
 from slambench.errors import ResultsError
 from slambench.geometry import pose_errors
+from slambench.loop import iterate
 
 # ------------------------------------------------------------------------------------------------ one run
 
@@ -90,10 +91,16 @@ def run_one(spec: RunSpec) -> RunResult:
         problem = load_problem(spec.map_entry, spec.problem, objective=spec.objective, base_dir=spec.base_dir)
         algorithm = create(spec.algorithm, spec.params)
         started = time.perf_counter()  # elapsed_s counts the search, not loading the (cached) problem
-        algorithm.setup(problem, spec.rng(), population=spec.population)
         rows: list[Generation] = []
-        for generation in range(1, spec.generations + 1):
-            report = algorithm.step()
+        steps = iterate(
+            algorithm,
+            problem,
+            spec.rng(),
+            population=spec.population,
+            generations=spec.generations,
+            budget=spec.budget,
+        )
+        for generation, report in enumerate(steps, start=1):
             pose = np.asarray(report.best_so_far_pose, dtype=float)
             translation, rotation = pose_errors(pose, problem.truth)
             rows.append(
@@ -111,8 +118,6 @@ def run_one(spec: RunSpec) -> RunResult:
                     float(pose[2]),
                 )
             )
-            if algorithm.finished:
-                break
         last = rows[-1]
         pose = np.array([last.best_x, last.best_y, last.best_alpha])
         success = bool(
@@ -156,6 +161,7 @@ def _cell_columns(spec: RunSpec) -> dict[str, Any]:
     return {
         "run_id": spec.run_id,
         "map": spec.map_label,
+        "instance": spec.instance,
         "problem": spec.problem,
         "algorithm": spec.label,
         "seed": spec.seed,
@@ -164,6 +170,9 @@ def _cell_columns(spec: RunSpec) -> dict[str, Any]:
 
 _NUMERIC_OUTCOME = ("best_error", "exact_best_error", "truth_error", "x", "y", "alpha")
 _NUMERIC_OUTCOME += ("translation_error_m", "rotation_error_rad")
+# Filled where known (the instance's degeneracy, its certified optimum); null otherwise.
+_INSTANCE_OUTCOME = ("degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha")
+_INSTANCE_OUTCOME += ("optimum_translation_m", "optimum_rotation_rad", "outcome")
 _VERSIONS = {
     "slambench_version": __version__,
     "python_version": platform.python_version(),
@@ -180,7 +189,8 @@ def _run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
         "objective": spec.objective,
         "population": spec.population,
         "generations": spec.generations,
-        **dict.fromkeys(_NUMERIC_OUTCOME),
+        "budget": spec.budget,
+        **dict.fromkeys(_NUMERIC_OUTCOME + _INSTANCE_OUTCOME),
         **outcome,
         **_VERSIONS,
         "created_at": datetime.now(UTC),

@@ -35,6 +35,7 @@ GENERATION_SCHEMA = pa.schema(
     [
         ("run_id", pa.string()),
         ("map", pa.string()),
+        ("instance", pa.string()),  # the instance's stable id within its map entry
         ("problem", pa.string()),
         ("algorithm", pa.string()),  # the entry's label (its name unless a label is given)
         ("seed", pa.int64()),
@@ -57,6 +58,7 @@ RUN_SCHEMA = pa.schema(
         ("run_id", pa.string()),
         ("name", pa.string()),  # the grid's name
         ("map", pa.string()),
+        ("instance", pa.string()),  # the instance's stable id within its map entry
         ("problem", pa.string()),
         ("algorithm", pa.string()),  # label
         ("algorithm_name", pa.string()),  # registry name
@@ -64,13 +66,23 @@ RUN_SCHEMA = pa.schema(
         ("params", pa.string()),  # JSON of the parameters as given
         ("objective", pa.string()),
         ("population", pa.int64()),
-        ("generations", pa.int64()),  # as configured
-        ("generations_run", pa.int64()),  # ICP may stop early
+        ("generations", pa.int64()),  # as configured (or derived from the budget)
+        ("generations_run", pa.int64()),  # ICP may stop early; a budget may take more steps than generations
+        ("budget", pa.int64()),  # evaluations per run when the grid gives a budget, else null
         ("status", pa.string()),  # ok | failed
         ("message", pa.string()),
         ("best_error", pa.float64()),  # best-so-far error under the run's objective
         ("exact_best_error", pa.float64()),  # the same pose under the exact KD-tree objective
         ("truth_error", pa.float64()),  # exact E at the ground truth, for reference
+        ("degeneracy", pa.float64()),  # the instance's degeneracy measure at the truth (small: corridor-like)
+        ("optimum_error", pa.float64()),  # E* (exact), the certified global minimum of E in the box
+        ("optimum_gap", pa.float64()),  # the certificate's gap reached by the branch and bound
+        ("optimum_x", pa.float64()),  # E*'s pose
+        ("optimum_y", pa.float64()),
+        ("optimum_alpha", pa.float64()),
+        ("optimum_translation_m", pa.float64()),  # E*'s pose against the ground truth
+        ("optimum_rotation_rad", pa.float64()),
+        ("outcome", pa.string()),  # solved | optimum-elsewhere | not-converged (null without E*)
         ("x", pa.float64()),
         ("y", pa.float64()),
         ("alpha", pa.float64()),

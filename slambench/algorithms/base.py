@@ -8,10 +8,14 @@ An algorithm is built in three stages, in the spirit of pymoo and Nevergrad:
    parameter whose default depends on the problem (PSO's vmax) is None until `setup`.
 2. `setup(problem, rng, population=30)` creates all state (population, velocities, qubits...),
    spending no evaluations unless the method must (none of the paper's do). The population size
-   comes from the grid, not from the parameters (ICP, a single-pose method, ignores it).
+   comes from the grid, not from the parameters (ICP, a single-pose method, ignores it). `budget` is the
+   run's evaluation budget when the grid gives one (`budget:`), else generations x population; a
+   method that can use it (restarts, a switch between stages) plans with it, the others ignore it.
 3. `step()` advances one generation (ICP: one iteration) and returns a StepReport: that generation's
    best and mean error, the best-so-far pose and error, and the cumulative evaluations. When the
    method has stopped early (ICP's tolerance) `finished` becomes True and the runner stops calling.
+   One step spends at most one population of evaluations beyond what is left of the budget, so a run
+   stopped at the first step that reaches the budget spends it to within one population.
 
 An algorithm sees only the Problem (bounds, `error(poses)` over a whole population) and one numpy
 Generator; all randomness comes from that Generator, so a run is a pure function of its seed.
@@ -56,7 +60,9 @@ class Algorithm(ABC):
         self.finished = False
 
     @abstractmethod
-    def setup(self, problem: Problem, rng: np.random.Generator, population: int = 30) -> None: ...
+    def setup(
+        self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
+    ) -> None: ...
 
     @property
     def stays_in_box(self) -> bool:

@@ -3,7 +3,8 @@
 Each iteration pairs every transformed scan point with its nearest map point (exact KD-tree), solves
 the rigid alignment of the pairs in closed form with their means, and updates the pose. The error
 reported for an iteration is the configured objective at the pose the pairs were found for: one
-`problem.error` call, so one evaluation per iteration. It stops (`finished`) when two successive
+`problem.error` call and one nearest-neighbour pass over the scan, counted as two evaluations per
+iteration (DESIGN.md: the pass costs what an evaluation of E costs). It stops (`finished`) when two successive
 errors differ by less than the tolerance.
 
 `variant: paper` adds the increments to the pose (alpha += theta, (x, y) += t), as the authors'
@@ -48,7 +49,9 @@ class IterativeClosestPoint(Algorithm):
         variant: Literal["paper", "standard"] = "paper"
         tolerance: float = Field(5e-4, ge=0.0, description="stop when successive errors differ by less")
 
-    def setup(self, problem: Problem, rng: np.random.Generator, population: int = 30) -> None:
+    def setup(
+        self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
+    ) -> None:
         self.problem = problem
         self.pose = problem.lower + rng.random(3) * (problem.upper - problem.lower)
         self.previous_error: float | None = None
@@ -59,7 +62,8 @@ class IterativeClosestPoint(Algorithm):
 
     def step(self) -> StepReport:
         error = float(self.problem.error(self.pose[None, :])[0])
-        self.evaluations += 1
+        self.problem.count_evaluations(1)  # the nearest-neighbour pass below
+        self.evaluations += 2
         if error < self.best_error:
             self.best_error, self.best_pose = error, self.pose.copy()
         if self.previous_error is not None and abs(error - self.previous_error) < self.config.tolerance:

@@ -40,7 +40,9 @@ class ParticleSwarm(Algorithm):
     def stays_in_box(self) -> bool:
         return self.config.variant == "standard"
 
-    def setup(self, problem: Problem, rng: np.random.Generator, population: int = 30) -> None:
+    def setup(
+        self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
+    ) -> None:
         self.problem = problem
         self.rng = rng
         self.vmax = self.config.vmax if self.config.vmax is not None else DEFAULT_VMAX[problem.kind]

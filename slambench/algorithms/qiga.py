@@ -115,7 +115,9 @@ class QuantumInspiredGA(BinaryCodedAlgorithm):
     class Params(AlgorithmParams):
         table: Literal["han2000", "qea2002"] = "han2000"
 
-    def setup(self, problem: Problem, rng: np.random.Generator, population: int = 30) -> None:
+    def setup(
+        self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
+    ) -> None:
         self.start_search(problem, rng)
         self.table = TABLES[self.config.table]
         self.a = np.full((population, CHROMOSOME_BITS), np.sqrt(0.5))

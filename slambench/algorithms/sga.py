@@ -72,7 +72,9 @@ class SimpleGA(BinaryCodedAlgorithm):
         pc: float = Field(0.9, ge=0.0, le=1.0, description="crossover probability per individual")
         pm: float = Field(0.001, ge=0.0, le=1.0, description="mutation probability per bit")
 
-    def setup(self, problem: Problem, rng: np.random.Generator, population: int = 30) -> None:
+    def setup(
+        self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
+    ) -> None:
         self.start_search(problem, rng)
         self.bits = random_bits(rng, population)
 

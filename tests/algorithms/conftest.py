@@ -10,6 +10,7 @@ import pytest
 import slambench
 from slambench.algorithms.base import Algorithm, StepReport
 from slambench.geometry import transform_points
+from slambench.loop import iterate
 from slambench.maps import MapData
 from slambench.problem import Problem, problem_from_map
 
@@ -63,14 +64,9 @@ def paper_problem(paper_entries: dict[str, dict]) -> Callable[[str, str], Proble
 def run_algorithm(
     algorithm: Algorithm, problem: Problem, seed: int, generations: int, population: int = 30
 ) -> list[StepReport]:
-    """The reports of one run, stepping until `generations` or the algorithm's own stop."""
-    algorithm.setup(problem, np.random.default_rng(seed), population=population)
-    reports = []
-    for _ in range(generations):
-        reports.append(algorithm.step())
-        if algorithm.finished:
-            break
-    return reports
+    """The reports of one run, stepping until `generations` or the algorithm's own stop (the runner's loop)."""
+    rng = np.random.default_rng(seed)
+    return list(iterate(algorithm, problem, rng, population=population, generations=generations))
 
 
 @pytest.fixture

@@ -48,7 +48,7 @@ def test_evaluations_are_counted_exactly(name, params, kind, small_problem, run)
     problem = small_problem(kind)
     algorithm = create(name, params)
     reports = run(algorithm, problem, 3, GENERATIONS, population=POPULATION)
-    per_step = 1 if name == "icp" else POPULATION
+    per_step = 2 if name == "icp" else POPULATION  # ICP: E and its nearest-neighbour pass
     assert [r.evaluations for r in reports] == [per_step * (k + 1) for k in range(len(reports))]
     assert reports[-1].evaluations == problem.evaluations
 

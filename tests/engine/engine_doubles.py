@@ -22,7 +22,7 @@ class RandomWalk(Algorithm):
     class Params(AlgorithmParams):
         delay_s: float = Field(0.0, ge=0.0)
 
-    def setup(self, problem, rng: np.random.Generator, population: int = 30) -> None:
+    def setup(self, problem, rng: np.random.Generator, population: int = 30, budget: int | None = None) -> None:
         self.problem, self.rng, self.population = problem, rng, population
         self.best_error, self.best_pose = np.inf, problem.lower.copy()
         self.evaluations = 0

@@ -138,7 +138,7 @@ def test_a_failing_algorithm_gives_failed_rows_the_rest_complete_exit_1(make_gri
     assert result.exit_code == 1, result.output
     assert "4 runs done, 0 skipped (already stored), 4 failed of 8" in result.stdout
     failed_line = next(line for line in result.stdout.splitlines() if line.startswith("failed: "))
-    assert failed_line.count("engine-fail") == 4 and "room/global/engine-fail/seed 1" in failed_line
+    assert failed_line.count("engine-fail") == 4 and "room/room-scan/global/engine-fail/seed 1" in failed_line
     runs = pd.read_parquet(out / "runs")
     assert (
         runs.groupby("algorithm")["status"].agg(set) == pd.Series({"engine-fail": {"failed"}, "engine-walk": {"ok"}})
