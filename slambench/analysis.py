@@ -34,7 +34,14 @@ GENERATION_COLUMNS = (
 # --metric and --x names -> stored columns.
 METRICS = {"best": "best_error", "best-so-far": "best_so_far_error", "translation-error": "translation_error_m"}
 X_AXES = {"generation": "generation", "evaluations": "evaluations", "seconds": "elapsed_s"}
-REPORT_FORMATS = ("md", "csv")
+REPORT_FORMATS = ("md", "csv", "html")
+# Columns of the second wave (DESIGN.md section 3): null until filled, absent from older folders. Missing ones are
+# added as nulls; a missing or null `instance` is the map entry itself (one instance per map, as before suites).
+OPTIONAL_RUN_COLUMNS = (
+    "instance", "budget", "degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha",
+    "optimum_translation_m", "optimum_rotation_rad", "outcome",
+)  # fmt: skip
+OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")
 MAX_GRID_POINTS = 500  # evaluations / seconds axes: at most this many points on the common grid
 
 
@@ -51,8 +58,11 @@ class Results:
         return self.runs[self.runs["status"] == "ok"]
 
 
-def load_results(folder: Path, *, generations: bool = True) -> Results:
-    """Load a results folder; ResultsError (one line naming the folder) if it is missing, empty or foreign."""
+def load_results(folder: Path, *, generations: bool = True, require_generations: bool = True) -> Results:
+    """Load a results folder; ResultsError (one line naming the folder) if it is missing, empty or foreign.
+
+    require_generations=False: a folder without generation rows of ok runs loads with an empty generations table
+    (the report then has no hitting times) rather than failing; unreadable files still fail."""
     folder = Path(folder)
     if not folder.exists():
         raise ResultsError("no such results folder", source=folder)
@@ -67,12 +77,28 @@ def load_results(folder: Path, *, generations: bool = True) -> Results:
     if generations:
         stored = _read_table(folder, GENERATIONS_DIR, GENERATION_COLUMNS)
         ok_ids = runs.loc[runs["status"] == "ok", "run_id"]
-        if ok_ids.empty:
+        if ok_ids.empty and require_generations:
             raise ResultsError(f"no ok runs to draw (all {len(runs)} stored runs failed)", source=folder)
-        if stored is None or not stored["run_id"].isin(ok_ids).any():
+        if (stored is None or not stored["run_id"].isin(ok_ids).any()) and require_generations:
             raise ResultsError(f"no generation rows of finished runs in {GENERATIONS_DIR}/", source=folder)
-        table = stored[stored["run_id"].isin(ok_ids)].reset_index(drop=True)
+        if stored is not None:
+            table = stored[stored["run_id"].isin(ok_ids)].reset_index(drop=True)
+    runs = with_optional_columns(runs)
+    # The run's instance is the truth for its generation rows (older folders have none there).
+    table = table.assign(instance=table["run_id"].map(runs.set_index("run_id")["instance"]))
     return Results(folder=folder, runs=runs, generations=table)
+
+
+def with_optional_columns(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs table with every OPTIONAL_RUN_COLUMNS column present (nulls where unknown) and `instance` set."""
+    runs = runs.copy()
+    for column in OPTIONAL_RUN_COLUMNS:
+        if column not in runs.columns:
+            runs[column] = None if column in ("instance", "outcome") else np.nan
+        elif column not in ("instance", "outcome"):
+            runs[column] = runs[column].astype(float)
+    runs["instance"] = runs["instance"].where(runs["instance"].notna(), runs["map"]).astype(str)
+    return runs
 
 
 def _read_table(folder: Path, subfolder: str, required: tuple[str, ...]) -> pd.DataFrame | None:
@@ -253,16 +279,10 @@ def _rank_and_test(cell: pd.DataFrame, ok: pd.DataFrame) -> pd.DataFrame:
 
 
 def report_folder(folder: Path, fmt: str = "md") -> str:
-    """Compute the summary of a results folder, write folder/summary.md and folder/summary.csv (atomically),
-    and return the text of the requested format ("md" or "csv")."""
-    check_option(fmt, REPORT_FORMATS, "--format")
-    folder = Path(folder)
-    results = load_results(folder, generations=False)
-    table = summary_table(results.runs)
-    texts = {"md": to_markdown(table, results), "csv": table.to_csv(index=False)}
-    for kind, text in texts.items():
-        write_text_atomically(folder / f"summary.{kind}", text)
-    return texts[fmt]
+    """The report of a results folder (slambench.report.report_folder: summary.md, summary.csv, report.html)."""
+    from slambench.report import report_folder as write_report
+
+    return write_report(folder, fmt)
 
 
 MARKDOWN_NOTES = """\

@@ -6,8 +6,10 @@ the table and the figures are built from the same few, separately tested, pieces
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
-from scipy.stats import mannwhitneyu, rankdata
+from scipy.stats import CensoredData, binomtest, bootstrap, fisher_exact, logrank, mannwhitneyu, rankdata
 
 BOOTSTRAP_SEED = 20_240_601  # fixed, so the same results folder always gives the same bands (and figures)
 BOOTSTRAP_RESAMPLES = 2000
@@ -102,3 +104,84 @@ def a12_magnitude(a12: float) -> str:
     if distance >= 0.06:
         return "small"
     return "negligible"
+
+
+# ------------------------------------------------------------------------------------ success and hitting times
+
+
+def wilson_interval(successes: int, trials: int, *, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a success proportion (scipy's binomtest); (NaN, NaN) without trials."""
+    if trials == 0:
+        return float("nan"), float("nan")
+    interval = binomtest(int(successes), int(trials)).proportion_ci(confidence_level=level, method="wilson")
+    return float(interval.low), float(interval.high)
+
+
+def fisher_p(successes_a: int, trials_a: int, successes_b: int, trials_b: int) -> float:
+    """Two-sided Fisher exact test of two success proportions; NaN when either side has no trials."""
+    if trials_a == 0 or trials_b == 0:
+        return float("nan")
+    table = [[successes_a, trials_a - successes_a], [successes_b, trials_b - successes_b]]
+    return float(fisher_exact(table, alternative="two-sided").pvalue)
+
+
+def logrank_p(times_a: np.ndarray, hit_a: np.ndarray, times_b: np.ndarray, hit_b: np.ndarray) -> float:
+    """Two-sided log-rank test of two samples of hitting times, right-censored where a run never hit.
+
+    `times` are the evaluations at the hit, or the run's last evaluation count when it never hit (censored).
+    NaN when a side is empty or no run of either side hit (no event: nothing to compare).
+    """
+    hit_a, hit_b = np.asarray(hit_a, dtype=bool), np.asarray(hit_b, dtype=bool)
+    if hit_a.size == 0 or hit_b.size == 0 or not (hit_a.any() or hit_b.any()):
+        return float("nan")
+    times_a, times_b = np.asarray(times_a, dtype=float), np.asarray(times_b, dtype=float)
+    a = CensoredData(uncensored=times_a[hit_a], right=times_a[~hit_a])
+    b = CensoredData(uncensored=times_b[hit_b], right=times_b[~hit_b])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # NaN also when no event falls where both sides still have runs at risk (zero variance).
+        return float(logrank(a, b, alternative="two-sided").pvalue)
+
+
+def expected_running_time(spent: np.ndarray, hit: np.ndarray) -> float:
+    """ERT with simulated restarts (COCO): the evaluations of all runs, each counted up to its hit or its end,
+    divided by the number of hits; inf without a hit, NaN without runs."""
+    spent, hit = np.asarray(spent, dtype=float), np.asarray(hit, dtype=bool)
+    if spent.size == 0:
+        return float("nan")
+    hits = int(hit.sum())
+    return float(spent.sum() / hits) if hits else float("inf")
+
+
+def bootstrap_ert_interval(
+    spent: np.ndarray,
+    hit: np.ndarray,
+    *,
+    level: float = 0.95,
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+) -> tuple[float, float]:
+    """Percentile-bootstrap interval of the ERT over runs (scipy.stats.bootstrap, runs resampled as pairs of
+    (evaluations spent, hit)). A resample without a hit has an infinite ERT, so the upper end is inf when
+    such resamples exceed the upper tail; the percentile method (not BCa) is used because it allows that.
+    (NaN, NaN) with fewer than two runs; (inf, inf) without any hit."""
+    spent, hit = np.asarray(spent, dtype=float), np.asarray(hit, dtype=float)
+    if spent.size < 2:
+        return float("nan"), float("nan")
+    if not hit.any():
+        return float("inf"), float("inf")
+    if np.all(spent == spent[0]) and np.all(hit == hit[0]):
+        value = expected_running_time(spent, hit.astype(bool))
+        return value, value  # every resample is the sample itself
+
+    def ratio(spent_sample: np.ndarray, hit_sample: np.ndarray, axis: int = -1) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            hits = hit_sample.sum(axis=axis)
+            return np.where(hits > 0, spent_sample.sum(axis=axis) / np.maximum(hits, 1), np.inf)
+
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the standard error of resamples that include inf
+        result = bootstrap(
+            (spent, hit), ratio, paired=True, vectorized=True, n_resamples=resamples, confidence_level=level,
+            method="percentile", rng=np.random.default_rng(seed),
+        )  # fmt: skip
+    return float(result.confidence_interval.low), float(result.confidence_interval.high)

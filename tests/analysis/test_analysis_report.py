@@ -71,8 +71,10 @@ def _expected_summary(folder: Path) -> pd.DataFrame:
 def test_report_numbers_equal_an_independent_computation(results_folder):
     report_folder(results_folder, fmt="md")
     # Read back the CSV: it must carry the numbers at full precision.
-    actual = pd.read_csv(results_folder / "summary.csv")
-    expected = _expected_summary(results_folder)
+    # The final-E statistics (the paper's measure) sit beside the ranking; their rank is `error_rank`.
+    actual = pd.read_csv(results_folder / "summary.csv").sort_values(KEYS, ignore_index=True)
+    expected = _expected_summary(results_folder).rename(columns={"rank": "error_rank"})
+    expected = expected.sort_values(KEYS, ignore_index=True)
     assert list(actual[KEYS].itertuples(index=False)) == list(expected[KEYS].itertuples(index=False))
     for column in expected.columns:
         if column in KEYS:
@@ -106,14 +108,17 @@ def test_report_writes_both_files_and_returns_the_requested_format(results_folde
     # One section per (map, problem) cell, the notes explain A12's direction, the best's test cells are blank.
     assert "## artificial map, global problem" in markdown and "## real map, local problem" in markdown
     assert "P(X < Y) + 0.5 P(X = Y)" in markdown and "lower is better" in markdown
-    first_rows = [line for line in markdown.splitlines() if line.startswith("| 1 |")]
+    # The final-E tables: the best by E has blank test cells.
+    e_header = next(line for line in markdown.splitlines() if line.startswith("| rank | algorithm | ok |"))
+    e_rows = [line for line in markdown.splitlines() if line.count("|") == e_header.count("|")]
+    first_rows = [line for line in e_rows if line.startswith("| 1 |")]
     assert len(first_rows) == 2 and all(line.endswith("|  |  |") for line in first_rows)
     assert "| 2 | pso | 5 | 0 |" in markdown
 
 
 def test_report_bad_format_writes_nothing(results_folder):
     with pytest.raises(SlambenchError, match="--format") as raised:
-        report_folder(results_folder, fmt="html")
+        report_folder(results_folder, fmt="pdf")
     assert raised.value.exit_code == 2
     assert not (results_folder / "summary.md").exists() and not (results_folder / "summary.csv").exists()
 
