@@ -15,7 +15,6 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from slambench.atomic import write_text_atomically
 from slambench.errors import ResultsError, SlambenchError
 from slambench.stats import a12_magnitude, bootstrap_mean_band, holm, mann_whitney_p, vargha_delaney_a12
 from slambench.store import GENERATIONS_DIR, RUNS_DIR, read_grid

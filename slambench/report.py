@@ -15,15 +15,31 @@ from pathlib import Path
 import pandas as pd
 
 from slambench.analysis import (
-    CELL, GROUP, MARKDOWN_COLUMNS, MARKDOWN_NOTES, REPORT_FORMATS, Results, _format, _success_thresholds, check_option, load_results,
+    CELL,
+    GROUP,
+    MARKDOWN_COLUMNS,
+    MARKDOWN_NOTES,
+    REPORT_FORMATS,
+    Results,
+    _format,
+    _success_thresholds,
+    check_option,
+    load_results,
     summary_table,
 )  # fmt: skip
 from slambench.atomic import write_text_atomically
+from slambench.errors import ResultsError
 from slambench.ranking import OUTCOME_COLUMNS, instance_table, pairwise_tests, ranking_table
 from slambench.store import read_grid
-from slambench.errors import ResultsError
 from slambench.targets import (
-    FIXED_BUDGETS, PoseTarget, Target, all_targets, ert_table, fixed_budget_table, hitting_times, success_target,
+    FIXED_BUDGETS,
+    PoseTarget,
+    Target,
+    all_targets,
+    ert_table,
+    fixed_budget_table,
+    hitting_times,
+    success_target,
 )  # fmt: skip
 
 HTML_FILE = "report.html"
@@ -170,8 +186,10 @@ def ranking_rows(cell: pd.DataFrame) -> list[list[str]]:
 def pairwise_rows(cell: pd.DataFrame) -> list[list[str]]:
     return [
         [
-            f"{row['algorithm_a']} vs {row['algorithm_b']}", f"{row['success_a']} vs {row['success_b']}",
-            _format(row["p_success_holm"], ".2g"), _format(row["p_hitting_holm"], ".2g"),
+            f"{row['algorithm_a']} vs {row['algorithm_b']}",
+            f"{row['success_a']} vs {row['success_b']}",
+            _format(row["p_success_holm"], ".2g"),
+            _format(row["p_hitting_holm"], ".2g"),
         ]  # fmt: skip
         for _, row in cell.iterrows()
     ]
@@ -228,9 +246,7 @@ def instance_matrix(report: Report, map_name: str, problem: str, order: list[str
     for instance, group in cell.groupby("instance", sort=True):
         values = group.set_index("algorithm")
         row = [str(instance), _format(group["degeneracy"].iloc[0], ".3g")]
-        row += [
-            f"{values.loc[a, 'successes']}/{values.loc[a, 'runs_ok']}" if a in values.index else "" for a in order
-        ]
+        row += [f"{values.loc[a, 'successes']}/{values.loc[a, 'runs_ok']}" if a in values.index else "" for a in order]
         rows.append(row)
     return ["instance", "degeneracy", *order], rows
 
@@ -259,8 +275,10 @@ def to_markdown(report: Report) -> str:
         f"{len(runs)} runs ({len(runs) - failed} ok, {failed} failed) in {report.ranking.groupby(CELL).ngroups} "
         f"(map, problem) cells; objective: {objective}; success target: within {report.success.name}.",
         "",
-        BENCHMARK_NOTES.format(success=f"{report.success.translation_m:g} m and {report.success.rotation_deg:g} "
-                               "degrees", objective=objective),  # fmt: skip
+        BENCHMARK_NOTES.format(
+            success=f"{report.success.translation_m:g} m and {report.success.rotation_deg:g} degrees",
+            objective=objective,
+        ),  # fmt: skip
         "The final E tables (the paper's measure) follow each cell's benchmark tables.",
         "",
         MARKDOWN_NOTES.format(thresholds=_success_thresholds(results.folder)),
@@ -271,7 +289,12 @@ def to_markdown(report: Report) -> str:
     headers = error_headers(report.errors)
     for (map_name, problem), cell in report.ranking.groupby(CELL, sort=True):
         order = list(cell["algorithm"])
-        lines += [f"## {map_name} map, {problem} problem", "", "### Ranking: success, then ERT to the success target", ""]
+        lines += [
+            f"## {map_name} map, {problem} problem",
+            "",
+            "### Ranking: success, then ERT to the success target",
+            "",
+        ]
         lines += _markdown_table([h for h, _, _ in RANKING_COLUMNS], ranking_rows(cell), first_left=1)
         pairs = report.pairwise[(report.pairwise["map"] == map_name) & (report.pairwise["problem"] == problem)]
         if not pairs.empty:
@@ -302,5 +325,3 @@ def _interval(low: float, high: float, spec: str) -> str:
     if low is None or high is None or pd.isna(low) or pd.isna(high):
         return ""
     return f"[{_format(low, spec)}, {_format(high, spec)}]"
-
-

@@ -33,12 +33,18 @@ TRUTH_ERROR = {"artificial": 1.5, "real": 3.25}
 POPULATION = 30
 
 
-def write_fixture_results(folder: Path, *, seeds: int = 5, generations: int = 20, cells=CELLS) -> Path:
-    """Write the folder (grid.yaml, runs/, generations/: one Parquet file per run in each) and return it."""
+def write_fixture_results(
+    folder: Path, *, seeds: int = 5, generations: int = 20, cells=CELLS, suite: bool = False, grid_extra: str = ""
+) -> Path:
+    """Write the folder (grid.yaml, runs/, generations/: one Parquet file per run in each) and return it.
+
+    suite=True: the second wave's columns too (see with_suite_columns), as a suite of SUITE_INSTANCES per map.
+    """
     folder = Path(folder)
     (folder / RUNS_DIR).mkdir(parents=True, exist_ok=True)
     (folder / GENERATIONS_DIR).mkdir(parents=True, exist_ok=True)
-    (folder / GRID_FILE).write_text(f"name: fixture\nseeds: {seeds}\ngenerations: {generations}\n")
+    (folder / GRID_FILE).write_text(f"name: fixture\nseeds: {seeds}\ngenerations: {generations}\n{grid_extra}")
+    stored = []
     for cell_index, (map_name, problem) in enumerate(cells):
         for algo_index, (label, spec) in enumerate(ALGORITHMS.items()):
             for seed in range(seeds):
@@ -49,11 +55,52 @@ def write_fixture_results(folder: Path, *, seeds: int = 5, generations: int = 20
                     [] if failed else _generations(run_id, map_name, problem, label, seed, spec, generations, rng)
                 )
                 run = _run_row(run_id, map_name, problem, label, seed, spec, generations, generation_rows, failed)
-                pq.write_table(pa.Table.from_pylist([run], schema=RUN_SCHEMA), folder / RUNS_DIR / f"{run_id}.parquet")
-                if generation_rows:
-                    table = pa.Table.from_pylist(generation_rows, schema=GENERATION_SCHEMA)
-                    pq.write_table(table, folder / GENERATIONS_DIR / f"{run_id}.parquet")
+                stored.append((run, generation_rows))
+    if suite:
+        stored = with_suite_columns(stored)
+    for run, generation_rows in stored:
+        pq.write_table(pa.Table.from_pylist([run], schema=RUN_SCHEMA), folder / RUNS_DIR / f"{run['run_id']}.parquet")
+        if generation_rows:
+            table = pa.Table.from_pylist(generation_rows, schema=GENERATION_SCHEMA)
+            pq.write_table(table, folder / GENERATIONS_DIR / f"{run['run_id']}.parquet")
     return folder
+
+
+SUITE_INSTANCES = ("q0", "q1", "q2")  # seed s runs on instance s % 3
+KNOWN_OPTIMUM = ("q0", "q1")  # E* is certified for these instances only
+DEGENERACY = {"q0": 0.8, "q1": 0.3, "q2": 0.05}
+
+
+def with_suite_columns(stored: list[tuple[dict, list[dict]]]) -> list[tuple[dict, list[dict]]]:
+    """Instances, degeneracy, budget, and for KNOWN_OPTIMUM instances E* with its pose and each run's outcome.
+
+    E* of an (instance, problem) is 0.995 times the lowest final E of its unsuccessful ok runs, so that run
+    reached E* within 1% away from the truth (optimum-elsewhere); E*'s pose is then put 3 m off the truth.
+    Successful runs are solved, the others not-converged.
+    """
+    for run, generation_rows in stored:
+        run["instance"] = SUITE_INSTANCES[run["seed"] % len(SUITE_INSTANCES)]
+        run["degeneracy"] = DEGENERACY[run["instance"]]
+        run["budget"] = run["generations"] * POPULATION
+        for row in generation_rows:
+            row["instance"] = run["instance"]
+    optimum = {}
+    for run, _ in stored:
+        if run["status"] == "ok" and not run["success"] and run["instance"] in KNOWN_OPTIMUM:
+            key = (run["map"], run["problem"], run["instance"])
+            optimum[key] = min(optimum.get(key, np.inf), 0.995 * run["best_error"])
+    for run, _ in stored:
+        key = (run["map"], run["problem"], run["instance"])
+        if key not in optimum:
+            continue
+        run |= {
+            "optimum_error": optimum[key], "optimum_gap": 0.01, "optimum_x": 4.0, "optimum_y": 2.0,
+            "optimum_alpha": 0.5, "optimum_translation_m": 3.0, "optimum_rotation_rad": 0.0,
+        }  # fmt: skip
+        if run["status"] == "ok":
+            elsewhere = run["best_error"] <= 1.01 * optimum[key]
+            run["outcome"] = "solved" if run["success"] else "optimum-elsewhere" if elsewhere else "not-converged"
+    return stored
 
 
 def _generations(run_id, map_name, problem, label, seed, spec, generations, rng) -> list[dict]:
