@@ -30,10 +30,24 @@ def _runs(spec):
     rows = []
     for algorithm, (successes, count, error) in spec.items():
         for seed in range(count):
-            rows.append({"run_id": f"{algorithm}-{seed}", "map": "m", "problem": "p", "algorithm": algorithm,
-                         "seed": seed, "instance": "m", "status": "ok", "success": seed < successes,
-                         "best_error": error, "translation_error_m": 0.1 if seed < successes else 5.0,
-                         "rotation_error_rad": 0.01, "evaluations": 100, "elapsed_s": 1.0, "outcome": None})  # fmt: skip
+            rows.append(
+                {
+                    "run_id": f"{algorithm}-{seed}",
+                    "map": "m",
+                    "problem": "p",
+                    "algorithm": algorithm,
+                    "seed": seed,
+                    "instance": "m",
+                    "status": "ok",
+                    "success": seed < successes,
+                    "best_error": error,
+                    "translation_error_m": 0.1 if seed < successes else 5.0,
+                    "rotation_error_rad": 0.01,
+                    "evaluations": 100,
+                    "elapsed_s": 1.0,
+                    "outcome": None,
+                }
+            )
     return pd.DataFrame(rows)
 
 
