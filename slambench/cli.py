@@ -192,6 +192,18 @@ class FigureFormat(StrEnum):
 class ReportFormat(StrEnum):
     md = "md"
     csv = "csv"
+    html = "html"
+
+
+class PlotKind(StrEnum):
+    curves = "curves"
+    boxplot = "boxplot"
+    ecdf = "ecdf"
+    poses = "poses"
+
+
+class ExportFormat(StrEnum):
+    ioh = "ioh"
 
 
 FolderArgument = Annotated[
@@ -218,12 +230,24 @@ def plot(
     metric: Annotated[Metric, typer.Option("--metric", help="What the curves show.")] = Metric.best,
     fmt: Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")] = FigureFormat.png,
     log: Annotated[bool, typer.Option("--log", help="Logarithmic error axis.")] = False,
+    kind: Annotated[
+        PlotKind | None,
+        typer.Option(
+            "--kind",
+            help="curves (mean curves), boxplot (final results), ecdf (runtime ECDFs over instances, seeds and "
+            "targets), poses (final poses on the map) [default: curves and box plots].",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
-    """One figure per (map, problem): each algorithm's mean curve over seeds with a 95% band."""
+    """Figures per (map, problem): by default each algorithm's mean curve over seeds with a 95% band, and box
+    plots of the final results; --kind picks one kind."""
     from slambench.plots import plot_folder
 
     for each in results_folders(folder):
-        paths = plot_folder(each, x=x.value, metric=metric.value, fmt=fmt.value, log=log)
+        paths = plot_folder(
+            each, x=x.value, metric=metric.value, fmt=fmt.value, log=log, kind=None if kind is None else kind.value
+        )
         typer.echo(f"{each}: {len(paths)} figures")
         for path in paths:
             typer.echo(f"  {path}")
@@ -238,7 +262,9 @@ def report(
         bool, typer.Option("--claims", help="Also check the paper's claims one by one (written to claims.md).")
     ] = False,
 ) -> None:
-    """Summary table per (map, problem, algorithm), printed and written to the folder (summary.md, .csv)."""
+    """Ranking per (map, problem): success rate, then ERT to the success target; pairwise tests; ERT per target;
+    fixed budgets; the final E table. Printed and written to the folder (summary.md, summary.csv; --format html
+    also writes report.html, one self-contained page with the figures, and prints its path)."""
     from slambench.analysis import report_folder
     from slambench.claims import claims_folder
 
@@ -247,9 +273,28 @@ def report(
         text = report_folder(each, fmt.value)
         if len(folders) > 1 or folder is None:
             typer.echo(f"== {each}")
-        typer.echo(text)
+        typer.echo(str(each / "report.html") if fmt is ReportFormat.html else text)
         if claims:
             typer.echo(claims_folder(each))
+
+
+# -------------------------------------------------------------------------------------------------- export
+
+
+@app.command()
+@user_errors
+def export(
+    folder: Annotated[Path, typer.Argument(help="A results folder.", show_default=False)],
+    fmt: Annotated[ExportFormat, typer.Option("--format", help="Export format.")] = ExportFormat.ioh,
+    out: Annotated[Path | None, typer.Option("--out", help="Output folder [default: DIR/ioh].")] = None,
+) -> None:
+    """Export the runs for other tools: --format ioh writes IOHprofiler files (JSON meta and .dat data, one
+    function per (map, problem), one folder per algorithm) that IOHanalyzer and iohinspector read."""
+    from slambench.ioh import export_ioh
+
+    target = out if out is not None else folder / "ioh"
+    paths = export_ioh(folder, target)
+    typer.echo(f"{folder}: {len(paths)} IOHprofiler files in {target}")
 
 
 # -------------------------------------------------------------------------------------------------- maps

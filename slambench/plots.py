@@ -62,29 +62,74 @@ def algorithm_order(labels) -> list[str]:
     return [label for label in KNOWN_ORDER if label in labels] + sorted(labels - set(KNOWN_ORDER))
 
 
+KINDS = ("curves", "boxplot", "ecdf", "poses")
+
+
 def plot_folder(
-    folder: Path, *, x: str = "generation", metric: str = "best", fmt: str = "png", log: bool = False
+    folder: Path,
+    *,
+    x: str = "generation",
+    metric: str = "best",
+    fmt: str = "png",
+    log: bool = False,
+    kind: str | None = None,
 ) -> list[Path]:
-    """Write folder/plots/<map>_<problem>_<metric>_<x>.<fmt> and <map>_<problem>_final_boxplot.<fmt> for each
-    (map, problem) cell; return the paths written."""
+    """Write the figures of a results folder into folder/plots/ and return the paths written.
+
+    kind None (the default, as before kinds existed): the curves and the box plots. "curves":
+    <map>_<problem>_<metric>_<x>.<fmt> per (map, problem) cell; "boxplot": <map>_<problem>_final_boxplot.<fmt>;
+    "ecdf": <map>_<problem>_ecdf.<fmt> per cell and all_ecdf.<fmt> (slambench.plot_ecdf); "poses":
+    <map>_<instance>_<problem>_poses.<fmt> per (map, instance, problem), <map>_<problem>_poses.<fmt> where the
+    map entry is its only instance (slambench.plot_poses).
+    """
     check_option(x, X_AXES, "--x")
     check_option(metric, METRICS, "--metric")
     check_option(fmt, FORMATS, "--format")
+    if kind is not None:
+        check_option(kind, KINDS, "--kind")
     folder = Path(folder)
     results = load_results(folder)
+    plots = folder / "plots"
+    figures = []
+    if kind in (None, "curves"):
+        figures += curve_figures(results, metric=metric, x=x, log=log)
+    if kind in (None, "boxplot"):
+        figures += boxplot_figures(results, log=log)
+    if kind == "ecdf":
+        from slambench.plot_ecdf import ecdf_figures
+        from slambench.report import build_report
+
+        report = build_report(folder)
+        figures += ecdf_figures(report.hits, [target.name for target in report.targets])
+    if kind == "poses":
+        from slambench.plot_poses import poses_figures
+        from slambench.store import read_grid
+
+        figures += poses_figures(results.ok_runs, read_grid(folder), folder)
+    plots.mkdir(exist_ok=True)
+    return [save_figure(figure, plots / f"{_slug(stem)}.{fmt}") for stem, figure in figures]
+
+
+def curve_figures(results, *, metric: str, x: str, log: bool) -> list[tuple[str, Figure]]:
+    """(file stem, figure) of the mean curves, per (map, problem) cell."""
     curve_table = curves(results, metric=metric, x=x)
     truth = results.runs.groupby(CELL)["truth_error"].median()
-    plots = folder / "plots"
-    plots.mkdir(exist_ok=True)
-    written = []
+    figures = []
     for (map_name, problem), cell in curve_table.groupby(CELL, sort=True):
         reference = truth.get((map_name, problem)) if metric != "translation-error" else None
         figure = curve_figure(cell, map_name, problem, metric=metric, x=x, log=log, truth_error=reference)
-        written.append(save_figure(figure, plots / f"{_slug(map_name)}_{_slug(problem)}_{metric}_{x}.{fmt}"))
+        figures.append((f"{_slug(map_name)}_{_slug(problem)}_{metric}_{x}", figure))
+    return figures
+
+
+def boxplot_figures(results, *, log: bool) -> list[tuple[str, Figure]]:
+    """(file stem, figure) of the final results' box plots, per (map, problem) cell."""
+    truth = results.runs.groupby(CELL)["truth_error"].median()
+    figures = []
     for (map_name, problem), cell in results.runs.groupby(CELL, sort=True):
         figure = boxplot_figure(cell, map_name, problem, log=log, truth_error=truth.get((map_name, problem)))
-        written.append(save_figure(figure, plots / f"{_slug(map_name)}_{_slug(problem)}_final_boxplot.{fmt}"))
-    return written
+        figures.append((f"{_slug(map_name)}_{_slug(problem)}_final_boxplot", figure))
+    return figures
 
 
 def curve_figure(
