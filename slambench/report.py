@@ -158,7 +158,7 @@ RANKING_COLUMNS = (  # header, column, format
     ("95% CI", "success_ci", "s"),
     ("ERT (evals)", "ert", ".0f"),
     ("ERT 95% CI", "ert_ci", "s"),
-    ("outcomes (solved / elsewhere / not conv.)", "outcomes", "s"),
+    ("outcomes: solved / elsewhere / not conv.", "outcomes", "s"),
     ("transl. of successes (m)", "success_translation_median_m", ".3g"),
     ("rot. of successes (deg)", "success_rotation_median_deg", ".3g"),
     ("evals", "evaluations_median", ".0f"),

@@ -1,0 +1,162 @@
+"""`slambench report --format html`: one self-contained page (no external resource: styles inline, every figure
+a base64 PNG) with the report's tables and figures, which a browser opens from disk."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import re
+
+from matplotlib.figure import Figure
+
+from slambench.analysis import CELL
+from slambench.report import (
+    BENCHMARK_NOTES,
+    PAIRWISE_HEADERS,
+    RANKING_COLUMNS,
+    Report,
+    budget_matrix,
+    error_headers,
+    error_rows,
+    ert_matrix,
+    instance_matrix,
+    pairwise_rows,
+    ranking_rows,
+)  # fmt: skip
+
+HTML_DPI = 90  # enough on screen, and keeps the page small
+
+STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1300px; color: #222; line-height: 1.4; }
+h1 { font-size: 1.6em; } h2 { margin-top: 2em; border-bottom: 2px solid #ccc; } h3 { margin-top: 1.4em; }
+table { border-collapse: collapse; margin: 0.5em 0 1em; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 3px 8px; text-align: right; white-space: nowrap; }
+th { background: #f0f0f0; white-space: normal; max-width: 10em; vertical-align: bottom; } td.left, th.left { text-align: left; }
+tr:nth-child(even) td { background: #fafafa; }
+img { max-width: 100%; border: 1px solid #eee; margin: 0.5em 0; }
+.notes { font-size: 0.9em; background: #f7f7f7; padding: 0.5em 1.5em; border-radius: 4px; }
+nav a { margin-right: 1em; }
+"""
+
+
+def to_html(report: Report) -> str:
+    results, runs = report.results, report.results.runs
+    objective = ", ".join(sorted(runs["objective"].dropna().unique()))
+    failed = int((runs["status"] != "ok").sum())
+    cells = list(report.ranking.groupby(CELL, sort=True))
+    parts = [
+        f"<h1>slambench report: {_e(results.folder.name)}</h1>",
+        f"<p>{len(runs)} runs ({len(runs) - failed} ok, {failed} failed) in {len(cells)} (map, problem) cells; "
+        f"objective: {_e(objective)}; success target: within {_e(report.success.name)}.</p>",
+        "<nav>" + "".join(f'<a href="#{_anchor(m, p)}">{_e(m)}, {_e(p)}</a>' for (m, p), _ in cells) + "</nav>",
+        '<div class="notes">' + _notes_html(report, objective) + "</div>",
+    ]
+    figures = _figures(report)
+    suites = report.suites()
+    headers = error_headers(report.errors)
+    for (map_name, problem), cell in cells:
+        order = list(cell["algorithm"])
+        parts.append(f'<h2 id="{_anchor(map_name, problem)}">{_e(map_name)} map, {_e(problem)} problem</h2>')
+        parts.append("<h3>Ranking: success, then ERT to the success target</h3>")
+        parts.append(_table([h for h, _, _ in RANKING_COLUMNS], ranking_rows(cell), left=1))
+        pairs = report.pairwise[(report.pairwise["map"] == map_name) & (report.pairwise["problem"] == problem)]
+        if not pairs.empty:
+            parts.append("<h3>Pairwise tests (all pairs, Holm-corrected)</h3>")
+            parts.append(_table(list(PAIRWISE_HEADERS), pairwise_rows(pairs), left=0))
+        if not report.erts.empty:
+            parts.append("<h3>ERT per target: evaluations (hits/runs)</h3>")
+            parts.append(_table(*ert_matrix(report, map_name, problem, order), left=0))
+            parts.append("<h3>Fixed budgets: successes/runs, median translation error</h3>")
+            parts.append(_table(*budget_matrix(report, map_name, problem, order), left=0))
+        for caption, figure in figures.get((map_name, problem), []):
+            parts.append(f"<h3>{_e(caption)}</h3>{_img(figure, caption)}")
+        errors = report.errors[(report.errors["map"] == map_name) & (report.errors["problem"] == problem)]
+        parts.append("<h3>Final E (the paper's measure)</h3>")
+        parts.append(_table(headers, error_rows(errors, headers), left=headers.index("algorithm")))
+        if map_name in suites:
+            parts.append("<h3>Success per instance (successes/ok runs)</h3>")
+            parts.append(_table(*instance_matrix(report, map_name, problem, order), left=0))
+    for caption, figure in figures.get("all", []):
+        parts.append(f"<h2>{_e(caption)}</h2>{_img(figure, caption)}")
+    body = "\n".join(parts)
+    return (
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        f"<title>slambench report: {_e(results.folder.name)}</title>\n<style>{STYLE}</style>\n</head>\n"
+        f"<body>\n{body}\n</body>\n</html>\n"
+    )
+
+
+def _figures(report: Report) -> dict:
+    """Figures by cell key ((map, problem) or "all"), each a list of (caption, figure)."""
+    from slambench.plot_ecdf import ecdf_figures
+    from slambench.plot_poses import poses_figures
+    from slambench.plots import boxplot_figures, curve_figures
+    from slambench.store import read_grid
+
+    results = report.results
+    figures: dict = {}
+    if results.generations.empty:
+        return figures
+    cell_keys = sorted(results.ok_runs.groupby(CELL).groups)
+    stems = {f"{m}_{p}": (m, p) for m, p in cell_keys}
+
+    def cell_of(stem: str):
+        return next((key for prefix, key in stems.items() if stem.startswith(prefix + "_")), "all")
+
+    names = [target.name for target in report.targets]
+    for stem, figure in ecdf_figures(report.hits, names):
+        key = "all" if stem == "all_ecdf" else cell_of(stem)
+        figures.setdefault(key, []).append(("Runtime ECDF" + (" over all cells" if key == "all" else ""), figure))
+    for stem, figure in curve_figures(results, metric="best", x="generation", log=False):
+        figures.setdefault(cell_of(stem), []).append(("Mean best E per generation (the paper's curves)", figure))
+    for stem, figure in boxplot_figures(results, log=False):
+        figures.setdefault(cell_of(stem), []).append(("Final results per run", figure))
+    try:
+        grid = read_grid(results.folder)
+    except Exception:  # noqa: BLE001 - an unreadable grid only loses the map under the poses
+        grid = None
+    for stem, figure in poses_figures(results.ok_runs, grid, results.folder):
+        key = next(((m, p) for m, p in cell_keys if stem.startswith(f"{m}_") and stem.endswith(f"_{p}_poses")), "all")
+        figures.setdefault(key, []).append(("Final poses on the map: " + figure.get_suptitle().split("\n")[0], figure))
+    return figures
+
+
+def _img(figure: Figure, caption: str) -> str:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=HTML_DPI)
+    data = base64.b64encode(buffer.getvalue()).decode("ascii")
+    return f'<img alt="{_e(caption)}" src="data:image/png;base64,{data}">'
+
+
+def _table(headers: list[str], rows: list[list[str]], *, left: int) -> str:
+    def cell(tag: str, text: str, index: int) -> str:
+        return f"<{tag}{' class=left' if index == left else ''}>{_e(text)}</{tag}>"
+
+    head = "<tr>" + "".join(cell("th", h, i) for i, h in enumerate(headers)) + "</tr>"
+    body = "".join("<tr>" + "".join(cell("td", c, i) for i, c in enumerate(row)) + "</tr>" for row in rows)
+    return f"<table><thead>{head}</thead><tbody>{body}</tbody></table>"
+
+
+def _notes_html(report: Report, objective: str) -> str:
+    success = f"{report.success.translation_m:g} m and {report.success.rotation_deg:g} degrees"
+    text = BENCHMARK_NOTES.format(success=success, objective=objective)
+    lines = text.strip().splitlines()
+    items, current = [], None
+    for line in lines[1:]:
+        if line.startswith("- "):
+            current = [line[2:]]
+            items.append(current)
+        elif current is not None:
+            current.append(line.strip())
+    bold = re.compile(r"\*\*(.+?)\*\*")
+    rendered = [bold.sub(r"<b>\1</b>", _e(" ".join(item))) for item in items]
+    return f"<p>{_e(lines[0])}</p><ul>" + "".join(f"<li>{item}</li>" for item in rendered) + "</ul>"
+
+
+def _anchor(map_name: str, problem: str) -> str:
+    return re.sub(r"[^A-Za-z0-9-]+", "-", f"{map_name}-{problem}")
+
+
+def _e(text: object) -> str:
+    return html.escape(str(text), quote=True)
