@@ -32,7 +32,8 @@ body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1300px; 
 h1 { font-size: 1.6em; } h2 { margin-top: 2em; border-bottom: 2px solid #ccc; } h3 { margin-top: 1.4em; }
 table { border-collapse: collapse; margin: 0.5em 0 1em; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: 3px 8px; text-align: right; white-space: nowrap; }
-th { background: #f0f0f0; white-space: normal; max-width: 10em; vertical-align: bottom; } td.left, th.left { text-align: left; }
+th { background: #f0f0f0; white-space: normal; max-width: 10em; vertical-align: bottom; }
+td.left, th.left { text-align: left; }
 tr:nth-child(even) td { background: #fafafa; }
 img { max-width: 100%; border: 1px solid #eee; margin: 0.5em 0; }
 .notes { font-size: 0.9em; background: #f7f7f7; padding: 0.5em 1.5em; border-radius: 4px; }
