@@ -43,6 +43,44 @@ def updated_pose(pose: np.ndarray, theta: float, translation: np.ndarray, varian
     return np.array([position[0], position[1], wrap_angle(pose[2] + theta)])
 
 
+class Descent:
+    """One ICP start: iterate() evaluates E at the current pose, then moves it by one closed-form alignment.
+
+    Shared by `icp` (one start), `multistart-icp` and `hybrid` (many). Each iteration spends two
+    evaluations: the `problem.error` call and the nearest-neighbour pass (counted on the problem).
+    `converged` becomes True when two successive errors differ by less than `tolerance`.
+    """
+
+    def __init__(self, problem: Problem, pose: np.ndarray, variant: str, tolerance: float) -> None:
+        self.problem = problem
+        self.pose = np.asarray(pose, dtype=float).copy()
+        self.variant = variant
+        self.tolerance = tolerance
+        self.previous_error: float | None = None
+        self.iterations = 0
+        self.converged = False
+
+    def iterate(self) -> tuple[float, np.ndarray]:
+        """(E at the pose before the move, that pose); the pose then moves to the alignment's result."""
+        pose = self.pose.copy()
+        error = float(self.problem.error(pose[None, :])[0])
+        self.problem.count_evaluations(1)  # the nearest-neighbour pass below
+        if self.previous_error is not None and abs(error - self.previous_error) < self.tolerance:
+            self.converged = True
+        self.previous_error = error
+        self.iterations += 1
+        world = transform_points(pose[None, :], self.problem.scan_points)[0]
+        _, nearest = self.problem.exact.nearest(world)
+        theta, translation = align(world, self.problem.map_points[nearest])
+        self.pose = updated_pose(pose, theta, translation, self.variant)
+        return error, pose
+
+
+def uniform_pose(problem: Problem, rng: np.random.Generator) -> np.ndarray:
+    """A uniformly random pose of the problem's box (ICP's start)."""
+    return problem.lower + rng.random(3) * (problem.upper - problem.lower)
+
+
 @register("icp")
 class IterativeClosestPoint(Algorithm):
     class Params(AlgorithmParams):
@@ -53,31 +91,27 @@ class IterativeClosestPoint(Algorithm):
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
     ) -> None:
         self.problem = problem
-        self.pose = problem.lower + rng.random(3) * (problem.upper - problem.lower)
-        self.previous_error: float | None = None
+        self.descent = Descent(problem, uniform_pose(problem, rng), self.config.variant, self.config.tolerance)
         self.best_error = np.inf
-        self.best_pose = self.pose.copy()
+        self.best_pose = self.descent.pose.copy()
         self.evaluations = 0
         self.finished = False
 
+    @property
+    def pose(self) -> np.ndarray:
+        """The pose the next iteration evaluates."""
+        return self.descent.pose
+
     def step(self) -> StepReport:
-        error = float(self.problem.error(self.pose[None, :])[0])
-        self.problem.count_evaluations(1)  # the nearest-neighbour pass below
+        error, pose = self.descent.iterate()
         self.evaluations += 2
         if error < self.best_error:
-            self.best_error, self.best_pose = error, self.pose.copy()
-        if self.previous_error is not None and abs(error - self.previous_error) < self.config.tolerance:
-            self.finished = True
-        self.previous_error = error
-        report = StepReport(
+            self.best_error, self.best_pose = error, pose
+        self.finished = self.descent.converged
+        return StepReport(
             best_error=error,
             mean_error=error,
             best_so_far_error=self.best_error,
             best_so_far_pose=self.best_pose.copy(),
             evaluations=self.evaluations,
         )
-        world = transform_points(self.pose[None, :], self.problem.scan_points)[0]
-        _, nearest = self.problem.exact.nearest(world)
-        theta, translation = align(world, self.problem.map_points[nearest])
-        self.pose = updated_pose(self.pose, theta, translation, self.config.variant)
-        return report
