@@ -16,6 +16,12 @@ An algorithm is built in three stages, in the spirit of pymoo and Nevergrad:
    method has stopped early (ICP's tolerance) `finished` becomes True and the runner stops calling.
    One step spends at most one population of evaluations beyond what is left of the budget, so a run
    stopped at the first step that reaches the budget spends it to within one population.
+4. `close()` releases what a run holds beyond its own objects (a method driven in a helper thread,
+   `de`, ends that thread). The loop calls it when a run ends, however it ends; calling it twice, or
+   on a run that already finished, does nothing.
+
+`population_method` is False for a method that searches from one pose at a time (ICP and its
+restarts) or nests other methods (hybrid): those cannot be hybrid's global stage.
 
 An algorithm sees only the Problem (bounds, `error(poses)` over a whole population) and one numpy
 Generator; all randomness comes from that Generator, so a run is a pure function of its seed.
@@ -53,6 +59,7 @@ class AlgorithmParams(BaseModel):
 class Algorithm(ABC):
     name: ClassVar[str]
     Params: ClassVar[type[AlgorithmParams]] = AlgorithmParams
+    population_method: ClassVar[bool] = True
 
     def __init__(self, **params: Any) -> None:
         self.params = dict(params)
@@ -71,6 +78,9 @@ class Algorithm(ABC):
 
     @abstractmethod
     def step(self) -> StepReport: ...
+
+    def close(self) -> None:
+        """Release what the run holds outside this object (nothing, for most methods)."""
 
 
 def validate_params(cls: type[Algorithm], params: dict[str, Any]) -> AlgorithmParams:
@@ -121,4 +131,12 @@ def create(name: str, params: dict[str, Any] | None = None) -> Algorithm:
 
 
 def _load_builtin_algorithms() -> None:
-    from slambench.algorithms import gaqpr, icp, pso, qiga, sga  # noqa: F401
+    from slambench.algorithms import (  # noqa: F401
+        cmaes,
+        gaqpr,
+        icp,
+        pso,
+        qiga,
+        random_search,
+        sga,
+    )
