@@ -79,7 +79,7 @@ class Algorithm(ABC):
     @abstractmethod
     def step(self) -> StepReport: ...
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 (a hook: most methods hold nothing outside themselves)
         """Release what the run holds outside this object (nothing, for most methods)."""
 
 
@@ -133,8 +133,10 @@ def create(name: str, params: dict[str, Any] | None = None) -> Algorithm:
 def _load_builtin_algorithms() -> None:
     from slambench.algorithms import (  # noqa: F401
         cmaes,
+        de,
         gaqpr,
         icp,
+        multistart_icp,
         pso,
         qiga,
         random_search,
