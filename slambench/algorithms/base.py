@@ -88,7 +88,11 @@ def validate_params(cls: type[Algorithm], params: dict[str, Any]) -> AlgorithmPa
     try:
         return cls.Params(**params)
     except ValidationError as error:
-        known = ", ".join(f"{name}={field.default!r}" for name, field in cls.Params.model_fields.items())
+        # A field spelt differently in YAML than in Python (hybrid's `global`) is listed as YAML spells it.
+        known = ", ".join(
+            f"{field.alias or name}={field.get_default(call_default_factory=True)!r}"
+            for name, field in cls.Params.model_fields.items()
+        )
         problems = "; ".join(
             f"{'.'.join(str(part) for part in item['loc']) or 'params'}: {item['msg']}" for item in error.errors()
         )
@@ -135,6 +139,7 @@ def _load_builtin_algorithms() -> None:
         cmaes,
         de,
         gaqpr,
+        hybrid,
         icp,
         multistart_icp,
         pso,
