@@ -5,17 +5,35 @@ Each algorithm runs with its defaults (the authors' behaviour) and with each tex
 
 from __future__ import annotations
 
+import math
+import threading
+
 import numpy as np
 import pytest
 
 from slambench.algorithms.base import Algorithm, create, register, registered
 from slambench.errors import SlambenchError
+from slambench.loop import iterate
 
 GENERATIONS = 25
 POPULATION = 30
 
+BUDGET = 701  # not a multiple of the population, so "within one population" is tested, not luck
+
 # The textbook forms offered as options, tested alongside the defaults.
-OPTIONS = {"pso": [{"variant": "standard"}], "icp": [{"variant": "standard"}], "qiga": [{"table": "qea2002"}]}
+OPTIONS = {
+    "pso": [{"variant": "standard"}],
+    "icp": [{"variant": "standard"}],
+    "qiga": [{"table": "qea2002"}],
+    "multistart-icp": [{"variant": "paper"}],
+    "de": [{"strategy": "rand1bin", "mutation_min": 0.5, "mutation_max": 0.5}],  # DE/rand/1/bin, constant F
+    "cmaes": [{"popsize_factor": 1.0}],  # restarts without growth
+    "hybrid": [{"global": "de"}],  # a global stage driven from a helper thread
+}
+# Methods that may stop before their budget by design: icp's single start, hybrid out of distinct starts.
+FINISH_EARLY = {"icp", "hybrid"}
+# What one step spends when it is not one population: ICP one iteration; CMA-ES grows at its restarts.
+SPEND_PER_STEP = {"icp": 2, "cmaes": None}
 CASES = [(name, {}) for name in registered()] + [
     (name, params) for name, options in OPTIONS.items() for params in options
 ]
@@ -44,13 +62,44 @@ def test_different_seeds_give_different_traces(name, params, kind, small_problem
 
 
 @over_cases
-def test_evaluations_are_counted_exactly(name, params, kind, small_problem, run):
+def test_evaluations_are_counted_exactly(name, params, kind, small_problem):
+    problem = small_problem(kind)
+    reports = []
+    for report in iterate(
+        create(name, params), problem, np.random.default_rng(3), population=POPULATION, generations=GENERATIONS
+    ):
+        assert report.evaluations == problem.evaluations  # after every step, not only at the end
+        reports.append(report)
+    per_step = SPEND_PER_STEP.get(name, POPULATION)  # ICP: E and its nearest-neighbour pass
+    if per_step is not None:
+        assert [r.evaluations for r in reports] == [per_step * (k + 1) for k in range(len(reports))]
+    else:
+        assert np.all(np.diff([0] + [r.evaluations for r in reports]) > 0)
+
+
+@over_cases
+def test_a_budget_is_spent_to_within_one_population(name, params, kind, small_problem):
     problem = small_problem(kind)
     algorithm = create(name, params)
-    reports = run(algorithm, problem, 3, GENERATIONS, population=POPULATION)
-    per_step = 2 if name == "icp" else POPULATION  # ICP: E and its nearest-neighbour pass
-    assert [r.evaluations for r in reports] == [per_step * (k + 1) for k in range(len(reports))]
+    generations = math.ceil(BUDGET / POPULATION)
+    rng = np.random.default_rng(11)
+    reports = list(iterate(algorithm, problem, rng, population=POPULATION, generations=generations, budget=BUDGET))
     assert reports[-1].evaluations == problem.evaluations
+    if problem.evaluations < BUDGET:
+        assert name in FINISH_EARLY and algorithm.finished
+    else:
+        assert problem.evaluations < BUDGET + POPULATION
+
+
+@over_cases
+def test_no_thread_outlives_a_run(name, params, small_problem):
+    before = set(threading.enumerate())
+    run = iterate(
+        create(name, params), small_problem("global"), np.random.default_rng(2), population=POPULATION, generations=5
+    )
+    next(run)
+    run.close()  # the consumer stops after one step
+    assert set(threading.enumerate()) <= before
 
 
 @over_cases
@@ -101,15 +150,16 @@ def test_an_unknown_parameter_is_refused_with_the_known_ones_listed(name, params
         create(name, {**params, "populaton": 30})
     message = str(error.value)
     assert "populaton" in message
-    for known in registered()[name].Params.model_fields:
-        assert known in message
+    for attribute, field in registered()[name].Params.model_fields.items():
+        assert (field.alias or attribute) in message
 
 
 @over_cases
 def test_a_mistyped_parameter_is_refused(name, params):
-    for field in registered()[name].Params.model_fields:
-        with pytest.raises(SlambenchError, match=field):
-            create(name, {field: [1, 2]})
+    for attribute, field in registered()[name].Params.model_fields.items():
+        key = field.alias or attribute  # as YAML spells it
+        with pytest.raises(SlambenchError, match=key):
+            create(name, {key: [1, 2]})
 
 
 @over_cases
