@@ -83,6 +83,8 @@ def uniform_pose(problem: Problem, rng: np.random.Generator) -> np.ndarray:
 
 @register("icp")
 class IterativeClosestPoint(Algorithm):
+    population_method = False
+
     class Params(AlgorithmParams):
         variant: Literal["paper", "standard"] = "paper"
         tolerance: float = Field(5e-4, ge=0.0, description="stop when successive errors differ by less")
