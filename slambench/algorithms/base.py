@@ -1,6 +1,6 @@
 """The algorithm contract and the registry of YAML names.
 
-An algorithm is built in three stages, in the spirit of pymoo and Nevergrad:
+An algorithm is built in three stages and closed, in the spirit of pymoo and Nevergrad:
 
 1. `Algorithm(**params)` only validates and stores the parameters (as given: the results folder
    records `algorithm.params`, and `registry.create(name, params)` rebuilds the same algorithm).
