@@ -1,4 +1,4 @@
-"""The reference methods against pso and icp on equal budgets: evaluations per second and success rate.
+"""The reference methods against the paper's five on equal budgets: evaluations per second and success rate.
 
 Run: PYTHONPATH=. .venv/bin/python bench/references.py [--budget 3900] [--seeds 10] [--maps artificial real]
 
@@ -21,7 +21,7 @@ from slambench.algorithms.base import create
 from slambench.geometry import wrap_angle
 from slambench.loop import iterate
 
-METHODS = ["random", "cmaes", "de", "multistart-icp", "hybrid", "pso", "icp"]
+METHODS = ["random", "cmaes", "de", "multistart-icp", "hybrid", "icp", "sga", "pso", "qiga", "gaqpr"]
 POPULATION = 30
 TRANSLATION_M, ROTATION_RAD = 0.2, math.radians(2.0)
 

@@ -51,7 +51,7 @@ class Driven:
     def next_request(self) -> np.ndarray | None:
         if self.done:
             return None
-        if not self.thread.is_alive() and self.thread.ident is None:
+        if self.thread.ident is None:  # not started yet
             self.thread.start()
         kind, value = self.requests.get()
         if kind == "ask":

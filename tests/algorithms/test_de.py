@@ -57,11 +57,12 @@ def test_its_best_so_far_is_scipys_best(small_problem):
 
 
 def test_a_run_stopped_early_by_the_loop_ends_its_thread(small_problem):
-    run = iterate(create("de"), small_problem("global"), np.random.default_rng(0), population=30, generations=50)
+    algorithm = create("de")  # still referenced: the loop's close, not garbage collection, ends the thread
+    run = iterate(algorithm, small_problem("global"), np.random.default_rng(0), population=30, generations=50)
     next(run)
     assert helpers()  # scipy waits in its thread for the next population's errors
     run.close()
-    assert not helpers()
+    assert not helpers() and not algorithm.driver.thread.is_alive()
 
 
 def test_an_exception_in_the_objective_ends_its_thread(small_problem):
