@@ -6,20 +6,28 @@ empty scan or a NaN fails here). Errors are SlambenchErrors naming the grid file
 path (`algorithms.2.params`), or the map file and its line.
 
 Identity and randomness (DESIGN.md section 1):
-- `run_id` is the first 16 hex digits of the sha256 of the canonical JSON of everything that determines a
+- `run_id` is the first 16 hex digits of the sha256 of the canonical JSON of everything that could change a
   stored run row: the instance's map entry (file paths replaced by the sha256 of the files' contents, so the
-  id is the same on any machine and changes when a file does) and its instance id, the problem, the
-  algorithm's registry name, label and parameters as given, the seed, population, generations (and the
-  budget when given), objective and success thresholds. The grid's
-  name and the folder the grid file lives in are not part of it.
+  id is the same on any machine and changes when a file does; a built-in source's generator version) and its
+  instance id, the problem, the algorithm's registry name, behaviour version (`Algorithm.version`), label
+  and parameters after validation with every default filled in (so `{}` and the defaults written out are
+  one run), the seed, population, generations (and the budget when given), objective and success
+  thresholds. The grid's name and the folder the grid file lives in are not part of it.
 - The run's Generator is `default_rng(SeedSequence(entropy=seed, spawn_key=(stream_key,)))` where
-  `stream_key` is derived (sha256) from the computation alone: the instance's map entry, problem, algorithm
-  name, parameters, population, objective (and budget, which methods with restarts or stages plan with).
-  Label, success thresholds and generations are left out on purpose: renaming a label gives bit-identical
-  numbers, and a run with more generations extends the shorter run exactly.
+  `stream_key` is derived (sha256) from the computation alone: the instance's map entry (file contents
+  hashed, no versions), problem, algorithm name, the parameters that differ from their defaults, population,
+  objective (and budget, which methods with restarts or stages plan with). Label, success thresholds,
+  generations and versions are left out on purpose: renaming a label gives bit-identical numbers, a run with
+  more generations extends the shorter run exactly, and the streams of existing grids never move (a new
+  version changes a run's id, not its random numbers).
+
+Sweeps: an algorithm entry's `sweep: {param: [values...]}` stands for one entry per combination of the
+values (slambench.sweeps); load_grid expands them, so grid.yaml, the runs and the analysis see only plain
+entries.
 
 Plugins: SLAMBENCH_PLUGINS="pkg.module,other.module" names modules imported before a grid is validated
-and in every worker process, so that algorithms (or map sources) they register can be used in grid files.
+and in every worker process, so that algorithms (or map sources) they register can be used in grid files
+(installed packages can also declare algorithms in the entry point group `slambench.algorithms`).
 """
 
 from __future__ import annotations
@@ -31,7 +39,7 @@ import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -47,6 +55,7 @@ from pydantic import (
 )
 
 from slambench.errors import InputError, SlambenchError, read_text
+from slambench.objective import DEFAULT_OBJECTIVE, check_objective
 
 PLUGINS_VARIABLE = "SLAMBENCH_PLUGINS"
 FILE_KEYS = ("map", "scan")  # the options of a file map entry that are paths
@@ -78,12 +87,15 @@ class AlgorithmEntry(_Strict):
     """One algorithm of a grid: a registry name, a label (unique in the grid; the name by default), params.
 
     `seeds` replaces the grid's seeds for this algorithm (a deterministic method such as `bnb` needs one).
+    `sweep` ({param: [values...]}) makes it one entry per combination (slambench.sweeps; load_grid expands
+    it, so a loaded grid's entries have none, and grid.yaml lists the combinations).
     """
 
     name: str = Field(min_length=1)
     label: str = Field(min_length=1)
     params: dict[str, Any] = Field(default_factory=dict)
     seeds: list[StrictInt] | None = Field(None, min_length=1)
+    sweep: dict[str, Annotated[list[Any], Field(min_length=1)]] | None = Field(None, min_length=1, exclude=True)
 
     @field_validator("seeds", mode="before")
     @classmethod
@@ -120,7 +132,7 @@ class Grid(_Strict):
     budget: StrictInt | None = Field(None, gt=0)  # evaluations per run, in place of `generations`
     population: StrictInt = Field(gt=0)
     timeout_s: float | None = Field(None, gt=0, allow_inf_nan=False)  # per run: a run past it is stored as failed
-    objective: Literal["field", "exact"] = "field"
+    objective: str = DEFAULT_OBJECTIVE  # a name registered in slambench.objective.OBJECTIVES
     maps: list[dict[str, Any]] = Field(min_length=1)
     problems: list[Literal["local", "global"]] = Field(min_length=1)
     algorithms: list[AlgorithmEntry] = Field(min_length=1)
@@ -146,6 +158,11 @@ class Grid(_Strict):
         if self.generations is None:  # frozen model: the derived value is set once, here
             object.__setattr__(self, "generations", math.ceil(self.budget / self.population))
         return self
+
+    @field_validator("objective")
+    @classmethod
+    def _known_objective(cls, objective: str) -> str:
+        return check_objective(objective)
 
     @field_validator("maps", mode="before")
     @classmethod
@@ -190,8 +207,9 @@ class RunSpec(_Strict):
     base_dir: str
     problem: str
     algorithm: str  # registry name
+    algorithm_version: str  # the class's behaviour version (Algorithm.version), part of run_id
     label: str
-    params: dict[str, Any]
+    params: dict[str, Any]  # as given in the grid
     seed: int
     population: int
     generations: int
@@ -226,7 +244,8 @@ def load_grid(path: str | Path) -> Grid:
     except ValidationError as error:
         raise _validation_error(error, path, root) from None
     import_plugins()
-    _check_algorithms(grid, path, root)
+    grid, origins = _expanded_sweeps(grid, path, root)
+    _check_algorithms(grid, origins, path, root)
     base_dir = path.resolve().parent
     grid = grid.model_copy(update={"maps": _resolved_maps(grid, path, root, base_dir)})
     grid._base_dir = str(base_dir)
@@ -254,9 +273,9 @@ def import_plugins() -> list[str]:
     for name in names:
         try:
             importlib.import_module(name)
-        except ImportError as error:
+        except Exception as error:  # a plugin's own bug (ValueError at import, ...) is one line too
             raise SlambenchError(
-                f"cannot import plugin module {name!r} named in ${PLUGINS_VARIABLE}: {error}"
+                f"cannot import plugin module {name!r} named in ${PLUGINS_VARIABLE}: {type(error).__name__}: {error}"
             ) from None
     return names
 
@@ -350,36 +369,63 @@ def _grid_error(
     return kind(message, source=path, line=_line_of(root, where), key=key)
 
 
-def _check_algorithms(grid: Grid, path: Path, root: yaml.Node | None) -> None:
-    from slambench.algorithms.base import create
+def _expanded_sweeps(grid: Grid, path: Path, root: yaml.Node | None) -> tuple[Grid, list[tuple[int, bool]]]:
+    """The grid with every swept entry replaced by its combinations, and where each entry came from:
+    (index in the file, whether it came from a sweep)."""
+    from slambench.sweeps import SweepError, expand_entry
 
-    labels: dict[str, int] = {}
-    configurations: dict[str, int] = {}
+    if all(entry.sweep is None for entry in grid.algorithms):
+        return grid, [(index, False) for index in range(len(grid.algorithms))]
+    entries: list[AlgorithmEntry] = []
+    origins: list[tuple[int, bool]] = []
     for index, entry in enumerate(grid.algorithms):
-        where = ("algorithms", index)
+        if entry.sweep is None:
+            entries.append(entry)
+            origins.append((index, False))
+            continue
+        try:
+            expanded = expand_entry(entry.model_dump(), entry.name, entry.label, entry.sweep)
+        except SweepError as error:
+            where, key = ("algorithms", index, "sweep"), f"algorithms.{index}.sweep"
+            raise _grid_error(str(error), path, root, where, key) from None
+        entries.extend(AlgorithmEntry.model_validate(plain) for plain in expanded)
+        origins.extend((index, True) for _ in expanded)
+    return grid.model_copy(update={"algorithms": entries}), origins
+
+
+def _check_algorithms(grid: Grid, origins: list[tuple[int, bool]], path: Path, root: yaml.Node | None) -> None:
+    """Every entry can be built; labels are unique; no two entries are the same algorithm and parameters."""
+    from slambench.algorithms.base import canonical_params, create
+
+    labels: dict[str, str] = {}
+    configurations: dict[str, str] = {}
+    for entry, (index, swept) in zip(grid.algorithms, origins, strict=True):
+        where = ("algorithms", index, "sweep") if swept else ("algorithms", index)
+        key = f"algorithms.{index}" + (".sweep" if swept else "")
         try:
             create(entry.name, entry.params)
         except SlambenchError as error:
-            raise _grid_error(error.message, path, root, where, f"algorithms.{index}") from None
+            raise _grid_error(error.message, path, root, where, key) from None
         if entry.label in labels:
             raise _grid_error(
-                f"label {entry.label!r} is already used by algorithms.{labels[entry.label]}; labels must be unique",
+                f"label {entry.label!r} is already used by {labels[entry.label]}; labels must be unique",
                 path,
                 root,
                 where,
-                f"algorithms.{index}.label",
+                key if swept else f"{key}.label",
             )
-        labels[entry.label] = index
-        configuration = canonical_json({"name": entry.name, "params": entry.params})
+        labels[entry.label] = key
+        # Compared after validation with the defaults filled in: `{}` and the defaults written out are one run.
+        configuration = canonical_json({"name": entry.name, "params": canonical_params(entry.name, entry.params)})
         if configuration in configurations:
             raise _grid_error(
-                f"the same algorithm and parameters as algorithms.{configurations[configuration]} under another label",
+                f"the same algorithm and parameters as {configurations[configuration]} (label {entry.label!r})",
                 path,
                 root,
                 where,
-                f"algorithms.{index}",
+                key,
             )
-        configurations[configuration] = index
+        configurations[configuration] = key
 
 
 def _resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path) -> list[dict[str, Any]]:
@@ -437,28 +483,34 @@ def expand(grid: Grid) -> list[RunSpec]:
 
     An algorithm entry's own `seeds` replace the grid's for it.
     """
+    from slambench.algorithms.base import algorithm_version, canonical_params, explicit_params
     from slambench.maps.suites import instances
 
     specs = []
     for map_entry in grid.maps:
         for instance in instances(map_entry, grid.base_dir):
+            computed_map = _map_contents(instance.entry)
             identity = map_identity(instance.entry)
             for problem in grid.problems:
                 for algorithm in grid.algorithms:
                     computation = {
-                        "map": identity,  # the instance's own entry: instances of a suite differ here
+                        "map": computed_map,  # the instance's own entry: instances of a suite differ here
                         "problem": problem,
                         "algorithm": algorithm.name,
-                        "params": algorithm.params,
+                        "params": explicit_params(algorithm.name, algorithm.params),
                         "population": grid.population,
                         "objective": grid.objective,
                     }
                     if grid.budget is not None:  # absent otherwise, so that grids without a budget keep their ids
                         computation["budget"] = grid.budget
                     stream_key = int.from_bytes(_digest(computation)[:16], "little")
+                    version = algorithm_version(algorithm.name)
                     for seed in algorithm.seeds or grid.seeds:
                         run = {
                             **computation,
+                            "map": identity,
+                            "params": canonical_params(algorithm.name, algorithm.params),
+                            "algorithm_version": version,
                             "instance": instance.id,
                             "label": algorithm.label,
                             "seed": seed,
@@ -476,6 +528,7 @@ def expand(grid: Grid) -> list[RunSpec]:
                                 base_dir=grid.base_dir,
                                 problem=problem,
                                 algorithm=algorithm.name,
+                                algorithm_version=version,
                                 label=algorithm.label,
                                 params=algorithm.params,
                                 seed=seed,
@@ -491,7 +544,20 @@ def expand(grid: Grid) -> list[RunSpec]:
 
 
 def map_identity(entry: Mapping[str, Any]) -> dict[str, Any]:
-    """The map entry with each file path replaced by the sha256 of the file's bytes."""
+    """What a run id knows of its map: the entry with file contents hashed and, for a built-in source, the
+    generator version (`register_source(..., version=)`): a new generator gives new ids, as an edited file does."""
+    from slambench.maps import source_version
+
+    identity = _map_contents(entry)
+    if "map" not in entry:
+        version = source_version(str(entry.get("name")))
+        if version is not None:
+            identity["source_version"] = version
+    return identity
+
+
+def _map_contents(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """The map entry with each file path replaced by the sha256 of the file's bytes (the random stream's view)."""
     identity = dict(entry)
     if "map" in entry:
         for key in FILE_KEYS:

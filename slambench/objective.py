@@ -2,18 +2,26 @@
 
 Every backend evaluates a whole population at once: poses (n, 3) -> errors (n,). Backends do not count
 evaluations; the Problem that owns them does.
+
+OBJECTIVES is the one registry of backend names (the grid's `objective:`, `load_problem(objective=)`): each
+name maps to the class that implements it, imported on first use (scipy and numba are not loaded before).
 """
 
 from __future__ import annotations
 
+import importlib
 from abc import ABC, abstractmethod
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from slambench.geometry import transform_points
 
-OBJECTIVES = ("field", "exact")
+# name -> "module:class" of its backend; the default first
+OBJECTIVES: dict[str, str] = {
+    "field": "slambench.field:FieldObjective",  # a precomputed distance field: fast, the default
+    "exact": "slambench.objective:ExactObjective",  # a KD-tree: the reference
+}
+DEFAULT_OBJECTIVE = "field"
 
 
 class Objective(ABC):
@@ -31,6 +39,8 @@ class ExactObjective(Objective):
     """The reference: one batched cKDTree query for the whole population."""
 
     def __init__(self, map_points: np.ndarray, scan_points: np.ndarray) -> None:
+        from scipy.spatial import cKDTree
+
         super().__init__(map_points, scan_points)
         self.tree = cKDTree(self.map_points)
 
@@ -44,12 +54,14 @@ class ExactObjective(Objective):
         return self.tree.query(world_points, workers=1)
 
 
-def make_objective(kind: str, map_points: np.ndarray, scan_points: np.ndarray) -> Objective:
-    """The backend named `kind` ("field" or "exact") for this map and scan."""
-    if kind == "exact":
-        return ExactObjective(map_points, scan_points)
-    if kind == "field":
-        from slambench.field import FieldObjective
+def check_objective(kind: str) -> str:
+    """`kind` when it names a registered objective, else a ValueError listing the known names."""
+    if kind not in OBJECTIVES:
+        raise ValueError(f"unknown objective {kind!r}; known: {', '.join(OBJECTIVES)}")
+    return kind
 
-        return FieldObjective(map_points, scan_points)
-    raise ValueError(f"unknown objective {kind!r}; known: {', '.join(OBJECTIVES)}")
+
+def make_objective(kind: str, map_points: np.ndarray, scan_points: np.ndarray) -> Objective:
+    """The backend registered as `kind` for this map and scan."""
+    module, name = OBJECTIVES[check_objective(kind)].split(":")
+    return getattr(importlib.import_module(module), name)(map_points, scan_points)

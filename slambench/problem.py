@@ -13,7 +13,7 @@ import numpy as np
 
 from slambench.errors import InputError
 from slambench.maps import MapData, load_map
-from slambench.objective import OBJECTIVES, ExactObjective, Objective, make_objective
+from slambench.objective import DEFAULT_OBJECTIVE, ExactObjective, Objective, check_objective, make_objective
 
 PROBLEM_KINDS = ("local", "global")
 LOCAL_HALF_WIDTH = np.array([0.3, 0.3, np.pi / 6])  # +-30 cm, +-30 degrees, as in the paper
@@ -71,15 +71,19 @@ class Backends:
 
     @staticmethod
     def of(data: MapData, objective: str) -> Backends:
-        if objective not in OBJECTIVES:
-            raise InputError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}", key="objective")
+        try:
+            check_objective(objective)
+        except ValueError as error:
+            raise InputError(str(error), key="objective") from None
         exact = ExactObjective(data.map_points, data.scan_points)
         backend = exact if objective == "exact" else make_objective(objective, data.map_points, data.scan_points)
         truth_error = float(exact(np.asarray(data.truth, dtype=float)[None, :])[0])
         return Backends(backend, exact, truth_error)
 
 
-def problem_from_map(data: MapData, kind: str, objective: str = "field", backends: Backends | None = None) -> Problem:
+def problem_from_map(
+    data: MapData, kind: str, objective: str = DEFAULT_OBJECTIVE, backends: Backends | None = None
+) -> Problem:
     """The problem of `kind` on a map; `backends` (built from the same map) are reused when given."""
     if kind not in PROBLEM_KINDS:
         raise InputError(f"unknown problem {kind!r}; known: {', '.join(PROBLEM_KINDS)}", key="problems")
@@ -118,7 +122,7 @@ def load_problem(
     map_entry: str | Mapping[str, Any],
     kind: str,
     *,
-    objective: str = "field",
+    objective: str = DEFAULT_OBJECTIVE,
     base_dir: str | Path = ".",
 ) -> Problem:
     """The Problem of a map entry (as in a grid file) and a kind, "local" or "global".

@@ -185,6 +185,7 @@ def _run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
         **_cell_columns(spec),
         "name": spec.grid_name,
         "algorithm_name": spec.algorithm,
+        "algorithm_version": spec.algorithm_version,
         "params": canonical_json(spec.params),
         "objective": spec.objective,
         "population": spec.population,

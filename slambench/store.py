@@ -92,6 +92,7 @@ RUN_SCHEMA = pa.schema(
         ("evaluations", pa.int64()),
         ("elapsed_s", pa.float64()),
         ("slambench_version", pa.string()),
+        ("algorithm_version", pa.string()),  # the method's behaviour version (Algorithm.version), part of run_id
         ("python_version", pa.string()),
         ("numpy_version", pa.string()),
         ("created_at", pa.timestamp("us", tz="UTC")),

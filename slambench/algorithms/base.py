@@ -19,6 +19,15 @@ An algorithm is built in three stages, in the spirit of pymoo and Nevergrad:
 
 An algorithm sees only the Problem (bounds, `error(poses)` over a whole population) and one numpy
 Generator; all randomness comes from that Generator, so a run is a pure function of its seed.
+
+Every registered class declares `version`, a short string naming its behaviour: bump it whenever the same
+parameters, problem and seed could give another result (a fixed bug, a changed operator). It is part of each
+run's id and stored in the run row (`algorithm_version`), so a results folder never mixes runs of two
+behaviours: runs of the old version are another grid's ("foreign") until `--force` replaces them. It is not
+part of the random stream: a version bump alone leaves every draw as it was.
+
+The registry fills from the modules listed in slambench/algorithms/__init__.py (BUILTIN_MODULES), from the
+entry point group `slambench.algorithms` of installed packages, and from $SLAMBENCH_PLUGINS.
 """
 
 from __future__ import annotations
@@ -51,7 +60,8 @@ class AlgorithmParams(BaseModel):
 
 
 class Algorithm(ABC):
-    name: ClassVar[str]
+    name: ClassVar[str]  # the YAML name, set by @register
+    version: ClassVar[str]  # the behaviour version; see the module docstring
     Params: ClassVar[type[AlgorithmParams]] = AlgorithmParams
 
     def __init__(self, **params: Any) -> None:
@@ -108,17 +118,39 @@ def unregister(name: str) -> None:
 
 
 def registered() -> dict[str, type[Algorithm]]:
-    _load_builtin_algorithms()
+    from slambench.algorithms import load_algorithms
+
+    load_algorithms()
     return dict(sorted(_REGISTRY.items()))
+
+
+def algorithm_class(name: str) -> type[Algorithm]:
+    """The class registered as `name`, or a SlambenchError listing the known names."""
+    algorithms = registered()
+    if name not in algorithms:
+        raise SlambenchError(f"unknown algorithm {name!r}; known: {', '.join(algorithms)}")
+    return algorithms[name]
 
 
 def create(name: str, params: dict[str, Any] | None = None) -> Algorithm:
     """A new algorithm from its YAML name and parameters (as stored in the results)."""
-    algorithms = registered()
-    if name not in algorithms:
-        raise SlambenchError(f"unknown algorithm {name!r}; known: {', '.join(algorithms)}")
-    return algorithms[name](**(params or {}))
+    return algorithm_class(name)(**(params or {}))
 
 
-def _load_builtin_algorithms() -> None:
-    from slambench.algorithms import gaqpr, icp, pso, qiga, sga  # noqa: F401
+def algorithm_version(name: str) -> str:
+    """The behaviour version the class registered as `name` declares ("unversioned" for a plugin without one)."""
+    return str(getattr(algorithm_class(name), "version", "unversioned"))
+
+
+def canonical_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
+    """The parameters after validation, every default filled in (JSON values): what a run id knows of them."""
+    return validate_params(algorithm_class(name), params).model_dump(mode="json")
+
+
+def explicit_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
+    """The validated parameters that differ from their defaults: what the random stream knows of them.
+
+    Dropping defaults (rather than filling them in) keeps the streams of grids written before parameters were
+    canonicalised: `{}` was hashed as `{}` and still is.
+    """
+    return validate_params(algorithm_class(name), params).model_dump(mode="json", exclude_defaults=True)

@@ -18,6 +18,8 @@ from slambench.algorithms.qiga import QuantumInspiredGA, rotate
 
 @register("gaqpr")
 class QuantumProbabilityGA(QuantumInspiredGA):
+    version = "1"  # bump when a run with the same parameters and seed could change
+
     class Params(QuantumInspiredGA.Params):
         pc: float = Field(0.7, ge=0.0, le=1.0, description="probability of the exchange in a generation")
 

@@ -45,6 +45,8 @@ def updated_pose(pose: np.ndarray, theta: float, translation: np.ndarray, varian
 
 @register("icp")
 class IterativeClosestPoint(Algorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
+
     class Params(AlgorithmParams):
         variant: Literal["paper", "standard"] = "paper"
         tolerance: float = Field(5e-4, ge=0.0, description="stop when successive errors differ by less")

@@ -30,6 +30,8 @@ def clamp_norm(velocities: np.ndarray, vmax: float) -> np.ndarray:
 
 @register("pso")
 class ParticleSwarm(Algorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
+
     class Params(AlgorithmParams):
         c1: float = Field(2.0, ge=0.0, description="cognitive coefficient")
         c2: float = Field(2.0, ge=0.0, description="social coefficient")

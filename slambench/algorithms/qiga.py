@@ -112,6 +112,8 @@ def rotate(
 
 @register("qiga")
 class QuantumInspiredGA(BinaryCodedAlgorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
+
     class Params(AlgorithmParams):
         table: Literal["han2000", "qea2002"] = "han2000"
 

@@ -68,6 +68,8 @@ def mutate(bits: np.ndarray, rng: np.random.Generator, mutation_rate: float) -> 
 
 @register("sga")
 class SimpleGA(BinaryCodedAlgorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
+
     class Params(AlgorithmParams):
         pc: float = Field(0.9, ge=0.0, le=1.0, description="crossover probability per individual")
         pm: float = Field(0.001, ge=0.0, le=1.0, description="mutation probability per bit")

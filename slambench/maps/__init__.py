@@ -46,16 +46,28 @@ class MapData:
 # relative paths are resolved against.
 MapSource = Callable[[dict[str, Any], Path], MapData]
 
-_SOURCES: dict[str, tuple[MapSource, str]] = {}
+
+@dataclass(frozen=True)
+class _Source:
+    build: MapSource
+    description: str
+    version: str  # the generator's behaviour version: part of every run id on this map
 
 
-def register_source(name: str, description: str) -> Callable[[MapSource], MapSource]:
-    """Register a built-in map source under `name`; a name registered twice is a programming error."""
+_SOURCES: dict[str, _Source] = {}
+
+
+def register_source(name: str, description: str, *, version: str) -> Callable[[MapSource], MapSource]:
+    """Register a built-in map source under `name`; a name registered twice is a programming error.
+
+    `version` names the behaviour of the source's generator (its GENERATOR_VERSION): bump it whenever the
+    same options could give another map, so that the runs on it get new ids (and cached maps are rebuilt).
+    """
 
     def decorator(source: MapSource) -> MapSource:
         if name in _SOURCES:
             raise ValueError(f"map source {name!r} is already registered")
-        _SOURCES[name] = (source, description)
+        _SOURCES[name] = _Source(source, description, version)
         return source
 
     return decorator
@@ -64,7 +76,14 @@ def register_source(name: str, description: str) -> Callable[[MapSource], MapSou
 def builtin_maps() -> dict[str, str]:
     """Names and one-line descriptions of the built-in maps."""
     _load_builtin_sources()
-    return {name: description for name, (_, description) in sorted(_SOURCES.items())}
+    return {name: source.description for name, source in sorted(_SOURCES.items())}
+
+
+def source_version(name: str) -> str | None:
+    """The generator version of the built-in map source `name`, None when there is no such source."""
+    _load_builtin_sources()
+    source = _SOURCES.get(name)
+    return None if source is None else source.version
 
 
 def normalise_entry(entry: str | Mapping[str, Any]) -> dict[str, Any]:
@@ -89,8 +108,7 @@ def load_map(entry: str | Mapping[str, Any], base_dir: str | Path = ".") -> MapD
 
         data = files.load_file_map(name, options, Path(base_dir))
     elif name in _SOURCES:
-        source, _ = _SOURCES[name]
-        data = source(options, Path(base_dir))
+        data = _SOURCES[name].build(options, Path(base_dir))
     else:
         known = ", ".join(sorted(_SOURCES))
         raise InputError(

@@ -170,7 +170,11 @@ def read_embedded() -> PoseGraph:
     return read_g2o(EMBEDDED, _embedded_text())
 
 
-@register_source("real", "MIT Killian Court (rtb-data killian.g2o): 20 x 20 m region, a held-out real scan")
+@register_source(
+    "real",
+    "MIT Killian Court (rtb-data killian.g2o): 20 x 20 m region, a held-out real scan",
+    version=GENERATOR_VERSION,
+)
 def real(options: dict[str, Any], base_dir: Path) -> MapData:
     resolved, raw = _resolve_options(options, base_dir)
     key = content_hash(GENERATOR_VERSION, content_hash(raw), json.dumps(resolved, sort_keys=True))

@@ -90,7 +90,11 @@ def point_in_polygon(point: np.ndarray, polygon: np.ndarray) -> bool:
     return bool(np.count_nonzero(straddles & (crossing_x > x)) % 2)
 
 
-@register_source("artificial", "synthetic urban scene, 70 x 60 m, 270 degree 0.25 degree 30 m laser, pose Q*")
+@register_source(
+    "artificial",
+    "synthetic urban scene, 70 x 60 m, 270 degree 0.25 degree 30 m laser, pose Q*",
+    version=GENERATOR_VERSION,
+)
 def artificial(options: dict[str, Any], base_dir: Path) -> MapData:
     resolved = _resolve_options(options)
     key = content_hash(GENERATOR_VERSION, json.dumps(resolved, sort_keys=True))

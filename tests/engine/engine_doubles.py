@@ -19,6 +19,8 @@ from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, re
 
 
 class RandomWalk(Algorithm):
+    version = "1"
+
     class Params(AlgorithmParams):
         delay_s: float = Field(0.0, ge=0.0)
 

@@ -66,7 +66,44 @@ BAD_GRIDS = {
     "negative-generations": ({"generations": -5}, "generations: Input should be greater than 0"),
     "zero-population": ({"population": 0}, "population: Input should be greater than 0"),
     "unknown-problem": ({"problems": ["regional"]}, "problems.0: Input should be 'local' or 'global'"),
-    "unknown-objective": ({"objective": "fast"}, "objective: Input should be 'field' or 'exact'"),
+    "unknown-objective": ({"objective": "fast"}, "objective: unknown objective 'fast'; known: field, exact"),
+    "defaults-written-out": (
+        {"algorithms": ["engine-walk", {"name": "engine-walk", "label": "w", "params": {"delay_s": 0.0}}]},
+        "algorithms.1: the same algorithm and parameters as algorithms.0",
+    ),
+    "sweep-too-large": (
+        {"algorithms": [{"name": "engine-walk", "sweep": {"delay_s": [i * 1e-4 for i in range(1001)]}}]},
+        "algorithms.0.sweep: the sweep has 1001 combinations (1001); at most 1000",
+    ),
+    "sweep-same-params": (
+        {"algorithms": [{"name": "engine-walk", "sweep": {"delay_s": [0, 0.0]}}]},
+        "algorithms.0.sweep: the same algorithm and parameters as algorithms.0.sweep",
+    ),
+    "sweep-label-collision": (
+        {"algorithms": ["engine-walk", {"name": "engine-walk", "label": "engine", "sweep": {"walk": [1]}}]},
+        "algorithms.1.sweep: bad parameter for 'engine-walk': walk",
+    ),
+    "sweep-label-taken": (
+        {
+            "algorithms": [
+                {"name": "engine-walk", "label": "w-delay_s0.5"},
+                {"name": "engine-walk", "label": "w", "sweep": {"delay_s": [0.5]}},
+            ]
+        },
+        "algorithms.1.sweep: label 'w-delay_s0.5' is already used by algorithms.0",
+    ),
+    "sweep-and-params": (
+        {"algorithms": [{"name": "engine-walk", "params": {"delay_s": 0.1}, "sweep": {"delay_s": [0.2]}}]},
+        "algorithms.0.sweep: delay_s is both in params and in sweep",
+    ),
+    "sweep-empty-list": (
+        {"algorithms": [{"name": "engine-walk", "sweep": {"delay_s": []}}]},
+        "algorithms.0.sweep.delay_s: List should have at least 1 item",
+    ),
+    "sweep-bad-value": (
+        {"algorithms": [{"name": "engine-walk", "sweep": {"delay_s": [0.1, -1]}}]},
+        "algorithms.0.sweep: bad parameter for 'engine-walk': delay_s",
+    ),
     "bad-success": ({"success": {"translation_m": -1}}, "success.translation_m: Input should be greater than 0"),
     "bad-name": ({"name": "a/b"}, "name: String should match pattern"),
 }

@@ -55,14 +55,17 @@ def test_ids_change_with_content_and_streams_with_computation(make_grid, doubles
     def first_spec(**overrides):
         return expand(load_grid(make_grid(**overrides)))[0]
 
-    params = first_spec(algorithms=[{"name": "engine-walk", "params": {"delay_s": 0.0}}])
+    params = first_spec(algorithms=[{"name": "engine-walk", "params": {"delay_s": 0.001}}])
     relabelled = first_spec(algorithms=[{"name": "engine-walk", "label": "walk"}])
     longer = first_spec(generations=9)
     stricter = first_spec(success={"translation_m": 0.1})
     renamed = first_spec(name="other")
+    defaults_written_out = first_spec(algorithms=[{"name": "engine-walk", "params": {"delay_s": 0.0}}])
     for changed in (params, relabelled, longer, stricter):
         assert changed.run_id != base.run_id
     assert renamed.run_id == base.run_id  # the grid's name is not part of a run's identity
+    # The defaults written out are the same run as `{}`: same id, same stream.
+    assert (defaults_written_out.run_id, defaults_written_out.stream_key) == (base.run_id, base.stream_key)
     # Label, thresholds and length do not change the computation, so not its random stream.
     assert relabelled.stream_key == longer.stream_key == stricter.stream_key == base.stream_key
     assert params.stream_key != base.stream_key

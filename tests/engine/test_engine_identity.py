@@ -1,0 +1,94 @@
+"""Honest run identities: a run id changes whenever the run's result could; the random streams never move."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from slambench import maps
+from slambench.algorithms import registered
+from slambench.algorithms.base import Algorithm
+from slambench.config import _map_contents, expand, load_grid, map_identity
+
+HERE = Path(__file__).resolve().parent
+PROJECT = HERE.parents[1]
+
+
+def test_the_paper_grid_keeps_the_random_streams_of_c40cfd2():
+    # A regression contract: the paper's reproduction was verified on these exact streams (computed at
+    # commit c40cfd2, before versions and canonical parameters were part of the identity).
+    pinned = json.loads((HERE / "paper_stream_keys.json").read_text())["runs"]
+    specs = expand(load_grid(PROJECT / "configs" / "paper.yaml"))
+    assert len(pinned) == len(specs) == 200
+    cells = [(s.map_label, s.instance, s.problem, s.label, s.seed, str(s.stream_key)) for s in specs]
+    assert cells == [
+        (r["map"], r["instance"], r["problem"], r["algorithm"], r["seed"], r["stream_key"]) for r in pinned
+    ]
+
+
+def test_every_registered_method_declares_its_own_version():
+    algorithms = registered()
+    assert {"icp", "sga", "pso", "qiga", "gaqpr"} <= set(algorithms)
+    for name, cls in algorithms.items():
+        declared = next((klass.__dict__["version"] for klass in cls.__mro__ if "version" in klass.__dict__), None)
+        assert "version" in cls.__dict__, f"{name} inherits its version instead of declaring it"
+        assert isinstance(declared, str) and declared, name
+    assert "version" not in Algorithm.__dict__  # no default a method could forget to override
+
+
+def test_an_algorithm_version_changes_the_ids_not_the_streams(make_grid, doubles, monkeypatch):
+    from engine_doubles import RandomWalk
+
+    before = expand(load_grid(make_grid()))
+    monkeypatch.setattr(RandomWalk, "version", "2")
+    after = expand(load_grid(make_grid()))
+    assert [s.algorithm_version for s in after] == ["2"] * len(after)
+    assert all(a.run_id != b.run_id for a, b in zip(after, before, strict=True))
+    assert [s.stream_key for s in after] == [s.stream_key for s in before]
+
+
+def test_a_map_generator_version_is_in_the_id_of_built_in_maps_only(monkeypatch, room):
+    from slambench.maps import scene
+
+    artificial = {"name": "artificial"}
+    assert map_identity(artificial)["source_version"] == scene.GENERATOR_VERSION
+    assert "source_version" not in _map_contents(artificial)  # the stream's view: no versions
+    before = map_identity(artificial)
+    source = maps._SOURCES["artificial"]
+    monkeypatch.setitem(maps._SOURCES, "artificial", maps._Source(source.build, source.description, "scene-next"))
+    assert map_identity(artificial) != before and _map_contents(artificial) == _map_contents({"name": "artificial"})
+    files = {"name": "room", "map": str(room / "room.txt"), "scan": str(room / "room-scan.txt")}
+    assert "source_version" not in map_identity(files) and map_identity(files)["map"].startswith("sha256:")
+
+
+@pytest.mark.parametrize("label", [None, "walk"])
+def test_a_sweep_expands_into_labelled_plain_entries(make_grid, doubles, label):
+    swept = {"name": "engine-walk", "sweep": {"delay_s": [0.0, 0.001, 0.002]}, "params": {}}
+    if label:
+        swept["label"] = label
+    grid = load_grid(make_grid(algorithms=[swept]))
+    prefix = label or "engine-walk"
+    assert [a.label for a in grid.algorithms] == [f"{prefix}-delay_s{v}" for v in (0.0, 0.001, 0.002)]
+    assert [a.params for a in grid.algorithms] == [{"delay_s": v} for v in (0.0, 0.001, 0.002)]
+    written = yaml.safe_load(grid.to_yaml())["algorithms"]  # grid.yaml holds the expansion
+    assert [entry["label"] for entry in written] == [a.label for a in grid.algorithms]
+    assert all("sweep" not in entry for entry in written)
+    specs = expand(grid)
+    assert len(specs) == 3 * 2 * 2 and len({s.run_id for s in specs}) == len(specs)
+
+
+def test_a_two_parameter_sweep_is_the_product_in_order():
+    from slambench.sweeps import expand_entry
+
+    entry = {"params": {"w": 0.7}, "seeds": [3]}
+    expanded = expand_entry(entry, "pso", "pso", {"vmax": [0.5, 1.0, 2.0], "c1": [1.5, 2.0]})
+    assert [e["label"] for e in expanded] == [f"pso-vmax{v}-c1{c}" for v in (0.5, 1.0, 2.0) for c in (1.5, 2.0)]
+    assert expanded[1] == {
+        "name": "pso",
+        "label": "pso-vmax0.5-c12.0",
+        "params": {"w": 0.7, "vmax": 0.5, "c1": 2.0},
+        "seeds": [3],
+    }
