@@ -78,7 +78,7 @@ def fail(message: str, code: int = 2) -> typer.Exit:
 
 
 def user_errors(command: Command) -> Command:
-    """Turn a SlambenchError raised by the command into one line on stderr and exit code 2."""
+    """Turn a SlambenchError or an OSError raised by the command into one line on stderr and exit code 2."""
 
     @functools.wraps(command)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -86,8 +86,20 @@ def user_errors(command: Command) -> Command:
             return command(*args, **kwargs)
         except SlambenchError as error:
             raise fail(" ".join(str(error).split()), error.exit_code) from None
+        except OSError as error:  # permission denied, disk full, a read-only folder, a file gone while read
+            raise fail(os_error_line(error)) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+def os_error_line(error: OSError) -> str:
+    """`PATH: what went wrong (ERRNO)`, the one line of an operating system error."""
+    import errno as errno_names
+
+    what = error.strerror or str(error) or type(error).__name__
+    code = errno_names.errorcode.get(error.errno, "") if error.errno is not None else ""
+    where = ": ".join(str(name) for name in (error.filename, error.filename2) if name is not None)
+    return " ".join(f"{where + ': ' if where else ''}{what}{f' ({code})' if code else ''}".split())
 
 
 def _version(value: bool) -> None:
@@ -148,24 +160,26 @@ def run(
 
 @app.command()
 @user_errors
-def status(folder: Annotated[Path, typer.Argument(help="A results folder.", show_default=False)]) -> None:
-    """Count the done, failed and missing runs of a results folder against its stored grid."""
-    from slambench import store
+def status(
+    folder: Annotated[Path, typer.Argument(help="A results folder.", show_default=False)],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the status as one JSON object.")] = False,
+) -> None:
+    """Count the done, failed, missing and stale runs of a results folder against its stored grid.
 
-    grid = store.read_grid(folder)
-    if grid is None:
-        raise SlambenchError("no grid.yaml: not a slambench results folder", source=folder)
-    try:
-        axes = [len(grid[key]) for key in ("maps", "problems", "algorithms", "seeds")]
-    except (KeyError, TypeError):
-        raise SlambenchError("grid.yaml lacks maps, problems, algorithms or seeds", source=folder) from None
-    total = axes[0] * axes[1] * axes[2] * axes[3]
-    statuses = list(store.stored_runs(folder).values())
-    done, failed = statuses.count("ok"), statuses.count("failed")
-    missing = total - done - failed
-    typer.echo(f"{folder}: grid {grid.get('name')!r}, {total} runs: {done} done, {failed} failed, {missing} missing")
-    if store.FolderLock(folder).is_held():
-        typer.echo(f"a slambench run is writing it now ({store.FolderLock(folder).owner()})")
+    Also lists which slambench and algorithm versions made the stored runs. Exit code 0 when every run of
+    the grid is done, 1 when some are missing or failed, 2 when the folder is not a results folder.
+    """
+    import json
+
+    from slambench.status import folder_status
+
+    state = folder_status(folder)
+    if as_json:
+        typer.echo(json.dumps(state.to_json(), indent=2))
+    else:
+        for line in state.lines():
+            typer.echo(line)
+    raise typer.Exit(state.exit_code)
 
 
 # -------------------------------------------------------------------------------------------------- plot, report

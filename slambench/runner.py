@@ -339,7 +339,7 @@ def run_grid(
     progress = progress or SilentProgress()
     with store.FolderLock(folder):
         foreign = check_folder(grid, specs, folder, force=force)  # again, now that nobody else writes
-        store.remove_temporary_files(folder)
+        outcome.notes.extend(store.tidy(folder))  # temporary files removed, unreadable run rows set aside
         for run_id in foreign:
             store.remove_run(folder, run_id)
         if foreign:
@@ -376,18 +376,18 @@ def check_folder(grid: Grid, specs: list[RunSpec], folder: Path, *, force: bool)
             raise ResultsError("the folder holds runs but no grid.yaml; use another --out, or --force", source=folder)
         if not (folder / store.RUNS_DIR).is_dir():
             return set()
-    if stored_grid == grid.resolved():
-        return set()
     wanted = {spec.run_id for spec in specs}
     foreign = (set(store.stored_runs(folder)) | store.stored_generation_ids(folder)) - wanted
     same_name = stored_grid is not None and stored_grid.get("name") == grid.name
-    if force or (same_name and not foreign):
+    if force or not foreign:  # the same grid, or one that extends it (more seeds, algorithms, maps)
         return foreign
-    reason = (
-        f"it holds the grid {stored_grid.get('name')!r}"
-        if not same_name
-        else f"{len(foreign)} stored runs are not in this grid"
-    )
+    stale = store.version_changes(folder, foreign, {spec.algorithm: spec.algorithm_version for spec in specs})
+    if same_name and stale:
+        reason = f"{len(foreign)} stored runs were made by other versions ({stale})"
+    elif same_name:
+        reason = f"{len(foreign)} stored runs are not in this grid"
+    else:
+        reason = f"it holds the grid {stored_grid.get('name')!r}"
     raise ResultsError(
         f"the folder holds another grid ({reason}); use another --out, or --force to replace its runs", source=folder
     )

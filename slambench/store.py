@@ -249,27 +249,107 @@ def remove_temporary_files(folder: Path) -> int:
 
 
 def stored_runs(folder: Path) -> dict[str, str]:
-    """run_id -> status ("ok" or "failed") of every run row in the folder."""
-    runs = folder / RUNS_DIR
-    if not runs.is_dir() or not any(runs.glob("*.parquet")):
-        return {}
-    try:
-        table = pq.read_table(runs, columns=["run_id", "status"], schema=RUN_SCHEMA)
-    except (pa.ArrowException, OSError):
-        raise _unreadable_run_file(runs) from None
+    """run_id -> status ("ok" or "failed") of every readable run row in the folder.
+
+    An unreadable file (zero bytes, not Parquet, not a run row, vanished while read) is skipped here:
+    `unreadable_run_files` names them, `set_aside_unreadable` moves them out of the way.
+    """
+    table = read_run_columns(folder, ["run_id", "status"])
     return dict(zip(table.column("run_id").to_pylist(), table.column("status").to_pylist(), strict=True))
 
 
-def _unreadable_run_file(runs: Path) -> ResultsError:
-    """The error naming the first file of `runs` that is not a readable run row (looked for only on failure)."""
-    for path in sorted(runs.glob("*.parquet")):
-        try:
-            names = pq.read_schema(path).names
-        except (pa.ArrowException, OSError) as error:
-            return ResultsError(f"unreadable Parquet file ({' '.join(str(error).split())})", source=path)
-        if not {"run_id", "status"} <= set(names):
-            return ResultsError("not a slambench run row (no run_id or status column)", source=path)
-    return ResultsError("the run rows cannot be read together (mixed column types)", source=runs)
+def read_run_columns(folder: Path, columns: list[str]) -> pa.Table:
+    """The `columns` of every readable run row in the folder (null where an older file lacks a column)."""
+    runs = folder / RUNS_DIR
+    paths = _run_files(runs)
+    if not paths:
+        return RUN_SCHEMA.empty_table().select(columns)
+    with contextlib.suppress(pa.ArrowException, OSError):  # the fast path: the whole folder in one read
+        table = pq.read_table(runs, columns=columns, schema=RUN_SCHEMA)
+        if "run_id" not in columns or table.column("run_id").null_count == 0:  # else: a file is no run row
+            return table
+    # Some file is unreadable or vanished while the folder was read: one by one, skipping those.
+    tables = [table for path in paths if (table := _read_run_file(path, columns)) is not None]
+    return pa.concat_tables(tables) if tables else RUN_SCHEMA.empty_table().select(columns)
+
+
+def _run_files(runs: Path) -> list[Path]:
+    """The run row files of a runs/ folder: not the hidden ones (temporary, set aside), which readers skip too."""
+    return sorted(path for path in runs.glob("*.parquet") if not path.name.startswith(".")) if runs.is_dir() else []
+
+
+def _read_run_file(path: Path, columns: list[str]) -> pa.Table | None:
+    if _run_file_problem(path) is not None:
+        return None
+    try:
+        return pq.read_table(path, columns=columns, schema=RUN_SCHEMA)
+    except (pa.ArrowException, OSError):
+        return None
+
+
+def _run_file_problem(path: Path) -> str | None:
+    """Why `path` is not a readable run row (None when it is one)."""
+    try:
+        if path.stat().st_size == 0:
+            return "empty file (zero bytes)"
+        names = pq.read_schema(path).names
+    except FileNotFoundError:
+        return None  # gone: nothing to read, nothing to set aside
+    except (pa.ArrowException, OSError) as error:
+        return f"unreadable Parquet file ({' '.join(str(error).split())})"
+    if not {"run_id", "status"} <= set(names):
+        return "not a slambench run row (no run_id or status column)"
+    return None
+
+
+def unreadable_run_files(folder: Path) -> dict[Path, str]:
+    """Every file of runs/ that is not a readable run row, with the reason."""
+    runs = folder / RUNS_DIR
+    if not runs.is_dir():
+        return {}
+    found = {path: _run_file_problem(path) for path in _run_files(runs)}
+    return {path: problem for path, problem in found.items() if problem is not None}
+
+
+CORRUPT_PREFIX = ".corrupt-"  # hidden, so that readers skip it; kept for the user to look at
+
+
+def set_aside_unreadable(folder: Path) -> list[str]:
+    """Rename each unreadable run file to `.corrupt-<name>` (so its run is redone); one note per file.
+
+    Call only while holding the folder's lock.
+    """
+    notes = []
+    for path, problem in unreadable_run_files(folder).items():
+        target = path.with_name(f"{CORRUPT_PREFIX}{path.name}")
+        os.replace(path, target)
+        (folder / GENERATIONS_DIR / path.name).unlink(missing_ok=True)
+        notes.append(f"set aside {path} ({problem}) as {target.name}; its run is redone")
+    return notes
+
+
+def tidy(folder: Path) -> list[str]:
+    """What a resumed run does first, under the lock: remove temporary files, set aside unreadable run rows."""
+    remove_temporary_files(folder)
+    return set_aside_unreadable(folder)
+
+
+def version_changes(folder: Path, run_ids: set[str], current: Mapping[str, str]) -> str:
+    """How the versions of the stored runs `run_ids` differ from `current` (algorithm name -> version) and from
+    this slambench, e.g. "pso version 1, now 2; slambench 0.0.9, now 0.1.0"; "" when they do not."""
+    from slambench import __version__
+
+    table = read_run_columns(folder, ["run_id", "algorithm_name", "algorithm_version", "slambench_version"])
+    rows = [row for row in table.to_pylist() if row["run_id"] in run_ids]
+    changes = {}
+    for row in rows:
+        name, version = row["algorithm_name"], row["algorithm_version"] or "unversioned"
+        if name in current and version != current[name]:
+            changes[f"{name} version {version}, now {current[name]}"] = None
+    slambench_versions = sorted({row["slambench_version"] for row in rows} - {__version__, None})
+    if slambench_versions:
+        changes[f"slambench {', '.join(slambench_versions)}, now {__version__}"] = None
+    return "; ".join(changes)
 
 
 def stored_generation_ids(folder: Path) -> set[str]:

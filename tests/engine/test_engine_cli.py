@@ -181,7 +181,7 @@ def test_a_failing_algorithm_gives_failed_rows_the_rest_complete_exit_1(make_gri
         runs.groupby("algorithm")["status"].agg(set) == pd.Series({"engine-fail": {"failed"}, "engine-walk": {"ok"}})
     ).all()
     status = invoke("status", out)
-    assert status.exit_code == 0
+    assert status.exit_code == 1  # not complete: some runs failed
     assert "8 runs: 4 done, 4 failed, 0 missing" in status.stdout
 
 
@@ -191,7 +191,7 @@ def test_status_counts_missing_runs(make_grid, room, doubles):
     for path in sorted((out / "runs").glob("*.parquet"))[:3]:
         path.unlink()
     result = invoke("status", out)
-    assert result.exit_code == 0 and "8 runs: 5 done, 0 failed, 3 missing" in result.stdout
+    assert result.exit_code == 1 and "8 runs: 5 done, 0 failed, 3 missing" in result.stdout
     assert invoke("status", room / "nowhere").exit_code == 2
 
 
@@ -218,7 +218,8 @@ def test_report_and_plot_act_on_every_results_folder(make_grid, room, doubles, m
     assert (room / "results" / "room" / "summary.md").is_file()
     plot = invoke("plot", "results/room", "--format", "svg")
     assert plot.exit_code == 0, plot.output
-    assert all(Path(line.strip()).suffix == ".svg" for line in plot.stdout.splitlines()[1:])
+    figures = plot.stdout.splitlines()[1:]
+    assert figures and all(Path(line.strip()).suffix == ".svg" for line in figures)
     assert invoke("plot", "--x", "minutes").exit_code == 2
 
 
@@ -287,11 +288,20 @@ def test_out_naming_a_file_is_one_line_exit_2(make_grid, room, doubles):
     assert (room / "taken").read_text() == "not a folder"
 
 
-def test_a_corrupt_run_file_is_one_line_exit_2_for_run_and_status(make_grid, room, doubles):
+@pytest.mark.parametrize("content", [b"", b"garbage"], ids=["zero-bytes", "not-parquet"])
+def test_a_corrupt_run_file_is_set_aside_by_run_and_reported_by_status(make_grid, room, doubles, content):
     out = room / "out"
     assert invoke("run", make_grid(), "--out", out, "--workers", "1").exit_code == 0
-    (out / "runs" / "zz.parquet").write_bytes(b"garbage")
-    for args in (["run", make_grid(), "--out", out], ["status", out]):
-        result = invoke(*args)
-        assert result.exit_code == 2, result.output
-        assert result.stderr.count("\n") == 1 and "zz.parquet: unreadable Parquet file" in result.stderr
+    victim = sorted((out / "runs").glob("*.parquet"))[0]
+    victim.write_bytes(content)
+    status = invoke("status", out)
+    assert status.exit_code == 1, status.output
+    assert f"unreadable: {victim} (" in status.stdout and "8 runs: 7 done, 0 failed, 1 missing" in status.stdout
+    result = invoke("run", make_grid(), "--out", out, "--workers", "1")
+    assert result.exit_code == 0, result.output
+    notes = [line for line in result.stdout.splitlines() if line.startswith("set aside ")]
+    assert len(notes) == 1 and str(victim) in notes[0] and f".corrupt-{victim.name}" in notes[0]
+    assert "1 runs done, 7 skipped" in result.stdout  # only the set-aside run is redone
+    assert (out / "runs" / f".corrupt-{victim.name}").read_bytes() == content  # kept for a look
+    assert pd.read_parquet(out / "runs").run_id.nunique() == 8
+    assert invoke("status", out).exit_code == 0

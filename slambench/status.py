@@ -1,0 +1,121 @@
+"""The state of a results folder against its stored grid: done, failed, missing, stale and unreadable runs,
+and which slambench and algorithm versions wrote the stored runs (`slambench status DIR [--json]`)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from slambench import store
+from slambench.errors import SlambenchError
+
+
+@dataclass
+class FolderStatus:
+    folder: str
+    grid: str | None
+    total: int  # the runs of the stored grid
+    done: int
+    failed: int
+    missing: int
+    stale: int  # stored runs that are not in the grid (another version of a method or map, another grid)
+    unreadable: dict[str, str] = field(default_factory=dict)  # file -> why
+    versions: list[dict[str, Any]] = field(default_factory=list)  # {slambench, algorithm, version, runs}
+    writer: str | None = None  # who is writing the folder now
+    note: str = ""  # why the counts are estimates, when the grid could not be expanded
+
+    @property
+    def complete(self) -> bool:
+        return not (self.missing or self.failed or self.unreadable)
+
+    @property
+    def exit_code(self) -> int:
+        """0 when every run of the grid is done, 1 when some are missing or failed (or unreadable)."""
+        return 0 if self.complete else 1
+
+    def to_json(self) -> dict[str, Any]:
+        return {**asdict(self), "complete": self.complete}
+
+    def lines(self) -> list[str]:
+        text = [
+            f"{self.folder}: grid {self.grid!r}, {self.total} runs: {self.done} done, {self.failed} failed, "
+            f"{self.missing} missing"
+        ]
+        if self.note:
+            text.append(self.note)
+        if self.stale:
+            text.append(
+                f"{self.stale} stored runs are not in this grid (made by other versions, or by another grid); "
+                "`slambench run --force` replaces them"
+            )
+        text.extend(
+            f"unreadable: {path} ({why}); `slambench run` sets it aside" for path, why in self.unreadable.items()
+        )
+        for group in self.versions:
+            made_by = f"slambench {group['slambench']}, {group['algorithm']} version {group['version']}"
+            text.append(f"  {made_by}: {group['runs']} runs")
+        if self.writer:
+            text.append(f"a slambench run is writing it now ({self.writer})")
+        return text
+
+
+def folder_status(folder: Path) -> FolderStatus:
+    """The status of `folder`; a SlambenchError when it is not a results folder."""
+    folder = Path(folder)
+    grid = store.read_grid(folder)
+    if grid is None:
+        raise SlambenchError("no grid.yaml: not a slambench results folder", source=folder)
+    columns = ["run_id", "status", "algorithm", "algorithm_version", "slambench_version"]
+    rows = store.read_run_columns(folder, columns).to_pylist()
+    wanted, note = _wanted_run_ids(grid, folder)
+    if wanted is None:
+        total, in_grid = _axes_product(grid, folder), rows
+    else:
+        total, in_grid = len(wanted), [row for row in rows if row["run_id"] in wanted]
+    done = sum(row["status"] == "ok" for row in in_grid)
+    failed = sum(row["status"] == "failed" for row in in_grid)
+    versions = Counter(
+        (row["slambench_version"] or "unknown", row["algorithm"], row["algorithm_version"] or "unversioned")
+        for row in rows
+    )
+    lock = store.FolderLock(folder)
+    return FolderStatus(
+        folder=str(folder),
+        grid=grid.get("name"),
+        total=total,
+        done=done,
+        failed=failed,
+        missing=max(total - done - failed, 0),
+        stale=len(rows) - len(in_grid),
+        unreadable={str(path): why for path, why in store.unreadable_run_files(folder).items()},
+        versions=[
+            {"slambench": slambench, "algorithm": algorithm, "version": version, "runs": count}
+            for (slambench, algorithm, version), count in sorted(versions.items())
+        ],
+        writer=lock.owner() if lock.is_held() else None,
+        note=note,
+    )
+
+
+def _wanted_run_ids(grid: dict[str, Any], folder: Path) -> tuple[set[str] | None, str]:
+    """The run ids of the stored grid as this slambench computes them (None, and why, when it cannot)."""
+    from slambench.config import Grid, expand, import_plugins
+
+    data = dict(grid)
+    if data.get("budget") is not None:
+        data.pop("generations", None)  # grid.yaml holds both; the model derives one from the other
+    try:
+        import_plugins()
+        return {spec.run_id for spec in expand(Grid.model_validate(data))}, ""
+    except (SlambenchError, OSError, ValueError, TypeError) as error:  # pydantic's ValidationError is a ValueError
+        reason = " ".join(str(error).split())[:200]
+        return None, f"counts against the grid's axes only: its runs cannot be listed here ({reason})"
+
+
+def _axes_product(grid: dict[str, Any], folder: Path) -> int:
+    try:
+        return len(grid["maps"]) * len(grid["problems"]) * len(grid["algorithms"]) * len(grid["seeds"])
+    except (KeyError, TypeError):
+        raise SlambenchError("grid.yaml lacks maps, problems, algorithms or seeds", source=folder) from None
