@@ -36,13 +36,14 @@ def main() -> None:
         f"slambench --help: median {statistics.median(times):.3f} s, min {min(times):.3f} s, "
         f"max {max(times):.3f} s over {args.repeat} runs"
     )
-    traced = subprocess.run([sys.executable, "-X", "importtime", *help_command[1:]], env=env, cwd=ROOT, capture_output=True)
+    trace = [sys.executable, "-X", "importtime", *help_command[1:]]
+    traced = subprocess.run(trace, env=env, cwd=ROOT, capture_output=True)
     modules = {line.rsplit("|", 1)[-1].strip(): line for line in traced.stderr.decode().splitlines() if "|" in line}
     cumulative = int(modules["slambench"].split("|")[1]) if "slambench" in modules else None
     print(f"import slambench (within --help): {cumulative / 1000:.1f} ms cumulative")
     print("--help imports: " + ", ".join(f"{name} {'yes' if name in modules else 'no'}" for name in HEAVY))
     probe = f"import sys, slambench; print(' '.join(m for m in {HEAVY!r} if m in sys.modules) or 'none')"
-    loaded = subprocess.run([sys.executable, "-c", probe], env=env, cwd=ROOT, capture_output=True, text=True, check=True)
+    loaded = subprocess.run([sys.executable, "-c", probe], env=env, cwd=ROOT, capture_output=True, text=True)
     print(f"import slambench loads: {loaded.stdout.strip()}")
 
 

@@ -32,9 +32,16 @@ PAPER_ENTRIES = _paper_entries()
 
 
 @pytest.fixture(autouse=True, scope="session")
-def _isolated_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
-    # Tests never read or write the user's cache of distance fields and maps.
-    os.environ.setdefault("SLAMBENCH_CACHE", str(tmp_path_factory.mktemp("slambench-cache")))
+def _isolated_cache(tmp_path_factory: pytest.TempPathFactory):
+    # Tests never read or write the user's cache of distance fields and maps: a user's SLAMBENCH_CACHE is
+    # replaced (not kept, as setdefault would) for the session and given back afterwards.
+    previous = os.environ.get("SLAMBENCH_CACHE")
+    os.environ["SLAMBENCH_CACHE"] = str(tmp_path_factory.mktemp("slambench-cache"))
+    yield
+    if previous is None:
+        os.environ.pop("SLAMBENCH_CACHE", None)
+    else:
+        os.environ["SLAMBENCH_CACHE"] = previous
 
 
 @pytest.fixture(scope="session")

@@ -39,7 +39,7 @@ def test_the_exchange_happens_in_about_70_percent_of_generations(small_problem):
         gaqpr.step()
         pairs.append(gaqpr.last_exchange)
     exchanged = [pair for pair in pairs if pair is not None]
-    assert all(i != j and 0 <= i < 4 and 0 <= j < 4 for i, j in exchanged)
+    assert exchanged and all(i != j and 0 <= i < 4 and 0 <= j < 4 for i, j in exchanged)
     # 5 standard deviations of a Bernoulli(0.7) mean over 2000 generations: 5 * sqrt(0.21 / 2000) = 0.051.
     assert abs(len(exchanged) / len(pairs) - 0.7) < 0.051
     # The pair is uniform over the 12 ordered pairs of distinct individuals (5 standard deviations of each count).

@@ -19,6 +19,7 @@ def results(pristine_results):
 def test_generation_curves_carry_finished_runs_to_the_common_horizon(results):
     table = curves(results, metric="best-so-far", x="generation")
     generations = results.generations
+    assert not generations.empty
     for (map_name, problem), cell in generations.groupby(["map", "problem"]):
         horizon = cell["generation"].max()
         for algorithm, rows in cell.groupby("algorithm"):
@@ -52,6 +53,7 @@ def test_evaluation_curves_are_stepwise_on_a_common_grid(results):
     table = curves(results, metric="best", x="evaluations")
     cell = table[(table["map"] == "real") & (table["problem"] == "local")]
     grid = np.unique(cell["x"])
+    assert cell["algorithm"].nunique() > 1
     # Every algorithm is on the same grid: the union of the recorded evaluation counts of the cell.
     for _, curve in cell.groupby("algorithm"):
         np.testing.assert_array_equal(curve["x"], grid)
@@ -71,9 +73,10 @@ def test_evaluation_curves_are_stepwise_on_a_common_grid(results):
 def test_seconds_curves_take_each_runs_previous_record(results):
     table = curves(results, metric="translation-error", x="seconds")
     generations = results.generations
+    assert not table.empty
     for (map_name, problem), cell in table.groupby(["map", "problem"]):
         grids = [curve["x"].to_numpy() for _, curve in cell.groupby("algorithm")]
-        assert all(np.array_equal(grids[0], grid) for grid in grids)
+        assert len(grids) > 1 and all(np.array_equal(grids[0], grid) for grid in grids)
         grid = pd.DataFrame({"elapsed_s": grids[0]})
         for algorithm, curve in cell.groupby("algorithm"):
             rows = generations[(generations["map"] == map_name) & (generations["problem"] == problem)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -36,7 +37,7 @@ BAD_GRIDS = {
     "duplicate-yaml-key": (lambda room: None, "duplicate key 'seeds'"),
     "not-a-mapping": ("- name\n- seeds\n", "a grid file is a mapping"),
     "empty-file": ("", "found an empty file"),
-    "unknown-key": ({"colour": "red"}, "grid.yaml:19: colour: unknown key; known keys: name, seeds"),
+    "unknown-key": ({"colour": "red"}, "grid.yaml:{line of colour}: colour: unknown key; known keys: name, seeds"),
     "missing-key": ({"generations": None}, "generations: required key missing"),
     "wrong-type": ({"generations": "ten"}, "generations: Input should be a valid integer"),
     "float-population": ({"population": 2.5}, "population: Input should be a valid integer"),
@@ -127,6 +128,18 @@ def write_bad_grid(room: Path, case) -> Path:
     return path
 
 
+def expected_fragment(path: Path, fragment: str) -> str:
+    """`fragment` with "{line of KEY}" replaced by the line of the top-level KEY in the file as the dumper wrote it
+    (so that the test names the key path, not the dumper's layout)."""
+    match = re.search(r"\{line of (\w+)\}", fragment)
+    if match is None:
+        return fragment
+    key = match.group(1)
+    lines = path.read_text().splitlines()
+    number = next(index for index, text in enumerate(lines, start=1) if text.startswith(f"{key}:"))
+    return fragment.replace(match.group(0), str(number))
+
+
 @pytest.mark.parametrize("case", sorted(BAD_GRIDS))
 def test_a_bad_grid_is_one_line_exit_2_and_nothing_written(case, room, doubles):
     path = write_bad_grid(room, case)
@@ -135,7 +148,7 @@ def test_a_bad_grid_is_one_line_exit_2_and_nothing_written(case, room, doubles):
     assert result.exit_code == 2, result.output
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("slambench: error: "), result.stderr
-    assert BAD_GRIDS[case][1] in lines[0]
+    assert expected_fragment(path, BAD_GRIDS[case][1]) in lines[0]
     assert "Traceback" not in result.stderr + result.stdout
     assert not (room / "results").exists()
 

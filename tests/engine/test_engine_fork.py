@@ -48,6 +48,7 @@ def test_forked_workers_never_hold_the_lock_and_it_dies_with_the_parent(make_gri
     try:
         wait_for(lambda: (out / store.GRID_FILE).is_file() and len(children(parent.pid)) >= 2)
         workers = children(parent.pid)
+        assert len(workers) >= 2
         lock = str((out / store.LOCK_FILE).resolve())
         assert lock in open_files(parent.pid)
         # A child is in /proc a moment before its at-fork handler has closed the inherited descriptor.

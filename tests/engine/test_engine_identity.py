@@ -45,7 +45,7 @@ def test_an_algorithm_version_changes_the_ids_not_the_streams(make_grid, doubles
     before = expand(load_grid(make_grid()))
     monkeypatch.setattr(RandomWalk, "version", "2")
     after = expand(load_grid(make_grid()))
-    assert [s.algorithm_version for s in after] == ["2"] * len(after)
+    assert len(after) == 8 and [s.algorithm_version for s in after] == ["2"] * len(after)
     assert all(a.run_id != b.run_id for a, b in zip(after, before, strict=True))
     assert [s.stream_key for s in after] == [s.stream_key for s in before]
 

@@ -79,7 +79,9 @@ def test_stored_columns_are_the_schema_and_load_in_one_call(make_grid, doubles, 
     assert len(runs) == 8 and len(generations) == 4 * 4  # failed runs have no generations
     assert str(runs["created_at"].dtype) == "datetime64[us, UTC]" and runs["success"].dtype == bool
     for name in ("runs", "generations"):
-        for path in (tmp_path / "out" / name).glob("*.parquet"):
+        files = list((tmp_path / "out" / name).glob("*.parquet"))
+        assert files
+        for path in files:
             assert pq.read_schema(path).names == getattr(store, f"{name[:-1].upper()}_SCHEMA").names
     stored = pd.read_parquet(tmp_path / "out" / "runs").set_index("run_id")
     assert set(stored.loc[stored.status == "failed", "algorithm"]) == {"engine-fail"}
