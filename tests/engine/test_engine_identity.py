@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import yaml
 
@@ -92,3 +93,51 @@ def test_a_two_parameter_sweep_is_the_product_in_order():
         "params": {"w": 0.7, "vmax": 0.5, "c1": 2.0},
         "seeds": [3],
     }
+
+
+def test_runs_of_another_algorithm_version_are_refused_in_one_line_and_replaced_by_force(
+    make_grid, room, doubles, monkeypatch
+):
+    from engine_doubles import RandomWalk
+    from typer.testing import CliRunner
+
+    from slambench.cli import app
+
+    def invoke(*args):
+        return CliRunner().invoke(app, [str(arg) for arg in args])
+
+    out, grid = room / "out", make_grid()
+    assert invoke("run", grid, "--out", out, "--workers", "1").exit_code == 0
+    old_ids = {path.stem for path in (out / "runs").glob("*.parquet")}
+    monkeypatch.setattr(RandomWalk, "version", "2")  # the method's behaviour changed since
+    refused = invoke("run", grid, "--out", out, "--workers", "1")
+    assert refused.exit_code == 2 and len(refused.stderr.splitlines()) == 1, refused.output
+    assert "8 stored runs were made by other versions (engine-walk version 1, now 2)" in refused.stderr
+    assert {path.stem for path in (out / "runs").glob("*.parquet")} == old_ids  # nothing changed
+    status = invoke("status", out, "--json")
+    assert status.exit_code == 1, status.output
+    state = json.loads(status.stdout)
+    assert (state["total"], state["done"], state["missing"], state["stale"], state["complete"]) == (8, 0, 8, 8, False)
+    versions = {(v["algorithm"], v["version"]): v["runs"] for v in state["versions"]}
+    assert versions == {("engine-walk", "1"): 4, ("walk-slow", "1"): 4}
+    replaced = invoke("run", grid, "--out", out, "--workers", "1", "--force")
+    assert replaced.exit_code == 0, replaced.output
+    runs = pd.read_parquet(out / "runs")
+    assert len(runs) == 8 and set(runs.algorithm_version) == {"2"} and not set(runs.run_id) & old_ids
+    final = invoke("status", out)
+    assert final.exit_code == 0 and "8 runs: 8 done, 0 failed, 0 missing" in final.stdout
+    assert "engine-walk version 2: 4 runs" in final.stdout
+
+
+def test_a_sweep_runs_as_one_algorithm_per_combination(make_grid, room, doubles):
+    from slambench.runner import run_grid
+
+    swept = {"name": "engine-walk", "label": "walk", "sweep": {"delay_s": [0.0, 0.001]}}
+    grid = load_grid(make_grid(algorithms=[swept], problems=["local"]))
+    outcome = run_grid(grid, room / "out", workers=1)
+    assert outcome.exit_code == 0
+    runs = pd.read_parquet(room / "out" / "runs")
+    assert sorted(runs.algorithm.unique()) == ["walk-delay_s0.0", "walk-delay_s0.001"]
+    assert set(runs.params) == {'{"delay_s":0.0}', '{"delay_s":0.001}'}
+    stored = yaml.safe_load((room / "out" / "grid.yaml").read_text())
+    assert [entry["label"] for entry in stored["algorithms"]] == ["walk-delay_s0.0", "walk-delay_s0.001"]
