@@ -35,6 +35,8 @@ QUIET = {"verbose": -9, "verb_log": 0, "verb_disp": 0}
 
 @register("cmaes")
 class CmaEs(Algorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
+
     class Params(AlgorithmParams):
         sigma0: float = Field(0.25, gt=0.0, le=1.0, description="initial step size, as a fraction of the box")
         popsize_factor: float = Field(2.0, ge=1.0, description="population growth at each restart (IPOP)")

@@ -35,6 +35,8 @@ Strategy = Literal[
 
 @register("de")
 class DifferentialEvolution(Algorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
+
     class Params(AlgorithmParams):
         strategy: Strategy = "best1bin"
         mutation_min: float = Field(0.5, ge=0.0, lt=2.0, description="differential weight F, low end of dithering")

@@ -75,6 +75,7 @@ def distinct_starts(
 
 @register("hybrid")
 class Hybrid(Algorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
     population_method = False
 
     class Params(AlgorithmParams):

@@ -83,6 +83,7 @@ def uniform_pose(problem: Problem, rng: np.random.Generator) -> np.ndarray:
 
 @register("icp")
 class IterativeClosestPoint(Algorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
     population_method = False
 
     class Params(AlgorithmParams):

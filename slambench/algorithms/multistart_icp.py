@@ -85,6 +85,7 @@ def iterations_for(evaluations: int, population: int, budget: int | None) -> int
 
 @register("multistart-icp")
 class MultistartIcp(Algorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
     Params = RestartParams
     population_method = False
 

@@ -11,6 +11,8 @@ from slambench.problem import Problem
 
 @register("random")
 class RandomSearch(Algorithm):
+    version = "1"  # bump when a run with the same parameters and seed could change
+
     class Params(AlgorithmParams):
         pass
 

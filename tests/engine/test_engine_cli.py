@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -36,7 +37,7 @@ BAD_GRIDS = {
     "duplicate-yaml-key": (lambda room: None, "duplicate key 'seeds'"),
     "not-a-mapping": ("- name\n- seeds\n", "a grid file is a mapping"),
     "empty-file": ("", "found an empty file"),
-    "unknown-key": ({"colour": "red"}, "grid.yaml:19: colour: unknown key; known keys: name, seeds"),
+    "unknown-key": ({"colour": "red"}, "grid.yaml:{line of colour}: colour: unknown key; known keys: name, seeds"),
     "missing-key": ({"generations": None}, "generations: required key missing"),
     "wrong-type": ({"generations": "ten"}, "generations: Input should be a valid integer"),
     "float-population": ({"population": 2.5}, "population: Input should be a valid integer"),
@@ -66,7 +67,44 @@ BAD_GRIDS = {
     "negative-generations": ({"generations": -5}, "generations: Input should be greater than 0"),
     "zero-population": ({"population": 0}, "population: Input should be greater than 0"),
     "unknown-problem": ({"problems": ["regional"]}, "problems.0: Input should be 'local' or 'global'"),
-    "unknown-objective": ({"objective": "fast"}, "objective: Input should be 'field' or 'exact'"),
+    "unknown-objective": ({"objective": "fast"}, "objective: unknown objective 'fast'; known: field, exact"),
+    "defaults-written-out": (
+        {"algorithms": ["engine-walk", {"name": "engine-walk", "label": "w", "params": {"delay_s": 0.0}}]},
+        "algorithms.1: the same algorithm and parameters as algorithms.0",
+    ),
+    "sweep-too-large": (
+        {"algorithms": [{"name": "engine-walk", "sweep": {"delay_s": [i * 1e-4 for i in range(1001)]}}]},
+        "algorithms.0.sweep: the sweep has 1001 combinations (1001); at most 1000",
+    ),
+    "sweep-same-params": (
+        {"algorithms": [{"name": "engine-walk", "sweep": {"delay_s": [0, 0.0]}}]},
+        "algorithms.0.sweep: the same algorithm and parameters as algorithms.0.sweep",
+    ),
+    "sweep-label-collision": (
+        {"algorithms": ["engine-walk", {"name": "engine-walk", "label": "engine", "sweep": {"walk": [1]}}]},
+        "algorithms.1.sweep: bad parameter for 'engine-walk': walk",
+    ),
+    "sweep-label-taken": (
+        {
+            "algorithms": [
+                {"name": "engine-walk", "label": "w-delay_s0.5"},
+                {"name": "engine-walk", "label": "w", "sweep": {"delay_s": [0.5]}},
+            ]
+        },
+        "algorithms.1.sweep: label 'w-delay_s0.5' is already used by algorithms.0",
+    ),
+    "sweep-and-params": (
+        {"algorithms": [{"name": "engine-walk", "params": {"delay_s": 0.1}, "sweep": {"delay_s": [0.2]}}]},
+        "algorithms.0.sweep: delay_s is both in params and in sweep",
+    ),
+    "sweep-empty-list": (
+        {"algorithms": [{"name": "engine-walk", "sweep": {"delay_s": []}}]},
+        "algorithms.0.sweep.delay_s: List should have at least 1 item",
+    ),
+    "sweep-bad-value": (
+        {"algorithms": [{"name": "engine-walk", "sweep": {"delay_s": [0.1, -1]}}]},
+        "algorithms.0.sweep: bad parameter for 'engine-walk': delay_s",
+    ),
     "bad-success": ({"success": {"translation_m": -1}}, "success.translation_m: Input should be greater than 0"),
     "bad-name": ({"name": "a/b"}, "name: String should match pattern"),
 }
@@ -90,6 +128,18 @@ def write_bad_grid(room: Path, case) -> Path:
     return path
 
 
+def expected_fragment(path: Path, fragment: str) -> str:
+    """`fragment` with "{line of KEY}" replaced by the line of the top-level KEY in the file as the dumper wrote it
+    (so that the test names the key path, not the dumper's layout)."""
+    match = re.search(r"\{line of (\w+)\}", fragment)
+    if match is None:
+        return fragment
+    key = match.group(1)
+    lines = path.read_text().splitlines()
+    number = next(index for index, text in enumerate(lines, start=1) if text.startswith(f"{key}:"))
+    return fragment.replace(match.group(0), str(number))
+
+
 @pytest.mark.parametrize("case", sorted(BAD_GRIDS))
 def test_a_bad_grid_is_one_line_exit_2_and_nothing_written(case, room, doubles):
     path = write_bad_grid(room, case)
@@ -98,7 +148,7 @@ def test_a_bad_grid_is_one_line_exit_2_and_nothing_written(case, room, doubles):
     assert result.exit_code == 2, result.output
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("slambench: error: "), result.stderr
-    assert BAD_GRIDS[case][1] in lines[0]
+    assert expected_fragment(path, BAD_GRIDS[case][1]) in lines[0]
     assert "Traceback" not in result.stderr + result.stdout
     assert not (room / "results").exists()
 
@@ -144,7 +194,7 @@ def test_a_failing_algorithm_gives_failed_rows_the_rest_complete_exit_1(make_gri
         runs.groupby("algorithm")["status"].agg(set) == pd.Series({"engine-fail": {"failed"}, "engine-walk": {"ok"}})
     ).all()
     status = invoke("status", out)
-    assert status.exit_code == 0
+    assert status.exit_code == 1  # not complete: some runs failed
     assert "8 runs: 4 done, 4 failed, 0 missing" in status.stdout
 
 
@@ -154,7 +204,7 @@ def test_status_counts_missing_runs(make_grid, room, doubles):
     for path in sorted((out / "runs").glob("*.parquet"))[:3]:
         path.unlink()
     result = invoke("status", out)
-    assert result.exit_code == 0 and "8 runs: 5 done, 0 failed, 3 missing" in result.stdout
+    assert result.exit_code == 1 and "8 runs: 5 done, 0 failed, 3 missing" in result.stdout
     assert invoke("status", room / "nowhere").exit_code == 2
 
 
@@ -181,7 +231,8 @@ def test_report_and_plot_act_on_every_results_folder(make_grid, room, doubles, m
     assert (room / "results" / "room" / "summary.md").is_file()
     plot = invoke("plot", "results/room", "--format", "svg")
     assert plot.exit_code == 0, plot.output
-    assert all(Path(line.strip()).suffix == ".svg" for line in plot.stdout.splitlines()[1:])
+    figures = plot.stdout.splitlines()[1:]
+    assert figures and all(Path(line.strip()).suffix == ".svg" for line in figures)
     assert invoke("plot", "--x", "minutes").exit_code == 2
 
 
@@ -250,11 +301,20 @@ def test_out_naming_a_file_is_one_line_exit_2(make_grid, room, doubles):
     assert (room / "taken").read_text() == "not a folder"
 
 
-def test_a_corrupt_run_file_is_one_line_exit_2_for_run_and_status(make_grid, room, doubles):
+@pytest.mark.parametrize("content", [b"", b"garbage"], ids=["zero-bytes", "not-parquet"])
+def test_a_corrupt_run_file_is_set_aside_by_run_and_reported_by_status(make_grid, room, doubles, content):
     out = room / "out"
     assert invoke("run", make_grid(), "--out", out, "--workers", "1").exit_code == 0
-    (out / "runs" / "zz.parquet").write_bytes(b"garbage")
-    for args in (["run", make_grid(), "--out", out], ["status", out]):
-        result = invoke(*args)
-        assert result.exit_code == 2, result.output
-        assert result.stderr.count("\n") == 1 and "zz.parquet: unreadable Parquet file" in result.stderr
+    victim = sorted((out / "runs").glob("*.parquet"))[0]
+    victim.write_bytes(content)
+    status = invoke("status", out)
+    assert status.exit_code == 1, status.output
+    assert f"unreadable: {victim} (" in status.stdout and "8 runs: 7 done, 0 failed, 1 missing" in status.stdout
+    result = invoke("run", make_grid(), "--out", out, "--workers", "1")
+    assert result.exit_code == 0, result.output
+    notes = [line for line in result.stdout.splitlines() if line.startswith("set aside ")]
+    assert len(notes) == 1 and str(victim) in notes[0] and f".corrupt-{victim.name}" in notes[0]
+    assert "1 runs done, 7 skipped" in result.stdout  # only the set-aside run is redone
+    assert (out / "runs" / f".corrupt-{victim.name}").read_bytes() == content  # kept for a look
+    assert pd.read_parquet(out / "runs").run_id.nunique() == 8
+    assert invoke("status", out).exit_code == 0
