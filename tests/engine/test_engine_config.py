@@ -97,3 +97,38 @@ def test_the_shipped_grids_load(config, runs, problems):
         assert grid.problems == problems and [m["name"] for m in grid.maps] == ["artificial", "real"]
         assert [a.name for a in grid.algorithms] == ["icp", "sga", "pso", "qiga", "gaqpr"]
         assert (len(grid.seeds), grid.generations, grid.population) == (10, 130, 30)
+
+
+def test_a_budget_sets_the_generations_and_its_grid_file_loads_again(make_grid, doubles, room):
+    grid = load_grid(make_grid(generations=None, budget=95, population=10, seeds=1))
+    assert grid.generations == 10  # ceil(95 / 10)
+    assert all(spec.budget == 95 and spec.generations == 10 for spec in expand(grid))
+    stored = room / "stored.yaml"
+    stored.write_text(grid.to_yaml())
+    again = load_grid(stored)
+    assert (again.budget, again.generations) == (95, 10)
+    assert [s.run_id for s in expand(again)] == [s.run_id for s in expand(grid)]
+
+
+def test_a_budget_changes_the_run_ids_and_streams_and_generations_alone_keep_them(make_grid, doubles):
+    by_generations = expand(load_grid(make_grid(generations=10, population=10, seeds=1)))
+    by_budget = expand(load_grid(make_grid(generations=None, budget=100, population=10, seeds=1)))
+    assert {s.run_id for s in by_generations}.isdisjoint(s.run_id for s in by_budget)
+    assert {s.stream_key for s in by_generations}.isdisjoint(s.stream_key for s in by_budget)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key"),
+    [({"generations": None}, "generations"), ({"generations": 5, "budget": 50}, "budget")],
+)
+def test_generations_or_budget_exactly_one(make_grid, doubles, overrides, key):
+    with pytest.raises(InputError, match=key) as caught:
+        load_grid(make_grid(**overrides))
+    assert caught.value.key == key
+
+
+def test_an_algorithms_own_seeds_replace_the_grids(make_grid, doubles):
+    algorithms = ["engine-walk", {"name": "engine-walk", "label": "once", "params": {"delay_s": 0.001}, "seeds": [3]}]
+    specs = expand(load_grid(make_grid(seeds=4, algorithms=algorithms)))
+    seeds = {label: sorted({s.seed for s in specs if s.label == label}) for label in ("engine-walk", "once")}
+    assert seeds == {"engine-walk": [0, 1, 2, 3], "once": [3]}
