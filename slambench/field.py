@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields
+from pathlib import Path
 
 import numpy as np
 from filelock import FileLock
@@ -157,12 +158,37 @@ def field_for(map_points: np.ndarray, reach: float) -> tuple[DistanceField, bool
 
     Built once per (map, reach rounded up to a metre, build parameters) and cached by content hash; a file
     that cannot be read or does not match is rebuilt. A lock makes concurrent processes build it once.
+    Within a process the field is also kept by that key while its file is unchanged, so the many
+    instances of a suite that share one map (the artificial scene's) share one field in memory.
     """
     map_points = np.ascontiguousarray(map_points, dtype=float)
     reach = float(math.ceil(max(reach, 0.0)))
     parameters = (FIELD_VERSION, TILE, BLOCK, COARSE_TOLERANCE, SPACING_FACTOR, FINE_CELL_LIMITS, REACH_MARGIN, reach)
     key = cache.content_hash("distance-field", repr(parameters), map_points)
     path = cache.cache_dir() / f"field-{key}.npz"
+    kept = _IN_MEMORY.get(str(path))
+    if kept is not None and kept[0] == _stamp(path):
+        return kept[1], True
+    field, loaded = _load_or_build(path, map_points, reach)
+    if len(_IN_MEMORY) >= IN_MEMORY_FIELDS:
+        _IN_MEMORY.pop(next(iter(_IN_MEMORY)))
+    _IN_MEMORY[str(path)] = (_stamp(path), field)
+    return field, loaded
+
+
+IN_MEMORY_FIELDS = 256
+_IN_MEMORY: dict[str, tuple[tuple[int, int] | None, DistanceField]] = {}
+
+
+def _stamp(path: Path) -> tuple[int, int] | None:
+    try:
+        status = path.stat()
+    except OSError:
+        return None
+    return status.st_mtime_ns, status.st_size
+
+
+def _load_or_build(path: Path, map_points: np.ndarray, reach: float) -> tuple[DistanceField, bool]:
     with FileLock(str(path) + ".lock"):
         arrays = cache.load_arrays(path)
         field = None if arrays is None else DistanceField.from_arrays(arrays, map_points)

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from slambench.degeneracy import degeneracy
 from slambench.errors import InputError
 from slambench.maps import MapData, load_map
 from slambench.objective import OBJECTIVES, ExactObjective, Objective, make_objective
@@ -24,7 +25,8 @@ class Problem:
     """What an algorithm sees: bounds, the objective over a population, and (for reporting) the truth.
 
     `error(poses)` is the configured objective and counts evaluations (one per pose);
-    `exact_error(poses)` is the KD-tree reference and counts nothing; `truth_error` is its value at `truth`.
+    `exact_error(poses)` is the KD-tree reference and counts nothing; `truth_error` is its value at `truth`;
+    `degeneracy` is the scan's constraint strength in its weakest direction at the truth (slambench.degeneracy).
     """
 
     name: str
@@ -38,6 +40,7 @@ class Problem:
     objective: Objective = field(repr=False)
     exact: ExactObjective = field(repr=False)
     truth_error: float  # exact E at the ground truth, computed once: every run reports it
+    degeneracy: float = float("nan")  # of the map and scan, computed once with the backends
     evaluations: int = 0
 
     def error(self, poses: np.ndarray) -> np.ndarray:
@@ -68,6 +71,7 @@ class Backends:
     objective: Objective
     exact: ExactObjective
     truth_error: float  # exact E at the ground truth
+    degeneracy: float  # slambench.degeneracy of the scan at the truth
 
     @staticmethod
     def of(data: MapData, objective: str) -> Backends:
@@ -76,7 +80,9 @@ class Backends:
         exact = ExactObjective(data.map_points, data.scan_points)
         backend = exact if objective == "exact" else make_objective(objective, data.map_points, data.scan_points)
         truth_error = float(exact(np.asarray(data.truth, dtype=float)[None, :])[0])
-        return Backends(backend, exact, truth_error)
+        return Backends(
+            backend, exact, truth_error, degeneracy(data.map_points, data.scan_points, data.truth, exact.tree)
+        )
 
 
 def problem_from_map(data: MapData, kind: str, objective: str = "field", backends: Backends | None = None) -> Problem:
@@ -97,6 +103,7 @@ def problem_from_map(data: MapData, kind: str, objective: str = "field", backend
         objective=backends.objective,
         exact=backends.exact,
         truth_error=backends.truth_error,
+        degeneracy=backends.degeneracy,
     )
 
 
@@ -124,23 +131,24 @@ def load_problem(
     """The Problem of a map entry (as in a grid file) and a kind, "local" or "global".
 
     Built once per process for each (entry, kind, objective), its objectives once per (entry, objective);
-    every call returns it with a fresh evaluation counter.
+    every call returns it with a fresh evaluation counter. The caches hold whole suites: a grid of two
+    maps x 100 instances x two problems stays in memory (the fields themselves are shared by map content).
     """
     key = json.dumps(map_entry, sort_keys=True, default=str)
     return _cached_problem(key, kind, objective, str(Path(base_dir).resolve())).fresh()
 
 
-@lru_cache(maxsize=32)
+@lru_cache(maxsize=1024)
 def _cached_problem(entry_json: str, kind: str, objective: str, base_dir: str) -> Problem:
     data = _cached_map(entry_json, base_dir)
     return problem_from_map(data, kind, objective, _cached_backends(entry_json, objective, base_dir))
 
 
-@lru_cache(maxsize=16)
+@lru_cache(maxsize=512)
 def _cached_backends(entry_json: str, objective: str, base_dir: str) -> Backends:
     return Backends.of(_cached_map(entry_json, base_dir), objective)
 
 
-@lru_cache(maxsize=16)
+@lru_cache(maxsize=512)
 def _cached_map(entry_json: str, base_dir: str) -> MapData:
     return load_map(json.loads(entry_json), base_dir)

@@ -131,6 +131,7 @@ def run_one(spec: RunSpec) -> RunResult:
             "best_error": last.best_so_far_error,
             "exact_best_error": float(problem.exact_error(pose)[0]),
             "truth_error": problem.truth_error,
+            "degeneracy": problem.degeneracy,
             "x": last.best_x,
             "y": last.best_y,
             "alpha": last.best_alpha,

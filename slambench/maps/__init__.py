@@ -3,7 +3,10 @@
 A map entry is what a grid file's `maps:` list and `slambench.load_problem` accept:
 - a built-in name: "artificial", "real";
 - a mapping {name: NAME, ...options}: options of a built-in source (e.g. {name: real, scan: 1200}),
-  or files ({name: LABEL, map: PATH, scan: PATH}) read by `maps.files`;
+  or files ({name: LABEL, map: PATH, scan: PATH}) read by `maps.files` (a ROS map_server YAML as the map
+  is read by `maps.ros`), or a CARMEN log ({name: LABEL, log: PATH, scan: INDEX}) read by `maps.killian`;
+- `queries: N` (a built-in map or a log) or `scans: [PATH, ...]` (a file map) make an entry a suite of
+  instances (`maps.suites`), each loaded as an entry of its own;
 - common options for every source: `box` (the global search box, {x: [lo, hi], y: [lo, hi],
   alpha: [lo, hi]}), `local_box` (the local box, same form) and `start` ([x, y, alpha], the centre
   of the local box when it should not be the ground truth).
@@ -84,10 +87,19 @@ def load_map(entry: str | Mapping[str, Any], base_dir: str | Path = ".") -> MapD
     entry = normalise_entry(entry)
     name = str(entry["name"])
     options = {k: v for k, v in entry.items() if k not in COMMON_OPTIONS}
+    if "queries" in options or "scans" in options:
+        raise InputError(
+            "an entry with 'queries:' or 'scans:' is a suite: load one of its instances (slambench.maps.suites)",
+            key=f"maps.{name}",
+        )
     if "map" in options:
         from slambench.maps import files
 
         data = files.load_file_map(name, options, Path(base_dir))
+    elif "log" in options:
+        from slambench.maps import killian
+
+        data = killian.log_map(name, options, Path(base_dir))
     elif name in _SOURCES:
         source, _ = _SOURCES[name]
         data = source(options, Path(base_dir))

@@ -11,13 +11,26 @@ The laser pose in a CARMEN line may differ from the robot pose (a sensor mounted
 offset between them is applied on top of the vertex pose. A file without vertices (a plain CARMEN
 log) uses the robot poses of its laser lines.
 
+Plain CARMEN logs (Intel, ACES, FR079, MIT CSAIL, ...) hold `FLASER n r_1..r_n x y theta odom_x
+odom_y odom_theta timestamp host logger_timestamp` lines: a 180 degree front laser whose first beam
+points at -90 degrees (n readings pi / n apart for even n, pi / (n - 1) for odd n, so that 181 or 361
+readings span 180 degrees inclusive), with no maximum range (the query range clips them), taken at
+the pose x y theta. A map entry `{name: NAME, log: FILE, poses: G2O}` reads such a log; `poses:` (a
+g2o file whose VERTEX_SE2 lines, in file order, are the poses of the log's laser lines, in order)
+replaces the log's own poses.
+
 The map is the neighbourhood of one held-out scan: the points of the scans taken from inside the area
-that scan can see, except the scan itself and its neighbours in time, thinned to 5 cm. The query is
-that scan, clipped to 30 m like the paper's rangefinder, at its corrected pose.
+that scan can see, except the scan itself and its neighbours in time (`holdout: index`, the default:
+scans query - exclude .. query + exclude), thinned to 5 cm. `holdout: pass` also leaves out the query's
+whole pass: the longest run of consecutive scans, the query among them, whose poses all lie inside the
+area grown by PASS_MARGIN, so the robot's own traversal of the region never maps the query's
+surroundings, however slowly it drove. The query is that scan, clipped to 30 m like the paper's
+rangefinder, at its corrected pose.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import io
 import json
@@ -36,7 +49,7 @@ from slambench.maps.laser import thin_to_grid
 from slambench.maps.options import check_counts, check_numbers, with_defaults
 
 # Bump when parsing or the regional map changes: cached maps of other versions are ignored.
-GENERATOR_VERSION = "killian-1"
+GENERATOR_VERSION = "killian-2"
 EMBEDDED = "rtbdata:data/killian.g2o.zip"
 # Scan 1480 stands where a side corridor crosses a main one: it sees both corridors both ways, door
 # recesses and the crossing's corners (walls in every direction, 24 x 11 m of extent), the robot passed
@@ -50,6 +63,17 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "exclude": 10,
     "query_range": 30.0,
     "frame": "region",
+    "holdout": "index",
+}
+HOLDOUTS = ("index", "pass")
+PASS_MARGIN = 5.0  # metres around the area within which the robot is still on the query's pass
+# A `log:` entry: a CARMEN log (FLASER or ROBOTLASER1 lines, with or without g2o vertices), the same
+# regional map around its scan `scan`; `scan` is required unless the entry is a suite (`queries:`).
+LOG_OPTIONS: dict[str, Any] = {
+    "log": None,
+    "poses": None,
+    **{key: value for key, value in DEFAULT_OPTIONS.items() if key != "file"},
+    "scan": None,
 }
 # `frame: region` expresses the regional map in a frame whose origin is the region's centre rounded to
 # the metre, as a robot's own map of one building would be (the paper's real map has its scan pose 3 m
@@ -110,8 +134,11 @@ class PoseGraph:
     scans: Scans
 
 
+LASER_TAGS = ("ROBOTLASER1", "FLASER")
+
+
 def read_g2o(source: str | Path, text: str | None = None) -> PoseGraph:
-    """Parse a g2o file with CARMEN ROBOTLASER1 lines; `text` gives the content when it is not a plain file."""
+    """Parse a g2o file or CARMEN log with laser lines; `text` gives the content when it is not a plain file."""
     if text is None:
         text = read_text(Path(source))
     vertex_rows: list[list[str]] = []
@@ -134,17 +161,17 @@ def read_g2o(source: str | Path, text: str | None = None) -> PoseGraph:
             _expect_fields(tokens, 12, source, number)
             edge_rows.append(tokens[1:6])
             edge_lines.append(number)
-        elif tag == "ROBOTLASER1":
+        elif tag in LASER_TAGS:
             if vertex_rows and laser_vertex and laser_vertex[-1] == len(vertex_rows) - 1:
-                raise InputError("a second ROBOTLASER1 line for the same vertex", source=source, line=number)
+                raise InputError(f"a second {tag} line for the same vertex", source=source, line=number)
             laser_rows.append(tokens)
             laser_lines.append(number)
             laser_vertex.append(len(vertex_rows) - 1)
         # Other record types (VERTEX_XY, FIX, PARAMS_..., CARMEN odometry, ...) carry nothing we use.
     if laser_rows and vertex_rows and laser_vertex[0] < 0:
-        raise InputError("a ROBOTLASER1 line before any VERTEX_SE2", source=source, line=laser_lines[0])
+        raise InputError("a laser line before any VERTEX_SE2", source=source, line=laser_lines[0])
     if not laser_rows:
-        raise InputError("no ROBOTLASER1 scans in the file", source=source)
+        raise InputError("no laser scans (ROBOTLASER1 or FLASER lines) in the file", source=source)
     vertices = _numbers(vertex_rows, vertex_lines, source, 4)
     edges = _numbers(edge_rows, edge_lines, source, 5)
     ids = vertices[:, 0].astype(np.int64)
@@ -167,51 +194,85 @@ def read_g2o(source: str | Path, text: str | None = None) -> PoseGraph:
 
 
 def read_embedded() -> PoseGraph:
-    return read_g2o(EMBEDDED, _embedded_text())
+    return parsed_graph(SourceBytes(EMBEDDED, _embedded_bytes()))
 
 
 @register_source("real", "MIT Killian Court (rtb-data killian.g2o): 20 x 20 m region, a held-out real scan")
 def real(options: dict[str, Any], base_dir: Path) -> MapData:
-    resolved, raw = _resolve_options(options, base_dir)
-    key = content_hash(GENERATOR_VERSION, content_hash(raw), json.dumps(resolved, sort_keys=True))
-    path = cache_dir() / f"map-real-{key}.npz"
-    arrays = load_arrays(path)
+    resolved, raw = resolve_options(options, base_dir)
+    return _regional_map_data("real", resolved, raw)
+
+
+def log_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
+    """The map entry {name: NAME, log: FILE, [poses: G2O], scan: INDEX, ...}: a CARMEN log's regional map."""
+    resolved, raw = resolve_log_options(name, options, base_dir)
+    if resolved["scan"] is None:
+        raise InputError(
+            "a log entry needs 'scan:' (the query scan's index) or 'queries:' (a suite)", key=f"maps.{name}"
+        )
+    return _regional_map_data(name, resolved, raw)
+
+
+def _regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) -> MapData:
+    arrays = load_arrays(map_cache_path(resolved, raw))
     if arrays is None:
-        graph = read_g2o(resolved["file"], _decode(raw, resolved["file"]))
-        arrays = regional_map(graph, resolved["scan"], resolved["region"], resolved["exclude"], resolved["query_range"])
-        save_arrays_atomically(path, **arrays)
+        arrays = regional_map(
+            parsed_graph(raw),
+            resolved["scan"],
+            resolved["region"],
+            resolved["exclude"],
+            resolved["query_range"],
+            resolved["holdout"],
+            key=f"maps.{name}",
+        )
+        save_arrays_atomically(map_cache_path(resolved, raw), **arrays)
     if resolved["frame"] == "region":
         arrays = _in_region_frame(arrays)
+    held_out = "its pass" if resolved["holdout"] == "pass" else f"+-{resolved['exclude']} scans"
     return MapData(
-        name="real",
+        name=name,
         map_points=arrays["map_points"],
         scan_points=arrays["scan_points"],
         truth=arrays["truth"],
         global_box=(arrays["box_lower"], arrays["box_upper"]),
         description=(
-            f"{Path(resolved['file']).name.replace('rtbdata:data/', '')}, scan {resolved['scan']} held out, "
+            f"{Path(raw.label).name.replace('rtbdata:data/', '')}, scan {resolved['scan']} held out ({held_out}), "
             f"{resolved['region']:g} m region, {len(arrays['sources'])} other scans"
         ),
         options=resolved,
     )
 
 
+def map_cache_path(resolved: dict[str, Any], raw: SourceBytes) -> Path:
+    """Where the regional map of these options is cached: keyed by the file's content and the options."""
+    options = {key: value for key, value in resolved.items() if key not in ("file", "log", "poses")}
+    key = content_hash(GENERATOR_VERSION, raw.digest, json.dumps(options, sort_keys=True))
+    return cache_dir() / f"map-real-{key}.npz"
+
+
 def regional_map(
-    graph: PoseGraph, query: int, region: float, exclude: int, query_range: float
+    graph: PoseGraph,
+    query: int,
+    region: float,
+    exclude: int,
+    query_range: float,
+    holdout: str = "index",
+    key: str = "maps.real",
 ) -> dict[str, np.ndarray]:
     """The map around scan `query` and the query itself, as arrays (see the module docstring).
 
     Map points come from every scan taken inside the area the query covers (the `region` square around
-    its pose, grown to the extent of its points), other than scans query - exclude .. query + exclude;
-    they are kept inside that area, so each query point has its wall in the map.
+    its pose, grown to the extent of its points), other than scans query - exclude .. query + exclude
+    (and, with holdout "pass", other than the query's pass); they are kept inside that area, so each
+    query point has its wall in the map.
     """
     scans = graph.scans
     if query >= len(scans):
-        raise InputError(f"'scan' must be below {len(scans)}, the number of scans in the file", key="maps.real.scan")
+        raise InputError(f"'scan' must be below {len(scans)}, the number of scans in the file", key=f"{key}.scan")
     truth = scans.pose[query].copy()
     scan_points = scans.robot_points(query, query_range)
     if len(scan_points) == 0:
-        raise InputError(f"scan {query} has no returns within {query_range:g} m", key="maps.real.scan")
+        raise InputError(f"scan {query} has no returns within {query_range:g} m", key=f"{key}.scan")
     half = region / 2.0
     box_lower = np.array([truth[0] - half, truth[1] - half, -np.pi])
     box_upper = np.array([truth[0] + half, truth[1] + half, np.pi])
@@ -220,11 +281,15 @@ def regional_map(
     high = np.maximum(box_upper[:2], query_world.max(axis=0)) + 1.0
     order = np.arange(len(scans))
     inside = np.all((scans.pose[:, :2] >= low) & (scans.pose[:, :2] <= high), axis=1)
-    sources = order[inside & (np.abs(order - query) > exclude)]
+    held_out = np.abs(order - query) <= exclude
+    if holdout == "pass":
+        first, last = query_pass(scans.pose, query, low - PASS_MARGIN, high + PASS_MARGIN)
+        held_out |= (order >= first) & (order <= last)
+    sources = order[inside & ~held_out]
     points = scans.world_points(sources, query_range)
     points = points[np.all((points >= low) & (points <= high), axis=1)]
     if len(points) == 0:
-        raise InputError(f"no other scan sees the surroundings of scan {query}", key="maps.real.scan")
+        raise InputError(f"no other scan sees the surroundings of scan {query}", key=f"{key}.scan")
     return {
         "map_points": thin_to_grid(points, MAP_CELL),
         "scan_points": scan_points,
@@ -233,6 +298,16 @@ def regional_map(
         "box_upper": box_upper,
         "sources": sources,
     }
+
+
+def query_pass(poses: np.ndarray, query: int, low: np.ndarray, high: np.ndarray) -> tuple[int, int]:
+    """First and last index of the run of consecutive poses around `query` that all lie in [low, high]."""
+    inside = np.all((poses[:, :2] >= low) & (poses[:, :2] <= high), axis=1)
+    outside_before = np.flatnonzero(~inside[:query])
+    outside_after = np.flatnonzero(~inside[query + 1 :])
+    first = int(outside_before[-1]) + 1 if len(outside_before) else 0
+    last = query + int(outside_after[0]) if len(outside_after) else len(poses) - 1
+    return first, last
 
 
 def _in_region_frame(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -251,6 +326,77 @@ def _in_region_frame(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 # --- parsing ---------------------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class SourceBytes:
+    """A log's bytes (and those of its poses file), with their digest: the cache key of what is built from them."""
+
+    label: str  # the log's path (or the embedded name), for messages
+    raw: bytes
+    poses_label: str | None = None
+    poses_raw: bytes | None = None
+
+    @property
+    def digest(self) -> str:
+        return _digest(self.raw) + _digest(self.poses_raw or b"")
+
+
+# Per process, by the identity of the bytes (which _file_bytes and _embedded_bytes keep alive): the digest
+# of a 10 MB log and its parsed graph are computed once however many instances of a suite load it.
+_DIGESTS: dict[int, tuple[bytes, str]] = {}
+_GRAPHS: dict[str, PoseGraph] = {}
+_KEPT = 8
+
+
+def _digest(raw: bytes) -> str:
+    known = _DIGESTS.get(id(raw))
+    if known is None or known[0] is not raw:
+        if len(_DIGESTS) >= _KEPT:
+            _DIGESTS.pop(next(iter(_DIGESTS)))
+        known = _DIGESTS[id(raw)] = (raw, content_hash(raw))
+    return known[1]
+
+
+def parsed_graph(source: SourceBytes) -> PoseGraph:
+    """The pose graph of a log, parsed once per process (a suite builds many regional maps from one log)."""
+    digest = source.digest
+    if digest not in _GRAPHS:
+        graph = read_g2o(source.label, _decode(source.raw, source.label))
+        if source.poses_raw is not None:
+            text = _decode(source.poses_raw, source.poses_label)
+            graph = _with_poses(graph, read_g2o_vertices(source.poses_label, text))
+        if len(_GRAPHS) >= _KEPT:
+            _GRAPHS.pop(next(iter(_GRAPHS)))
+        _GRAPHS[digest] = graph
+    return _GRAPHS[digest]
+
+
+def read_g2o_vertices(source: str | Path, text: str) -> np.ndarray:
+    """The VERTEX_SE2 poses (v, 3) of a g2o file, in file order."""
+    rows, lines = [], []
+    for number, line in enumerate(text.splitlines(), start=1):
+        tokens = line.split()
+        if tokens and tokens[0] == "VERTEX_SE2":
+            _expect_fields(tokens, 5, source, number)
+            rows.append(tokens[2:5])
+            lines.append(number)
+    if not rows:
+        raise InputError("no VERTEX_SE2 poses in the file", source=source, key="poses")
+    return _numbers(rows, lines, source, 3)
+
+
+def _with_poses(graph: PoseGraph, poses: np.ndarray) -> PoseGraph:
+    from dataclasses import replace
+
+    scans = graph.scans
+    if len(poses) != len(scans):
+        raise InputError(
+            f"the poses file has {len(poses)} VERTEX_SE2 poses but the log has {len(scans)} laser lines",
+            key="poses",
+        )
+    return replace(graph, scans=replace(scans, pose=poses.copy()))
+
+
+@functools.cache
 def _embedded_bytes() -> bytes:
     package, _, name = EMBEDDED.partition(":")
     return importlib.resources.files(package).joinpath(name).read_bytes()
@@ -320,6 +466,9 @@ def _scans(
 ) -> Scans:
     fields = []
     for tokens, number in zip(rows, lines, strict=True):
+        if tokens[0] == "FLASER":
+            fields.append(_flaser_values(tokens, source, number))
+            continue
         if len(tokens) < 10:
             raise InputError("ROBOTLASER1 line is too short", source=source, line=number)
         values = _line_numbers(tokens[1:-2], source, number)  # less the tag, the host name and logger time
@@ -357,6 +506,30 @@ def _scans(
     )
 
 
+def _flaser_values(tokens: list[str], source: str | Path, number: int) -> np.ndarray:
+    """A FLASER line in the layout of a ROBOTLASER1 line's values (see the module docstring for the beams)."""
+    if len(tokens) < 2 or not _is_float(tokens[1]):
+        raise InputError("FLASER line without its reading count", source=source, line=number)
+    count = float(tokens[1])
+    if count != int(count) or count <= 0:
+        raise InputError(
+            f"the reading count must be a positive whole number, not {tokens[1]!r}", source=source, line=number
+        )
+    count = int(count)
+    if len(tokens) != count + 11:
+        raise InputError(
+            f"the reading count says {count} readings, which does not match the {len(tokens)} fields of the line",
+            source=source,
+            line=number,
+        )
+    values = _line_numbers(tokens[1:-2], source, number)  # count, readings, pose, odometry, timestamp
+    ranges, pose = values[1 : 1 + count], values[1 + count : 4 + count]
+    resolution = np.pi / count if count % 2 == 0 else np.pi / max(count - 1, 1)
+    header = [0.0, -np.pi / 2, np.pi, resolution, np.inf, 0.0, 0.0, float(count)]
+    tail = [*pose, *pose, 0.0, 0.0, 0.0, 0.0, 0.0, values[-1]]  # the laser pose is the robot pose
+    return np.concatenate([header, ranges, [0.0], tail])
+
+
 def _relative(base: np.ndarray, other: np.ndarray) -> np.ndarray:
     """The pose of `other` in the frame of `base` (both (n, 3))."""
     delta = other[:, :2] - base[:, :2]
@@ -373,25 +546,69 @@ def _relative(base: np.ndarray, other: np.ndarray) -> np.ndarray:
 # --- options ---------------------------------------------------------------------------------------
 
 
-def _resolve_options(options: dict[str, Any], base_dir: Path) -> tuple[dict[str, Any], bytes]:
-    """The options with defaults filled in and checked, and the raw bytes of the file (for the cache key)."""
+def resolve_options(options: dict[str, Any], base_dir: Path) -> tuple[dict[str, Any], SourceBytes]:
+    """The `real` options with defaults filled in and checked, and the bytes of the file (for the cache key)."""
     resolved = with_defaults("real", options, DEFAULT_OPTIONS)
     if resolved["file"] == EMBEDDED:
-        raw = _embedded_bytes()
+        raw = SourceBytes(EMBEDDED, _embedded_bytes())
     else:
-        if not isinstance(resolved["file"], str | Path):
-            raise InputError("'file' must be a path to a g2o file", key="maps.real.file")
-        path = Path(resolved["file"]).expanduser()
-        path = path if path.is_absolute() else base_dir / path
-        try:
-            raw = path.read_bytes()
-        except OSError:
-            raise InputError("file not found", source=path, key="maps.real.file") from None
+        path = _path(resolved["file"], base_dir, "maps.real.file")
+        raw = SourceBytes(str(path), _read_bytes(path, "maps.real.file"))
         resolved["file"] = str(path)
+    _check_regional_options("real", resolved)
+    return resolved, raw
+
+
+def resolve_log_options(name: str, options: dict[str, Any], base_dir: Path) -> tuple[dict[str, Any], SourceBytes]:
+    """The options of a `log:` entry with defaults filled in and checked, and the bytes of its files."""
+    resolved = with_defaults(name, options, LOG_OPTIONS)
+    log = _path(resolved["log"], base_dir, f"maps.{name}.log")
+    resolved["log"] = str(log)
+    poses_label, poses_raw = None, None
+    if resolved["poses"] is not None:
+        poses = _path(resolved["poses"], base_dir, f"maps.{name}.poses")
+        resolved["poses"] = poses_label = str(poses)
+        poses_raw = _read_bytes(poses, f"maps.{name}.poses")
+    if resolved["scan"] is not None:
+        check_counts(name, resolved, ["scan"])
+    _check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
+    return resolved, SourceBytes(str(log), _read_bytes(log, f"maps.{name}.log"), poses_label, poses_raw)
+
+
+def _check_regional_options(source: str, resolved: dict[str, Any]) -> None:
     if resolved["frame"] not in FRAMES:
         raise InputError(
-            f"'frame' must be one of {', '.join(FRAMES)}, not {resolved['frame']!r}", key="maps.real.frame"
+            f"'frame' must be one of {', '.join(FRAMES)}, not {resolved['frame']!r}", key=f"maps.{source}.frame"
         )
-    check_counts("real", resolved, ["scan", "exclude"])
-    check_numbers("real", resolved, {"region": (2.0, 200.0), "query_range": (1.0, 100.0)})
-    return resolved, raw
+    if resolved["holdout"] not in HOLDOUTS:
+        raise InputError(
+            f"'holdout' must be one of {', '.join(HOLDOUTS)}, not {resolved['holdout']!r}",
+            key=f"maps.{source}.holdout",
+        )
+    check_counts(source, resolved, ["scan", "exclude"])
+    check_numbers(source, resolved, {"region": (2.0, 200.0), "query_range": (1.0, 100.0)})
+
+
+def _path(value: Any, base_dir: Path, key: str) -> Path:
+    if not isinstance(value, str | Path):
+        raise InputError("must be a path to a file", key=key)
+    path = Path(value).expanduser()
+    return path if path.is_absolute() else base_dir / path
+
+
+def _read_bytes(path: Path, key: str) -> bytes:
+    try:
+        return _file_bytes(str(path), *_stamp(path))
+    except OSError:
+        raise InputError("file not found", source=path, key=key) from None
+
+
+def _stamp(path: Path) -> tuple[int, int]:
+    status = path.stat()
+    return status.st_mtime_ns, status.st_size
+
+
+@functools.lru_cache(maxsize=8)
+def _file_bytes(path: str, mtime_ns: int, size: int) -> bytes:
+    # Read once per process while the file is unchanged: a suite loads many instances of one log.
+    return Path(path).read_bytes()

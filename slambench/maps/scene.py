@@ -5,7 +5,8 @@ buildings of varied outline (rectangles, L shapes, chamfered corners, courtyards
 set back behind sidewalks, with poles and trees on the sidewalks and cars parked at the curbs. All of
 it is drawn from one seed. The map is made the way the robot made the paper's: a route drives every
 street end to end, scanning about every metre; the scans are merged in the world frame and thinned to
-5 cm. The query scan is taken at the paper's pose Q*, which is never a route pose.
+5 cm. The query scan is taken at the paper's pose Q*, which is never a route pose, or at the pose given
+by the `query: [x, y, alpha]` option (the instances of a suite, see `maps.suites`); the map is the same.
 """
 
 from __future__ import annotations
@@ -18,16 +19,17 @@ from typing import Any
 import numpy as np
 
 from slambench.cache import cache_dir, content_hash, load_arrays, save_arrays_atomically
+from slambench.errors import InputError
 from slambench.maps import MapData, register_source
 from slambench.maps.laser import Laser, polygon_segments, thin_to_grid
 from slambench.maps.options import check_counts, check_numbers, with_defaults
 
 # Bump when the scene, the route or the map building changes: cached maps of other versions are ignored.
-GENERATOR_VERSION = "scene-2"
+GENERATOR_VERSION = "scene-3"
 
 QUERY_POSE = np.array([18.06, -0.84, 2.21])  # the paper's Q*
 BOUNDS = (-17.0, 53.0, -32.0, 28.0)  # x_min, x_max, y_min, y_max: 70 x 60 m around Q*
-DEFAULT_OPTIONS = {"seed": 0, "noise": 0.01, "spacing": 1.0, "cell": 0.05}
+DEFAULT_OPTIONS = {"seed": 0, "noise": 0.01, "spacing": 1.0, "cell": 0.05, "query": None}
 QUERY_CLEARANCE = 2.5  # no obstacle this close to Q*, so the query pose stays in open street
 ROUTE_CLEARANCE = 0.6  # no obstacle this close to a route pose
 ROUTE_QUERY_GAP = 0.5  # no route pose this close to Q*: the query scan is never part of the map
@@ -93,39 +95,71 @@ def point_in_polygon(point: np.ndarray, polygon: np.ndarray) -> bool:
 @register_source("artificial", "synthetic urban scene, 70 x 60 m, 270 degree 0.25 degree 30 m laser, pose Q*")
 def artificial(options: dict[str, Any], base_dir: Path) -> MapData:
     resolved = _resolve_options(options)
-    key = content_hash(GENERATOR_VERSION, json.dumps(resolved, sort_keys=True))
-    path = cache_dir() / f"map-artificial-{key}.npz"
-    arrays = load_arrays(path)
-    if arrays is None:
-        arrays = _build_arrays(resolved)
-        save_arrays_atomically(path, **arrays)
+    arrays = scene_arrays(resolved)
+    if resolved["query"] is None:
+        truth, scan_points = QUERY_POSE.copy(), arrays["scan_points"]
+    else:
+        truth = np.array(resolved["query"], dtype=float)
+        scan_points = Laser(noise_sigma=resolved["noise"]).scan(truth, arrays["segments"], _rngs(resolved)[1])
+        if len(scan_points) == 0:
+            raise InputError("the query pose sees nothing within the laser's range", key="maps.artificial.query")
     return MapData(
         name="artificial",
         map_points=arrays["map_points"],
-        scan_points=arrays["scan_points"],
-        truth=QUERY_POSE.copy(),
+        scan_points=scan_points,
+        truth=truth,
         description=builtin_description(resolved),
         options=resolved,
     )
 
 
+def scene_arrays(options: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The map, the route, the scene's segments and the scan at Q* for these options, built once and cached."""
+    scene_options = {key: value for key, value in options.items() if key != "query"}
+    key = content_hash(GENERATOR_VERSION, json.dumps(scene_options, sort_keys=True))
+    path = cache_dir() / f"map-artificial-{key}.npz"
+    arrays = load_arrays(path)
+    if arrays is None:
+        arrays = _build_arrays(scene_options)
+        save_arrays_atomically(path, **arrays)
+    return arrays
+
+
 def builtin_description(options: dict[str, Any]) -> str:
+    if options.get("query") is not None:
+        x, y, alpha = options["query"]
+        return f"synthetic urban scene (seed {options['seed']}), query scan at ({x:.2f}, {y:.2f}, {alpha:.2f})"
     return f"synthetic urban scene (seed {options['seed']}), query scan at Q* = (18.06, -0.84, 2.21)"
+
+
+def _rngs(options: dict[str, Any]) -> tuple[np.random.Generator, np.random.Generator]:
+    """The route's and the query's noise generators."""
+    route_rng, query_rng = (np.random.default_rng(s) for s in np.random.SeedSequence([options["seed"], 2]).spawn(2))
+    return route_rng, query_rng
 
 
 def _build_arrays(options: dict[str, Any]) -> dict[str, np.ndarray]:
     scene = generate_scene(options["seed"], options["spacing"])
     laser = Laser(noise_sigma=options["noise"])
-    route_rng, query_rng = (np.random.default_rng(s) for s in np.random.SeedSequence([options["seed"], 2]).spawn(2))
+    route_rng, query_rng = _rngs(options)
     map_points = build_map(scene, laser, route_rng, options["cell"], scene.route)
     scan_points = laser.scan(QUERY_POSE, scene.segments, query_rng)
-    return {"map_points": map_points, "scan_points": scan_points, "route": scene.route}
+    return {"map_points": map_points, "scan_points": scan_points, "route": scene.route, "segments": scene.segments}
 
 
 def _resolve_options(options: dict[str, Any]) -> dict[str, Any]:
     resolved = with_defaults("artificial", options, DEFAULT_OPTIONS)
     check_counts("artificial", resolved, ["seed"])
     check_numbers("artificial", resolved, {"noise": (0.0, 1.0), "spacing": (0.1, 10.0), "cell": (0.001, 1.0)})
+    if resolved["query"] is not None:
+        query = resolved["query"]
+        if (
+            not isinstance(query, list | tuple)
+            or len(query) != 3
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) for v in query)
+        ):
+            raise InputError("'query' must be three finite numbers [x, y, alpha]", key="maps.artificial.query")
+        resolved["query"] = [float(v) for v in query]
     return resolved
 
 
