@@ -49,7 +49,7 @@ from pydantic import (
 from slambench.errors import InputError, SlambenchError, read_text
 
 PLUGINS_VARIABLE = "SLAMBENCH_PLUGINS"
-FILE_KEYS = ("map", "scan")  # the options of a file map entry that are paths
+FILE_KEYS = ("map", "scan", "log", "poses")  # the options of a file map or log entry that are paths
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"  # a grid name is a folder name under results/
 
 
@@ -384,6 +384,7 @@ def _check_algorithms(grid: Grid, path: Path, root: yaml.Node | None) -> None:
 
 def _resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path) -> list[dict[str, Any]]:
     """The map entries with absolute file paths, each loaded once to prove it usable."""
+    from slambench.maps.suites import instances
     from slambench.problem import load_problem
 
     resolved: list[dict[str, Any]] = []
@@ -404,13 +405,16 @@ def _resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Pat
         names[name] = index
         entry = _absolute_paths(entry, base_dir)
         try:
-            # The exact objective only builds a KD-tree: this proves the map and scan usable, cheaply, and
-            # leaves the parsed map in load_problem's per-process cache for the runs.
-            load_problem(entry, grid.problems[0], objective="exact", base_dir=base_dir)
+            # The exact objective only builds a KD-tree: this proves each instance's map and scan usable,
+            # cheaply, and leaves the parsed maps in load_problem's per-process cache for the runs. A suite
+            # is built here (or read from the disk cache) once.
+            for instance in instances(entry, base_dir):
+                load_problem(instance.entry, grid.problems[0], objective="exact", base_dir=base_dir)
         except SlambenchError as error:
             if error.source is not None:
                 raise
             key = f"maps.{index}" if error.key in (None, "maps") else error.key
+            key = _entry_key(key, name, index)
             raise _grid_error(error.message, path, root, where, key, kind=type(error)) from None
         except (ValueError, TypeError, OSError) as error:
             message = f"cannot load map {name!r}: {type(error).__name__}: {error}"
@@ -419,13 +423,29 @@ def _resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Pat
     return resolved
 
 
+def _entry_key(key: str, name: str, index: int) -> str:
+    """A source's key (maps.real.queries, maps.NAME.log) as the grid's (maps.0.queries)."""
+    from slambench.maps import builtin_maps
+
+    for prefix in {name, *builtin_maps()}:
+        if key == f"maps.{prefix}" or key.startswith(f"maps.{prefix}."):
+            return f"maps.{index}" + key[len(f"maps.{prefix}") :]
+    return key
+
+
 def _absolute_paths(entry: dict[str, Any], base_dir: Path) -> dict[str, Any]:
-    if "map" not in entry:
+    if "map" not in entry and "log" not in entry:
         return dict(entry)
     entry = dict(entry)
+
+    def absolute(value: str) -> str:
+        return str((base_dir / Path(value).expanduser()).resolve())
+
     for key in FILE_KEYS:
         if isinstance(entry.get(key), str):
-            entry[key] = str((base_dir / Path(entry[key]).expanduser()).resolve())
+            entry[key] = absolute(entry[key])
+    if isinstance(entry.get("scans"), list):
+        entry["scans"] = [absolute(scan) if isinstance(scan, str) else scan for scan in entry["scans"]]
     return entry
 
 
@@ -493,7 +513,7 @@ def expand(grid: Grid) -> list[RunSpec]:
 def map_identity(entry: Mapping[str, Any]) -> dict[str, Any]:
     """The map entry with each file path replaced by the sha256 of the file's bytes."""
     identity = dict(entry)
-    if "map" in entry:
+    if "map" in entry or "log" in entry:
         for key in FILE_KEYS:
             if isinstance(entry.get(key), str):
                 identity[key] = "sha256:" + hashlib.sha256(Path(entry[key]).read_bytes()).hexdigest()
