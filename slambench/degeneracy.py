@@ -2,10 +2,12 @@
 
 At the ground truth each scan point p_i (world frame) lies near a wall; the wall's normal n_i is the
 direction of least spread of the map points within NEIGHBOURHOOD_M of p_i (principal components of up
-to NEIGHBOURS of them; a point with fewer than 3 map points there, or whose neighbourhood is not
-line-like, constrains nothing). Moving the pose by (dx, dy, dalpha) moves the point by
+to NEIGHBOURS of them), weighted by how line-like they are, w_i = 1 - (least / largest variance):
+1 on a thin wall, 0 in an isotropic blob (clutter, a pole); a point with fewer than 3 map points there
+constrains nothing. Real maps merged from many passes have walls a few cells thick, so a hard
+line / not-a-line cut would drop most of them. Moving the pose by (dx, dy, dalpha) moves the point by
 (dx, dy) + dalpha J (p_i - t) (J the quarter turn, t the position), so its point-to-line residual changes by
-g_i = (n_i, n_i . J (p_i - t)). The information matrix is H = (1 / k) sum_i g_i g_i^T over all k scan
+g_i = (n_i, n_i . J (p_i - t)). The information matrix is H = (1 / k) sum_i w_i g_i g_i^T over all k scan
 points, with rotation measured as arc length at the scan's mean range rho (the third column of g_i is
 divided by rho), so that a metre and a radian at rho metres weigh the same.
 
@@ -23,8 +25,7 @@ from scipy.spatial import cKDTree
 from slambench.geometry import transform_points
 
 NEIGHBOURHOOD_M = 0.3
-NEIGHBOURS = 10
-LINE_LIKE = 0.3  # a neighbourhood whose minor / major spread ratio is above this has no wall direction
+NEIGHBOURS = 64
 
 
 def information_matrix(
@@ -45,8 +46,8 @@ def information_matrix(
     centred = (neighbours - mean[:, None, :]) * weight
     covariance = np.einsum("kni,knj->kij", centred, centred) / np.maximum(counts, 1)[:, None, None]
     spreads, axes = np.linalg.eigh(covariance)  # ascending: axes[..., 0] is the normal
-    line_like = (counts >= 3) & (spreads[:, 0] <= LINE_LIKE**2 * np.maximum(spreads[:, 1], 1e-12))
-    normals = axes[:, :, 0] * line_like[:, None]
+    line_like = np.where(counts >= 3, 1.0 - spreads[:, 0] / np.maximum(spreads[:, 1], 1e-12), 0.0)
+    normals = axes[:, :, 0] * np.sqrt(np.clip(line_like, 0.0, 1.0))[:, None]  # g_i g_i^T carries w_i
     lever = world - truth[:2]
     rho = max(float(np.mean(np.hypot(*np.asarray(scan_points, dtype=float).T))), 1e-9)
     turn = (normals[:, 0] * -lever[:, 1] + normals[:, 1] * lever[:, 0]) / rho
