@@ -1,7 +1,7 @@
 """Maps and scans from files: the paper's comma-separated text formats, CSV and .npy point arrays.
 
 - map, text/CSV: one `x, y` point per line (metres, world frame); a first line that is not numeric
-  is taken as a CSV header. `.npy`: an (m, 2) array.
+  is taken as a CSV header. `.npy`: an (m, 2) array. `.yaml` / `.yml`: a ROS map_server map (maps.ros).
 - scan, the paper's text format: line 1 the ground-truth pose `x, y, alpha`, line 2 the point count N,
   then N lines `x, y` (robot frame). A scan given as `.npy` or `.csv` (points only) needs the entry's
   `truth: [x, y, alpha]`.
@@ -17,6 +17,7 @@ import numpy as np
 
 from slambench.errors import InputError, read_text
 from slambench.maps import MapData
+from slambench.maps.ros import is_ros_map, read_ros_map
 
 FILE_OPTIONS = {"map", "scan", "truth"}
 
@@ -33,7 +34,7 @@ def load_file_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData
         raise InputError("a file map needs 'scan:' (the query scan file) beside 'map:'", key=f"maps.{name}")
     map_path = _resolve(options["map"], base_dir, name, "map")
     scan_path = _resolve(options["scan"], base_dir, name, "scan")
-    map_points = read_points(map_path)
+    map_points = read_ros_map(map_path) if is_ros_map(map_path) else read_points(map_path)
     if "truth" in options:
         truth = np.asarray(options["truth"], dtype=float)
         if truth.shape != (3,) or not np.all(np.isfinite(truth)):
