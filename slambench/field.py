@@ -538,11 +538,13 @@ def squared_distances(field: DistanceField, points: np.ndarray) -> np.ndarray:
 class FieldObjective(Objective):
     """E through a DistanceField built (or loaded from the cache) for this map and the scan's reach."""
 
-    def __init__(self, map_points: np.ndarray, scan_points: np.ndarray) -> None:
+    def __init__(self, map_points: np.ndarray, scan_points: np.ndarray, reach: float | None = None) -> None:
+        """`reach`: build the field for scans reaching that far (at least this scan's reach), so that scans of
+        one sensor on one map (a suite's instances) share one field; by default this scan's own reach."""
         super().__init__(map_points, scan_points)
         started = time.perf_counter()
-        reach = float(np.hypot(self.scan_points[:, 0], self.scan_points[:, 1]).max(initial=0.0))
-        self.field, self.loaded_from_cache = field_for(self.map_points, reach)
+        own_reach = float(np.hypot(self.scan_points[:, 0], self.scan_points[:, 1]).max(initial=0.0))
+        self.field, self.loaded_from_cache = field_for(self.map_points, max(own_reach, reach or 0.0))
         self.setup_seconds = time.perf_counter() - started
         # The kernel works in grid units (cells, origin at the grid's corner).
         to_grid = 1.0 / self.field.cell

@@ -44,12 +44,14 @@ class ExactObjective(Objective):
         return self.tree.query(world_points, workers=1)
 
 
-def make_objective(kind: str, map_points: np.ndarray, scan_points: np.ndarray) -> Objective:
-    """The backend named `kind` ("field" or "exact") for this map and scan."""
+def make_objective(
+    kind: str, map_points: np.ndarray, scan_points: np.ndarray, field_reach: float | None = None
+) -> Objective:
+    """The backend named `kind` ("field" or "exact") for this map and scan (field_reach: see FieldObjective)."""
     if kind == "exact":
         return ExactObjective(map_points, scan_points)
     if kind == "field":
         from slambench.field import FieldObjective
 
-        return FieldObjective(map_points, scan_points)
+        return FieldObjective(map_points, scan_points, field_reach)
     raise ValueError(f"unknown objective {kind!r}; known: {', '.join(OBJECTIVES)}")

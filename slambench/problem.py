@@ -78,7 +78,11 @@ class Backends:
         if objective not in OBJECTIVES:
             raise InputError(f"unknown objective {objective!r}; known: {', '.join(OBJECTIVES)}", key="objective")
         exact = ExactObjective(data.map_points, data.scan_points)
-        backend = exact if objective == "exact" else make_objective(objective, data.map_points, data.scan_points)
+        backend = (
+            exact
+            if objective == "exact"
+            else make_objective(objective, data.map_points, data.scan_points, data.field_reach)
+        )
         truth_error = float(exact(np.asarray(data.truth, dtype=float)[None, :])[0])
         return Backends(
             backend, exact, truth_error, degeneracy(data.map_points, data.scan_points, data.truth, exact.tree)

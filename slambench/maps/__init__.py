@@ -32,6 +32,8 @@ class MapData:
 
     map_points: (m, 2) world frame; scan_points: (k, 2) robot frame; truth: (3,) the scan's pose.
     global_box / local_box: (lower, upper) pairs of shape (3,) when the source or entry fixes them.
+    field_reach: the reach the distance field is built for when the source knows its sensor's (the
+    instances of a suite on one map then share one field); None: the scan's own reach.
     """
 
     name: str
@@ -43,6 +45,7 @@ class MapData:
     start: np.ndarray | None = None
     description: str = ""
     options: dict[str, Any] = field(default_factory=dict)
+    field_reach: float | None = None
 
 
 # A source builds MapData from its options (the entry less the common keys) and the folder that

@@ -96,13 +96,16 @@ def point_in_polygon(point: np.ndarray, polygon: np.ndarray) -> bool:
 def artificial(options: dict[str, Any], base_dir: Path) -> MapData:
     resolved = _resolve_options(options)
     arrays = scene_arrays(resolved)
+    laser = Laser(noise_sigma=resolved["noise"])
+    field_reach = None  # Q*: the field of its own reach, as always
     if resolved["query"] is None:
         truth, scan_points = QUERY_POSE.copy(), arrays["scan_points"]
     else:
         truth = np.array(resolved["query"], dtype=float)
-        scan_points = Laser(noise_sigma=resolved["noise"]).scan(truth, arrays["segments"], _rngs(resolved)[1])
+        scan_points = laser.scan(truth, arrays["segments"], _rngs(resolved)[1])
         if len(scan_points) == 0:
             raise InputError("the query pose sees nothing within the laser's range", key="maps.artificial.query")
+        field_reach = laser.max_range + 1.0  # beyond any noisy return: every query shares one field
     return MapData(
         name="artificial",
         map_points=arrays["map_points"],
@@ -110,6 +113,7 @@ def artificial(options: dict[str, Any], base_dir: Path) -> MapData:
         truth=truth,
         description=builtin_description(resolved),
         options=resolved,
+        field_reach=field_reach,
     )
 
 
