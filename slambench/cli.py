@@ -258,26 +258,63 @@ def report(
 @maps_app.callback(invoke_without_command=True)
 @user_errors
 def maps(context: typer.Context) -> None:
-    """List the built-in maps."""
+    """List the built-in maps and the suites they give."""
     if context.invoked_subcommand is not None:
         return
     from slambench.maps import builtin_maps
+    from slambench.maps.suites import capacity
 
     for name, description in builtin_maps().items():
         typer.echo(f"{name:12s} {description}")
+        largest = capacity({"name": name})
+        size = "any N (seeded free-space poses)" if largest is None else f"N up to {largest} (usable query scans)"
+        typer.echo(f"{'':12s} suite {{name: {name}, queries: N, query_seed: S}}: {size}")
 
 
 @maps_app.command("show")
 @user_errors
 def maps_show(
-    name: Annotated[str, typer.Argument(help="A built-in map name.", show_default=False)],
+    name: Annotated[
+        str,
+        typer.Argument(
+            help="A built-in map name, or a map entry as in a grid file, e.g. '{name: real, queries: 12}'.",
+            show_default=False,
+        ),
+    ],
+    queries: Annotated[int | None, typer.Option("--queries", help="Draw the suite of N instances.")] = None,
+    query_seed: Annotated[int | None, typer.Option("--query-seed", help="The suite's seed [default: 0].")] = None,
     out: Annotated[Path | None, typer.Option("--out", help="Image file [default: results/maps/NAME.png].")] = None,
 ) -> None:
-    """Draw a map, its scan at the ground-truth pose and the pose itself to an image."""
-    from slambench.maps.show import draw_map
+    """Draw a map, its scan at the ground-truth pose and the pose itself to an image; a suite as a contact sheet."""
+    from slambench.maps.show import draw_map, draw_suite
+    from slambench.maps.suites import is_suite
 
-    path = draw_map(name, out if out is not None else MAPS_FOLDER / f"{name}.png")
+    entry = _map_entry(name)
+    if queries is not None:
+        entry["queries"] = queries
+    if query_seed is not None:
+        entry["query_seed"] = query_seed
+    if is_suite(entry):
+        stem = f"{entry['name']}-suite-{entry.get('queries', len(entry.get('scans', [])))}-{entry.get('query_seed', 0)}"
+        path = draw_suite(entry, out if out is not None else MAPS_FOLDER / f"{stem}.png")
+    else:
+        path = draw_map(entry, out if out is not None else MAPS_FOLDER / f"{entry['name']}.png")
     typer.echo(str(path))
+
+
+def _map_entry(text: str) -> dict:
+    """A built-in name, or a YAML mapping (a grid file's map entry)."""
+    import yaml
+
+    from slambench.maps import normalise_entry
+
+    if not text.lstrip().startswith("{"):
+        return {"name": text}
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        raise SlambenchError(f"not a YAML mapping: {text!r}", key="NAME") from None
+    return normalise_entry(value)
 
 
 def entry_point() -> None:  # `python -m slambench.cli`

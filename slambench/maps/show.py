@@ -1,4 +1,5 @@
-"""A picture of a map entry: map points, the query scan at its ground-truth pose, the pose and the search boxes."""
+"""Pictures of map entries: one map (points, the query scan at its ground-truth pose, the pose and the search
+boxes), or a suite's contact sheet (each instance's scan on its map, titled with its id and degeneracy)."""
 
 from __future__ import annotations
 
@@ -57,5 +58,47 @@ def draw_map(entry: str | Mapping[str, Any], out_path: Path, base_dir: str | Pat
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(out_path, bbox_inches="tight")
+    plt.close(figure)
+    return out_path
+
+
+def draw_suite(entry: Mapping[str, Any], out_path: Path, base_dir: str | Path = ".") -> Path:
+    """Write a contact sheet of the suite `entry` to `out_path`: one panel per instance, around its scan."""
+    from slambench.degeneracy import degeneracy
+    from slambench.maps.suites import instances
+
+    suite = instances(entry, base_dir)
+    columns = min(4, len(suite))
+    rows = -(-len(suite) // columns)
+    figure, grid = plt.subplots(rows, columns, figsize=(3.4 * columns, 3.4 * rows), dpi=90, squeeze=False)
+    for axes in grid.flat[len(suite) :]:
+        axes.set_visible(False)
+    for axes, instance in zip(grid.flat, suite, strict=False):
+        data = load_map(instance.entry, base_dir)
+        world_scan = transform_points(data.truth, data.scan_points)[0]
+        # The panel frames the scan (and the pose) with 2 m around: the part of the map the instance is about.
+        low = np.minimum(world_scan.min(axis=0), data.truth[:2]) - 2.0
+        high = np.maximum(world_scan.max(axis=0), data.truth[:2]) + 2.0
+        near = np.all((data.map_points >= low) & (data.map_points <= high), axis=1)
+        axes.scatter(*data.map_points[near].T, s=0.6, c="0.3", linewidths=0)
+        axes.scatter(*world_scan.T, s=2.5, c="tab:red", linewidths=0)
+        x, y, alpha = data.truth
+        arrow = 0.06 * float(max(high - low))
+        axes.arrow(x, y, arrow * np.cos(alpha), arrow * np.sin(alpha), width=arrow / 6, color="tab:orange", zorder=5)
+        axes.set_xlim(low[0], high[0])
+        axes.set_ylim(low[1], high[1])
+        axes.set_aspect("equal")
+        axes.tick_params(labelsize=6)
+        value = degeneracy(data.map_points, data.scan_points, data.truth)
+        axes.set_title(f"{instance.id}   degeneracy {value:.3f}", fontsize=9)
+    name = str(entry["name"])
+    seed = entry.get("query_seed", 0)
+    figure.suptitle(
+        f"{name}: {len(suite)} instances (query_seed {seed}); grey map, red scan at the truth, orange pose", fontsize=10
+    )
+    figure.tight_layout(rect=(0, 0, 1, 0.97))
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out_path)
     plt.close(figure)
     return out_path

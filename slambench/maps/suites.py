@@ -14,12 +14,13 @@ a rule, never by hand, and without looking at how hard an instance is:
      MIN_COVERAGE of the query's points at the truth (the other passes saw what the query sees, and the
      log's corrected poses agree there). Corridors, clutter and all other shapes stay in. The first N
      such candidates are the suite, listed by scan index; ids `scan-<index>`.
-- `{name: artificial, queries: N, query_seed: S}`: poses (x, y uniform in the scene's bounds, alpha
-  uniform, rounded to 1 mm and 1e-4 rad) drawn in batches of DRAW_BATCH from the same kind of
-  generator; a pose is kept when it is on a street (carriageway or sidewalk), outside every building
-  and obstacle, at least ROBOT_CLEARANCE_M from every outline (a robot stands there) and has no route
-  pose within ROUTE_GAP_M (the query scan is no part of the map). The first N kept, in draw order, are
-  the suite: `{name: artificial, query: [x, y, alpha]}`, ids `q00`, `q01`, ...
+- `{name: artificial, queries: N, query_seed: S}`: poses (x, y uniform in the scene's bounds less
+  EDGE_MARGIN_M, beyond which there is nothing to see; alpha uniform; rounded to 1 mm and 1e-4 rad)
+  drawn in batches of DRAW_BATCH from the same kind of generator; a pose is kept when it is on a
+  street (carriageway or sidewalk), outside every building and obstacle, at least ROBOT_CLEARANCE_M
+  from every outline (a robot stands there) and has no route pose within ROUTE_GAP_M (the query scan
+  is no part of the map). The first N kept, in draw order, are the suite:
+  `{name: artificial, query: [x, y, alpha]}`, ids `q00`, `q01`, ...
 - A file map with `scans: [file, ...]`: one instance per scan file, on the same map; id the file's stem.
 
 Both rules take the first N of one seeded sequence, so a larger N extends a smaller one. A suite is
@@ -44,7 +45,7 @@ from slambench.cache import cache_dir, content_hash
 from slambench.errors import InputError
 from slambench.geometry import transform_points
 
-SUITE_VERSION = "suites-1"
+SUITE_VERSION = "suites-2"  # bump when a rule changes: cached suites of other versions are ignored
 SUITE_KEYS = ("queries", "query_seed")
 SUITE_STREAM = 8  # the spawn key that separates query draws from every other use of the seed
 
@@ -59,6 +60,7 @@ MIN_COVERAGE = 0.7
 DRAW_BATCH = 256
 ROBOT_CLEARANCE_M = 0.6
 ROUTE_GAP_M = 0.5
+EDGE_MARGIN_M = 5.0
 MAX_DRAWS = 2000  # batches before a suite that cannot be filled is refused
 
 
@@ -196,6 +198,31 @@ def _read_suite(path: Path) -> list[tuple[str, dict[str, Any]]] | None:
         return None
 
 
+def capacity(entry: Mapping[str, Any], base_dir: str | Path = ".") -> int | None:
+    """The largest `queries` the rule can give for this entry (its options), or None when unbounded (artificial).
+
+    The usable candidates of a log are counted once and cached on disk beside its suites.
+    """
+    from slambench.maps import killian
+
+    base = {k: v for k, v in dict(entry).items() if k not in SUITE_KEYS}
+    if "log" not in base and base.get("name") != "real":
+        return None
+    base["holdout"] = "pass"
+    source_digest, (resolved, raw) = _source(base, Path(base_dir))
+    path = cache_dir() / f"capacity-{content_hash(SUITE_VERSION, source_digest, json.dumps(base, sort_keys=True))}.json"
+    try:
+        return int(json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError):
+        pass
+    graph = killian.parsed_graph(raw)
+    candidates = query_candidates(graph.scans, resolved["query_range"])
+    count = sum(usable_regional_map(graph, {**resolved, "scan": int(i)}) is not None for i in candidates)
+    with atomic_path(path) as temporary:
+        Path(temporary).write_text(str(count))
+    return count
+
+
 def _seeded(seed: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, SUITE_STREAM]))
 
@@ -277,8 +304,8 @@ def free_space_poses(options: dict[str, Any], count: int, seed: int) -> np.ndarr
     for _ in range(MAX_DRAWS):
         draws = np.column_stack(
             [
-                np.round(rng.uniform(x_min, x_max, DRAW_BATCH), 3),
-                np.round(rng.uniform(y_min, y_max, DRAW_BATCH), 3),
+                np.round(rng.uniform(x_min + EDGE_MARGIN_M, x_max - EDGE_MARGIN_M, DRAW_BATCH), 3),
+                np.round(rng.uniform(y_min + EDGE_MARGIN_M, y_max - EDGE_MARGIN_M, DRAW_BATCH), 3),
                 np.round(rng.uniform(-np.pi, np.pi, DRAW_BATCH), 4),
             ]
         )
