@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/objective.py
 	$(BIN)/python bench/algorithms.py
 	$(BIN)/python bench/grid.py
+	$(BIN)/python bench/suites.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check slambench tests bench
