@@ -90,6 +90,19 @@ def test_killian_instances_are_scan_ids_with_their_whole_pass_held_out():
     assert longer_than_neighbours > 0  # the pass rule holds out more than the +-10 time neighbours
 
 
+def test_the_real_options_apply_to_every_instance():
+    suite = instances({**REAL, "region": 16.0, "query_range": 25.0, "frame": "log"})
+    for instance in suite:
+        assert {k: instance.entry[k] for k in ("region", "query_range", "frame")} == {
+            "region": 16.0,
+            "query_range": 25.0,
+            "frame": "log",
+        }
+        data = load_map(instance.entry)
+        assert np.hypot(*data.scan_points.T).max() <= 25.0
+        np.testing.assert_array_equal(data.truth, killian.read_embedded().scans.pose[instance.entry["scan"]])
+
+
 def test_killian_candidates_are_spread_along_the_trajectory():
     graph = killian.read_embedded()
     candidates = query_candidates(graph.scans, 30.0)
