@@ -61,7 +61,16 @@ def check_objective(kind: str) -> str:
     return kind
 
 
-def make_objective(kind: str, map_points: np.ndarray, scan_points: np.ndarray) -> Objective:
-    """The backend registered as `kind` for this map and scan."""
+def make_objective(
+    kind: str, map_points: np.ndarray, scan_points: np.ndarray, field_reach: float | None = None
+) -> Objective:
+    """The backend registered as `kind` for this map and scan.
+
+    `field_reach` is for backends precomputed over a region (the field: see FieldObjective); the others
+    have nothing to precompute and ignore it.
+    """
     module, name = OBJECTIVES[check_objective(kind)].split(":")
-    return getattr(importlib.import_module(module), name)(map_points, scan_points)
+    backend = getattr(importlib.import_module(module), name)
+    if field_reach is not None and getattr(backend, "precomputed_over_reach", False):
+        return backend(map_points, scan_points, field_reach)
+    return backend(map_points, scan_points)
