@@ -115,25 +115,48 @@ def main(
 def run(
     config: Annotated[Path, typer.Argument(help="The grid file (YAML).", show_default=False)],
     out: Annotated[Path | None, typer.Option("--out", help="Results folder [default: results/<name>].")] = None,
-    workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes; 1 runs in this process.")] = 2,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", min=1, help="Local worker processes; 1 runs in this process. [default: 2]"),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            help="Run on a Dask cluster: its scheduler's address (tcp://host:8786), or local:N for a local cluster"
+            " of N processes (needs slambench[dask]).",
+        ),
+    ] = None,
     force: Annotated[
         bool,
         typer.Option("--force", help="Rerun stored runs too; replace the runs of another grid held in the folder."),
     ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress display: only the summary (and errors).")] = False,
 ) -> None:
     """Run a grid: every map x problem x algorithm x seed not yet stored in the results folder.
 
     Exit code 0 when every run is ok, 1 when some failed (the others are stored), 2 for a bad command
-    or grid file (nothing written). Runs already stored are skipped, failed ones are retried. Algorithms
-    from your own modules: SLAMBENCH_PLUGINS=my.module (comma-separated) imports them everywhere.
+    or grid file (nothing written). Runs already stored are skipped, failed ones are retried. Progress
+    goes to stderr, the summary to stdout. Algorithms from your own modules: SLAMBENCH_PLUGINS=my.module
+    (comma-separated) imports them everywhere, Dask workers included.
     """
     from slambench.config import load_grid
-    from slambench.runner import run_grid, terminal_progress
+    from slambench.progress import terminal_progress
+    from slambench.runner import run_grid
 
+    if workers is not None and scheduler is not None:
+        raise SlambenchError("give --workers (local processes) or --scheduler (a Dask cluster), not both")
     grid = load_grid(config)
     folder = out if out is not None else RESULTS_ROOT / grid.name
     try:
-        outcome = run_grid(grid, folder, workers=workers, force=force, progress=terminal_progress())
+        outcome = run_grid(
+            grid,
+            folder,
+            workers=workers or 2,
+            scheduler=scheduler,
+            force=force,
+            progress=terminal_progress(quiet),
+        )
     except KeyboardInterrupt:
         typer.echo("slambench: interrupted; the runs finished so far are stored, rerun to resume", err=True)
         raise typer.Exit(130) from None

@@ -77,10 +77,11 @@ def test_clean_workers_import_the_plugins_and_give_the_same_tables(make_grid, do
 
     from slambench import runner
     from slambench.config import load_grid
+    from slambench.executors import pool
 
     grid = load_grid(make_grid(problems=["local"], algorithms=["engine-walk", "engine-fail"]))
     runner.run_grid(grid, tmp_path / "one", workers=1)
-    monkeypatch.setattr(runner, "pool_context", lambda: multiprocessing.get_context(method))
+    monkeypatch.setattr(pool, "pool_context", lambda: multiprocessing.get_context(method))
     outcome = runner.run_grid(grid, tmp_path / "two", workers=2)
     assert (outcome.ok, len(outcome.failed), outcome.lost) == (2, 2, [])  # engine-* exist only through the plugin
     for name, keys in (("runs", ["run_id"]), ("generations", ["run_id", "generation"])):
@@ -92,7 +93,7 @@ def test_clean_workers_import_the_plugins_and_give_the_same_tables(make_grid, do
 
 @pytest.mark.parametrize(("count", "workers"), [(1, 2), (7, 2), (200, 2), (1000, 2), (50, 3)])
 def test_batches_cover_the_runs_in_order_and_shrink_to_single_runs(count, workers):
-    from slambench.runner import MAX_BATCH, batches
+    from slambench.executors.pool import MAX_BATCH, batches
 
     specs = list(range(count))
     split = batches(specs, workers)

@@ -10,7 +10,8 @@ from engine_support import comparable
 from slambench import store
 from slambench.config import expand, load_grid
 from slambench.errors import ResultsError
-from slambench.runner import run_grid, run_one
+from slambench.one_run import run_one
+from slambench.runner import run_grid
 
 
 def specs_of(make_grid, **overrides):

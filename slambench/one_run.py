@@ -1,0 +1,237 @@
+"""One run: `run_one(spec)` computes it (pure: no disk, no terminal), `execute(spec)` also encodes it for storing.
+
+A run's time limit (the grid's `timeout_s`, counted from the start of the search, like elapsed_s):
+- everywhere, a cooperative deadline checked after every generation: a run whose search has taken longer
+  becomes a failed row "timed out after N s", whatever executes it (this process, a pool worker, a Dask
+  worker thread);
+- in addition, in the main thread of a process (the local pool's workers, `--workers 1`) on a system with
+  SIGALRM, a hard stop: an alarm at the deadline interrupts a single step that never returns. Python runs
+  signal handlers between bytecodes, so a step inside compiled code (numpy, numba) is stopped when that
+  call returns. Dask runs tasks in worker threads, which cannot take signals: there the limit is the
+  cooperative one only, so a step that never returns keeps its worker thread.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import platform
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from typing import Any, NamedTuple
+
+import numpy as np
+import pyarrow as pa
+
+from slambench import __version__, store
+from slambench.config import RunSpec, canonical_json
+from slambench.geometry import pose_errors
+from slambench.loop import iterate
+
+Executed = tuple[dict[str, Any], store.EncodedRun]  # a run row, and the row and generations encoded as Parquet
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A run row (store.RUN_SCHEMA) and its generations (a table of store.GENERATION_SCHEMA, empty if it failed)."""
+
+    run: dict[str, Any]
+    generations: pa.Table
+
+    @property
+    def run_id(self) -> str:
+        return self.run["run_id"]
+
+    @property
+    def ok(self) -> bool:
+        return self.run["status"] == "ok"
+
+
+class Generation(NamedTuple):
+    """One generation's row, but for the run's cell columns (its fields are GENERATION_SCHEMA's names)."""
+
+    generation: int
+    evaluations: int
+    best_error: float
+    best_so_far_error: float
+    mean_error: float
+    translation_error_m: float
+    rotation_error_rad: float
+    elapsed_s: float
+    best_x: float
+    best_y: float
+    best_alpha: float
+
+
+class RunTimedOut(BaseException):  # not an Exception: an algorithm's `except Exception` must not swallow it
+    """The run's search went past its timeout_s."""
+
+    def __init__(self, timeout_s: float) -> None:
+        super().__init__(f"timed out after {timeout_s:g} s")
+
+
+def execute(spec: RunSpec) -> Executed:
+    """run_one, then the Parquet encoding, both where the run executes: the writer only writes bytes to disk."""
+    result = run_one(spec)
+    return result.run, store.encode_run(result.run, result.generations)
+
+
+def execute_batch(specs: list[RunSpec]) -> list[Executed]:
+    return [execute(spec) for spec in specs]
+
+
+def run_one(spec: RunSpec) -> RunResult:
+    """Execute one run. Never raises for a failure of the run itself: that becomes a `failed` row."""
+    from slambench.algorithms.base import create
+    from slambench.problem import load_problem
+
+    started = time.perf_counter()
+    rows: list[Generation] = []
+    try:
+        problem = load_problem(spec.map_entry, spec.problem, objective=spec.objective, base_dir=spec.base_dir)
+        algorithm = create(spec.algorithm, spec.params)
+        started = time.perf_counter()  # elapsed_s counts the search, not loading the (cached) problem
+        with _hard_stop(spec.timeout_s):
+            steps = iterate(
+                algorithm,
+                problem,
+                spec.rng(),
+                population=spec.population,
+                generations=spec.generations,
+                budget=spec.budget,
+            )
+            for generation, report in enumerate(steps, start=1):
+                pose = np.asarray(report.best_so_far_pose, dtype=float)
+                translation, rotation = pose_errors(pose, problem.truth)
+                elapsed = time.perf_counter() - started
+                rows.append(
+                    Generation(
+                        generation,
+                        int(report.evaluations),
+                        float(report.best_error),
+                        float(report.best_so_far_error),
+                        float(report.mean_error),
+                        float(translation),
+                        float(rotation),
+                        elapsed,
+                        float(pose[0]),
+                        float(pose[1]),
+                        float(pose[2]),
+                    )
+                )
+                if spec.timeout_s is not None and elapsed > spec.timeout_s:
+                    raise RunTimedOut(spec.timeout_s)
+        return RunResult(run=_run_row(spec, _ok_outcome(spec, problem, rows)), generations=_generations(spec, rows))
+    except RunTimedOut as error:
+        return _failed(spec, str(error), started)
+    except Exception as error:  # a failure is data: the grid goes on
+        return _failed(spec, f"{type(error).__name__}: {error}", started)
+
+
+def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation]) -> dict[str, Any]:
+    last = rows[-1]
+    pose = np.array([last.best_x, last.best_y, last.best_alpha])
+    success = bool(
+        last.translation_error_m <= spec.success.translation_m
+        and last.rotation_error_rad <= math.radians(spec.success.rotation_deg)
+    )
+    return {
+        "status": "ok",
+        "message": "",
+        "generations_run": len(rows),
+        "best_error": last.best_so_far_error,
+        "exact_best_error": float(problem.exact_error(pose)[0]),
+        "truth_error": problem.truth_error,
+        "x": last.best_x,
+        "y": last.best_y,
+        "alpha": last.best_alpha,
+        "translation_error_m": last.translation_error_m,
+        "rotation_error_rad": last.rotation_error_rad,
+        "success": success,
+        "evaluations": last.evaluations,
+        "elapsed_s": last.elapsed_s,
+    }
+
+
+def _generations(spec: RunSpec, rows: list[Generation]) -> pa.Table:
+    columns = dict(zip(Generation._fields, zip(*rows, strict=True), strict=True)) if rows else None
+    return store.generations_table(_cell_columns(spec), columns or dict.fromkeys(Generation._fields, ()))
+
+
+def _failed(spec: RunSpec, message: str, started: float) -> RunResult:
+    outcome = {
+        "status": "failed",
+        "message": message,
+        "generations_run": 0,
+        "success": False,
+        "evaluations": 0,
+        "elapsed_s": time.perf_counter() - started,
+    }
+    return RunResult(run=_run_row(spec, outcome), generations=_generations(spec, []))
+
+
+@contextlib.contextmanager
+def _hard_stop(timeout_s: float | None) -> Iterator[None]:
+    """Raise RunTimedOut in this thread at the deadline (main thread with SIGALRM only; else nothing)."""
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    if timeout_s is None or not hasattr(signal, "setitimer") or not in_main_thread:
+        yield
+        return
+    armed = True
+
+    def alarm(signum: int, frame: Any) -> None:
+        if armed:  # an alarm delivered while disarming is ignored
+            raise RunTimedOut(timeout_s)
+
+    previous = signal.signal(signal.SIGALRM, alarm)
+    signal.setitimer(signal.ITIMER_REAL, timeout_s)
+    try:
+        yield
+    finally:
+        armed = False
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def _cell_columns(spec: RunSpec) -> dict[str, Any]:
+    return {
+        "run_id": spec.run_id,
+        "map": spec.map_label,
+        "instance": spec.instance,
+        "problem": spec.problem,
+        "algorithm": spec.label,
+        "seed": spec.seed,
+    }
+
+
+_NUMERIC_OUTCOME = ("best_error", "exact_best_error", "truth_error", "x", "y", "alpha")
+_NUMERIC_OUTCOME += ("translation_error_m", "rotation_error_rad")
+# Filled where known (the instance's degeneracy, its certified optimum); null otherwise.
+_INSTANCE_OUTCOME = ("degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha")
+_INSTANCE_OUTCOME += ("optimum_translation_m", "optimum_rotation_rad", "outcome")
+_VERSIONS = {
+    "slambench_version": __version__,
+    "python_version": platform.python_version(),
+    "numpy_version": np.__version__,
+}
+
+
+def _run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
+    return {
+        **_cell_columns(spec),
+        "name": spec.grid_name,
+        "algorithm_name": spec.algorithm,
+        "params": canonical_json(spec.params),
+        "objective": spec.objective,
+        "population": spec.population,
+        "generations": spec.generations,
+        "budget": spec.budget,
+        **dict.fromkeys(_NUMERIC_OUTCOME + _INSTANCE_OUTCOME),
+        **outcome,
+        **_VERSIONS,
+        "created_at": datetime.now(UTC),
+    }
