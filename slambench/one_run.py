@@ -162,6 +162,12 @@ def _generations(spec: RunSpec, rows: list[Generation]) -> pa.Table:
     return store.generations_table(_cell_columns(spec), columns or dict.fromkeys(Generation._fields, ()))
 
 
+def failed_run(spec: RunSpec, message: str) -> Executed:
+    """The encoded failed row of a run that could not even start (its plugins would not import)."""
+    result = _failed(spec, message, time.perf_counter())
+    return result.run, store.encode_run(result.run, result.generations)
+
+
 def _failed(spec: RunSpec, message: str, started: float) -> RunResult:
     outcome = {
         "status": "failed",
