@@ -53,7 +53,7 @@ class DaskExecutor(Executor):
                     n_workers=self.workers,
                     processes=True,
                     threads_per_worker=1,
-                    dashboard_address=None,
+                    dashboard_address=":0",
                     silence_logs=logging.ERROR,
                 )
                 address: Any = self.cluster
