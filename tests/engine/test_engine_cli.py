@@ -258,3 +258,24 @@ def test_a_corrupt_run_file_is_one_line_exit_2_for_run_and_status(make_grid, roo
         result = invoke(*args)
         assert result.exit_code == 2, result.output
         assert result.stderr.count("\n") == 1 and "zz.parquet: unreadable Parquet file" in result.stderr
+
+
+def test_progress_goes_to_stderr_and_the_summary_to_stdout(make_grid, room):
+    process = slambench("run", str(make_grid()), "--out", str(room / "out"), "--workers", "2")
+    stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 0, stderr
+    assert stdout == f"{room / 'out'}: 8 runs done, 0 skipped (already stored), 0 failed of 8\n"
+    lines = stderr.splitlines()
+    assert lines[0] == "8 runs to do, 0 already stored"
+    assert sorted(int(line[1 : line.index("/")]) for line in lines[1:]) == list(range(1, 9))
+    assert all(line.endswith(" s") and ": ok in " in line for line in lines[1:])
+
+
+def test_quiet_prints_only_the_summary(make_grid, room):
+    grid = make_grid(algorithms=["engine-walk", "engine-fail"])
+    process = slambench("run", str(grid), "--out", str(room / "out"), "--workers", "2", "--quiet")
+    stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 1 and stderr == ""
+    summary, failed = stdout.splitlines()
+    assert summary == f"{room / 'out'}: 4 runs done, 0 skipped (already stored), 4 failed of 8"
+    assert failed.startswith("failed: ") and failed.count("engine-fail") == 4

@@ -162,3 +162,19 @@ def test_without_dask_installed_scheduler_says_what_to_install(make_grid, room, 
     assert result.exit_code == 2 and result.stderr.count("\n") == 1
     assert 'pip install "slambench[dask]"' in result.stderr and "distributed" in result.stderr
     assert not (room / "out").exists()
+
+
+def test_timeout_on_dask_stops_the_run_between_steps(cluster, make_grid, doubles, tmp_path):
+    grid = load_grid(
+        make_grid(
+            timeout_s=0.3,
+            generations=50,
+            problems=["local"],
+            algorithms=["engine-walk", {"name": "engine-walk", "label": "crawl", "params": {"delay_s": 0.1}}],
+        )
+    )
+    outcome = run_grid(grid, tmp_path / "out", scheduler=cluster[0].scheduler_address)
+    assert (outcome.ok, len(outcome.failed)) == (2, 2)
+    runs = pd.read_parquet(tmp_path / "out" / "runs").set_index("algorithm")
+    assert set(runs.loc["crawl", "message"]) == {"timed out after 0.3 s"}
+    assert (runs.loc["crawl", "elapsed_s"] < 1.0).all()
