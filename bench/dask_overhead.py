@@ -7,7 +7,8 @@ generations of 10): runs of a few milliseconds, so that what is measured is the 
 A fresh disk cache is filled first (one run). Then, R times in alternating order, the whole command as a
 new process, `--quiet`, into a new folder: `--workers 2` (the pool) and `--scheduler local:2` (Dask: starting
 its LocalCluster included), plus, separately, the start and stop of a LocalCluster of 2 processes alone.
-Overhead per run = (median Dask - median pool) / runs, with and without the cluster's start. The machine's
+The same for a 400-run grid: a line through the two medians separates a fixed cost (Dask: starting the
+cluster, the fresh workers importing and loading the problems) from a cost per run. The machine's
 load average is printed before and after: on a shared machine the figures are only as quiet as it was.
 (Not bench/dask.py: a script's folder comes first on sys.path, and that name would shadow the dask package.)
 """
@@ -26,6 +27,8 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+RUNS_PER_SEED = 2 * 5
+SMALL_SEEDS = 40  # 400 runs: with the 2000-run grid, separates a fixed cost from a cost per run
 GRID = {
     "name": "dask-bench",
     "seeds": 200,
@@ -56,9 +59,10 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory(prefix="slambench-dask-bench-") as scratch:
         os.environ["SLAMBENCH_CACHE"] = str(Path(scratch) / "cache")
-        config = Path(scratch) / "grid.yaml"
-        config.write_text(yaml.safe_dump(GRID, sort_keys=False))
-        runs = 200 * 2 * 5
+        configs = {}
+        for seeds in (SMALL_SEEDS, GRID["seeds"]):
+            configs[seeds] = Path(scratch) / f"grid-{seeds}.yaml"
+            configs[seeds].write_text(yaml.safe_dump({**GRID, "seeds": seeds}, sort_keys=False))
         warm = Path(scratch) / "warm.yaml"
         warm.write_text(yaml.safe_dump({**GRID, "seeds": 1}, sort_keys=False))
         command(["--workers", "1"], warm, Path(scratch) / "warm")  # the field built, the kernels cached
@@ -70,26 +74,33 @@ def main() -> None:
         }
         for size in args.batch:
             variants[f"dask local:2, batch {size}"] = ["--scheduler", "local:2", f"--batch={size}"]
-        print(f"{runs} runs, {args.repeat} repetitions; load average {load_average()}; {os.cpu_count()} CPUs")
-        seconds: dict[str, list[float]] = {name: [] for name in variants}
+        print(f"{RUNS_PER_SEED * SMALL_SEEDS} and {RUNS_PER_SEED * GRID['seeds']} runs, {args.repeat} repetitions;"
+              f" load average {load_average()}; {os.cpu_count()} CPUs")  # fmt: skip
+        seconds = {(name, seeds): [] for name in variants for seeds in configs}
         cluster: list[float] = []
         for repetition in range(args.repeat):
-            names = list(variants) if repetition % 2 == 0 else list(reversed(variants))
-            for name in names:
+            keys = list(seconds) if repetition % 2 == 0 else list(reversed(seconds))
+            for name, seeds in keys:
                 out = Path(scratch) / f"out-{len(os.listdir(scratch))}"
-                seconds[name].append(command(variants[name], config, out))
+                seconds[name, seeds].append(command(variants[name], configs[seeds], out))
             cluster.append(cluster_start_stop())
         print(f"load average {load_average()}")
-        pool = statistics.median(seconds["pool (--workers 2)"])
-        start = statistics.median(cluster)
-        print(f"LocalCluster(2) start + stop alone: median {start:.2f} s")
-        for name, values in seconds.items():
-            line = f"{name:28s} median {statistics.median(values):6.2f} s  ({', '.join(f'{v:.2f}' for v in values)})"
+        print(f"LocalCluster(2) start + stop alone, as a new process: median {statistics.median(cluster):.2f} s")
+        fits = {}
+        for name in variants:
+            small, large = (statistics.median(seconds[name, seeds]) for seeds in configs)
+            per_run = (large - small) / (RUNS_PER_SEED * (GRID["seeds"] - SMALL_SEEDS))
+            fits[name] = (small - per_run * RUNS_PER_SEED * SMALL_SEEDS, per_run)
+            times = "; ".join(f"{RUNS_PER_SEED * seeds} runs {', '.join(f'{v:.2f}' for v in seconds[name, seeds])} s"
+                              for seeds in configs)  # fmt: skip
+            print(f"{name:26s} {times}")
+            print(f"{'':26s} fixed {fits[name][0]:.2f} s + {1000 * per_run:.2f} ms/run (medians)")
+        pool_fixed, pool_per_run = fits["pool (--workers 2)"]
+        for name, (fixed, per_run) in fits.items():
             if name != "pool (--workers 2)":
-                extra = statistics.median(values) - pool
-                line += f"; Dask overhead {1000 * extra / runs:.2f} ms/run, {1000 * (extra - start) / runs:.2f} ms/run"
-                line += " without the cluster's start"
-            print(line)
+                extra = 1000 * (per_run - pool_per_run)
+                print(f"{name}: Dask costs {extra:+.2f} ms/run and {fixed - pool_fixed:+.2f} s once (cluster start,"
+                      " workers importing and loading the problems) against the pool")  # fmt: skip
 
 
 def command(options: list[str], config: Path, out: Path) -> float:
