@@ -8,8 +8,8 @@ other threads running, "forkserver" or "spawn" start clean workers that import t
 
 Preparing the problems scales with the grid: up to PRELOAD_KEYS (map entry, problem) pairs are loaded in the
 parent before forking; beyond that (suites of many instances), the parent loads only the first, and the
-workers prepare the others in parallel, one pair per task, before the runs start: each map and distance
-field is built once, by one worker, into the disk cache, from which the runs then load it.
+workers prepare the other map entries in parallel, one entry per task, before the runs start: each map and
+distance field is built once, by one worker, into the disk cache, from which the runs then load it.
 """
 
 from __future__ import annotations
@@ -62,8 +62,9 @@ class LocalPool(Executor):
             initializer=_init_worker,
             initargs=(import_plugins(), os.getpid() if forked else None),
         )
-        # One (map, problem) pair per task: each is built once, the pairs in parallel.
-        list(self.pool.map(prepare, keys[len(preloaded) :]))
+        # One map entry per task: its map and distance field, what takes time, are built once, the entries in
+        # parallel (a task per (map, problem) pair would have a map's two problems wait for the same field).
+        list(self.pool.map(prepare, one_per_entry(keys[len(preloaded) :])))
         self.futures = {self.pool.submit(execute_batch, batch): batch for batch in batches(pending, self.workers)}
 
     def completed(self) -> Iterator[tuple[RunSpec, Executed]]:
@@ -161,6 +162,15 @@ def problem_keys(specs: Iterable[RunSpec]) -> list[ProblemKey]:
     """The distinct (map entry, problem, objective, base_dir) of `specs`, in their order."""
     keys = {(canonical_json(spec.map_entry), spec.problem, spec.objective, spec.base_dir): None for spec in specs}
     return list(keys)
+
+
+def one_per_entry(keys: list[ProblemKey]) -> list[ProblemKey]:
+    """The first key of each (map entry, objective, base_dir): the problems of an entry share its objectives."""
+    first: dict[tuple[str, str, str], ProblemKey] = {}
+    for key in keys:
+        entry, _, objective, base_dir = key
+        first.setdefault((entry, objective, base_dir), key)
+    return list(first.values())
 
 
 def prepare(key: ProblemKey) -> None:

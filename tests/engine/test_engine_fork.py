@@ -100,3 +100,30 @@ def test_batches_cover_the_runs_in_order_and_shrink_to_single_runs(count, worker
     assert [spec for batch in split for spec in batch] == specs
     sizes = [len(batch) for batch in split]
     assert max(sizes) <= MAX_BATCH and sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
+
+
+def test_beyond_preload_keys_the_workers_prepare_the_problems_with_the_same_tables(
+    make_grid, doubles, room, tmp_path, monkeypatch
+):
+    import pandas as pd
+    from engine_support import comparable
+
+    from slambench import runner
+    from slambench.config import load_grid
+    from slambench.executors import pool
+
+    maps = [{"name": f"room{i}", "map": "room.txt", "scan": "room-scan.txt", "start": [3.0, 2.5 + i / 10, 0.4]}
+            for i in range(3)]  # fmt: skip
+    grid = load_grid(make_grid(maps=maps, seeds=1))
+    from slambench.problem import _cached_problem
+
+    monkeypatch.setattr(pool, "PRELOAD_KEYS", 2)  # 6 (map, problem) pairs: the parent loads one, the workers five
+    _cached_problem.cache_clear()
+    outcome = runner.run_grid(grid, tmp_path / "pool", workers=2)
+    assert outcome.ok == 12 and _cached_problem.cache_info().currsize == 1
+    runner.run_grid(grid, tmp_path / "one", workers=1)
+    for name, keys in (("runs", ["run_id"]), ("generations", ["run_id", "generation"])):
+        pd.testing.assert_frame_equal(
+            comparable(pd.read_parquet(tmp_path / "one" / name), keys),
+            comparable(pd.read_parquet(tmp_path / "pool" / name), keys),
+        )
