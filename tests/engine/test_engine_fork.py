@@ -105,6 +105,8 @@ def test_batches_cover_the_runs_in_order_and_shrink_to_single_runs(count, worker
 def test_beyond_preload_keys_the_workers_prepare_the_problems_with_the_same_tables(
     make_grid, doubles, room, tmp_path, monkeypatch
 ):
+    import multiprocessing
+
     import pandas as pd
     from engine_support import comparable
 
@@ -118,6 +120,8 @@ def test_beyond_preload_keys_the_workers_prepare_the_problems_with_the_same_tabl
     from slambench.problem import _cached_problem
 
     monkeypatch.setattr(pool, "PRELOAD_KEYS", 2)  # 6 (map, problem) pairs: the parent loads one, the workers five
+    # Forked even if an earlier test left an idle thread behind (distributed's offload thread does).
+    monkeypatch.setattr(pool, "pool_context", lambda: multiprocessing.get_context("fork"))
     _cached_problem.cache_clear()
     outcome = runner.run_grid(grid, tmp_path / "pool", workers=2)
     assert outcome.ok == 12 and _cached_problem.cache_info().currsize == 1
