@@ -42,6 +42,8 @@ class DaskExecutor(Executor):
         super().__init__()
         self.address = address
         self.workers = _local_workers(address)
+        if self.workers is None:
+            _check_address(address)
         self.cluster: distributed.LocalCluster | None = None
         self.client: distributed.Client | None = None
         self.futures: dict[distributed.Future, list[RunSpec]] = {}
@@ -56,16 +58,16 @@ class DaskExecutor(Executor):
                     dashboard_address=":0",
                     silence_logs=logging.ERROR,
                 )
-                address: Any = self.cluster
-            else:
-                address = self.address
-            self.client = distributed.Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as error:
+            target = self.cluster if self.cluster is not None else self.address
+            self.client = distributed.Client(target, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+        except Exception as error:
             self.__exit__(type(error), error, None)
             reason = " ".join(str(error).split()) or type(error).__name__
-            raise SlambenchError(
-                f"--scheduler {self.address}: no Dask scheduler answered within {CONNECT_TIMEOUT_S} s ({reason})"
-            ) from None
+            if self.workers is not None:
+                problem = "could not start a local Dask cluster"
+            else:
+                problem = f"no Dask scheduler answered within {CONNECT_TIMEOUT_S} s"
+            raise SlambenchError(f"--scheduler {self.address}: {problem} ({reason})") from None
         return self
 
     def submit(self, pending: list[RunSpec]) -> None:
@@ -108,6 +110,17 @@ def run_batch(plugins: list[str], specs: list[RunSpec]) -> list[Executed]:
             message = f"cannot import plugin module {name!r} on a Dask worker: {type(error).__name__}: {error}"
             return [failed_run(spec, message) for spec in specs]
     return execute_batch(specs)
+
+
+def _check_address(address: str) -> None:
+    """Refuse what is not an address (a Client made of it would hang on closing, in its finaliser)."""
+    try:
+        distributed.comm.get_address_host_port(address)
+    except (ValueError, TypeError) as error:
+        reason = " ".join(str(error).split())
+        raise SlambenchError(
+            f"--scheduler {address}: not a Dask scheduler address such as tcp://host:8786, or local:N ({reason})"
+        ) from None
 
 
 def _local_workers(address: str) -> int | None:

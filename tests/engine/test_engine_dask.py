@@ -147,6 +147,7 @@ def test_local_n_starts_and_stops_its_own_cluster_quietly(make_grid, room):
         (["--scheduler", "local:0"], "--scheduler local:0: local:N needs a number of worker processes N >= 1"),
         (["--scheduler", "local:two"], "--scheduler local:two: local:N needs a number"),
         (["--scheduler", "local:2", "--workers", "2"], "give --workers (local processes) or --scheduler"),
+        (["--scheduler", "host"], "--scheduler host: not a Dask scheduler address such as tcp://host:8786, or local:N"),
     ],
 )
 def test_bad_scheduler_options_are_one_line_exit_2(args, message, make_grid, room, doubles):
