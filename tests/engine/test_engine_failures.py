@@ -10,6 +10,7 @@ from __future__ import annotations
 import errno
 import importlib.metadata
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -29,8 +30,11 @@ def invoke(*args):
     return runner.invoke(app, [str(arg) for arg in args])
 
 
+PROGRESS_LINE = re.compile(r"^(\d+ runs to do, \d+ already stored|\[\d+/\d+\] .*)$")  # progress shares stderr
+
+
 def one_error_line(result) -> str:
-    lines = result.stderr.splitlines()
+    lines = [line for line in result.stderr.splitlines() if not PROGRESS_LINE.match(line)]
     assert len(lines) == 1 and lines[0].startswith("slambench: error: "), result.stderr
     assert "Traceback" not in result.output
     return lines[0]
@@ -123,7 +127,7 @@ def test_a_run_file_vanishing_while_read_is_skipped(make_grid, room, doubles, mo
 def test_an_os_error_inside_a_run_is_a_failed_row(make_grid, doubles, monkeypatch):
     from slambench import problem
     from slambench.config import expand, load_grid
-    from slambench.runner import run_one
+    from slambench.one_run import run_one
 
     spec = expand(load_grid(make_grid()))[0]
 

@@ -78,10 +78,11 @@ def test_clean_workers_import_the_plugins_and_give_the_same_tables(make_grid, do
 
     from slambench import runner
     from slambench.config import load_grid
+    from slambench.executors import pool
 
     grid = load_grid(make_grid(problems=["local"], algorithms=["engine-walk", "engine-fail"]))
     runner.run_grid(grid, tmp_path / "one", workers=1)
-    monkeypatch.setattr(runner, "pool_context", lambda: multiprocessing.get_context(method))
+    monkeypatch.setattr(pool, "pool_context", lambda: multiprocessing.get_context(method))
     outcome = runner.run_grid(grid, tmp_path / "two", workers=2)
     assert (outcome.ok, len(outcome.failed), outcome.lost) == (2, 2, [])  # engine-* exist only through the plugin
     for name, keys in (("runs", ["run_id"]), ("generations", ["run_id", "generation"])):
@@ -93,10 +94,41 @@ def test_clean_workers_import_the_plugins_and_give_the_same_tables(make_grid, do
 
 @pytest.mark.parametrize(("count", "workers"), [(1, 2), (7, 2), (200, 2), (1000, 2), (50, 3)])
 def test_batches_cover_the_runs_in_order_and_shrink_to_single_runs(count, workers):
-    from slambench.runner import MAX_BATCH, batches
+    from slambench.executors.pool import MAX_BATCH, batches
 
     specs = list(range(count))
     split = batches(specs, workers)
     assert [spec for batch in split for spec in batch] == specs
     sizes = [len(batch) for batch in split]
     assert max(sizes) <= MAX_BATCH and sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
+
+
+def test_beyond_preload_keys_the_workers_prepare_the_problems_with_the_same_tables(
+    make_grid, doubles, room, tmp_path, monkeypatch
+):
+    import multiprocessing
+
+    import pandas as pd
+    from engine_support import comparable
+
+    from slambench import runner
+    from slambench.config import load_grid
+    from slambench.executors import pool
+
+    maps = [{"name": f"room{i}", "map": "room.txt", "scan": "room-scan.txt", "start": [3.0, 2.5 + i / 10, 0.4]}
+            for i in range(3)]  # fmt: skip
+    grid = load_grid(make_grid(maps=maps, seeds=1))
+    from slambench.problem import _cached_problem
+
+    monkeypatch.setattr(pool, "PRELOAD_KEYS", 2)  # 6 (map, problem) pairs: the parent loads one, the workers five
+    # Forked even if an earlier test left an idle thread behind (distributed's offload thread does).
+    monkeypatch.setattr(pool, "pool_context", lambda: multiprocessing.get_context("fork"))
+    _cached_problem.cache_clear()
+    outcome = runner.run_grid(grid, tmp_path / "pool", workers=2)
+    assert outcome.ok == 12 and _cached_problem.cache_info().currsize == 1
+    runner.run_grid(grid, tmp_path / "one", workers=1)
+    for name, keys in (("runs", ["run_id"]), ("generations", ["run_id", "generation"])):
+        pd.testing.assert_frame_equal(
+            comparable(pd.read_parquet(tmp_path / "one" / name), keys),
+            comparable(pd.read_parquet(tmp_path / "pool" / name), keys),
+        )
