@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PAPER_DATA ?= ../shared/paper-data
 
-.PHONY: install reproduce reproduce-original test bench lint clean
+.PHONY: install reproduce reproduce-original references benchmark test bench lint clean
 
 install: $(STAMP)
 
@@ -36,6 +36,24 @@ reproduce-original: $(STAMP)
 	$(BIN)/slambench run configs/paper-original.yaml --out results/paper-original && \
 	$(BIN)/slambench plot results/paper-original && \
 	$(BIN)/slambench report results/paper-original --claims
+
+# The reference solvers next to the paper's five on equal budgets (embedded maps): results/references/.
+references: $(STAMP)
+	$(BIN)/slambench run configs/references.yaml --out results/references && \
+	$(BIN)/slambench report results/references --format html && \
+	$(BIN)/slambench report results/references
+
+# The benchmark: 30-instance suites on both maps, the paper's five and the reference solvers, 15 seeds,
+# 3900 evaluations per run; figures, the ranked report and its HTML page in results/benchmark/.
+benchmark: $(STAMP)
+	@start=$$(date +%s.%N); \
+	$(BIN)/slambench run configs/benchmark.yaml --out results/benchmark && \
+	$(BIN)/slambench plot results/benchmark --kind ecdf && \
+	$(BIN)/slambench plot results/benchmark --x evaluations --log && \
+	$(BIN)/slambench report results/benchmark --format html && \
+	$(BIN)/slambench report results/benchmark && \
+	end=$$(date +%s.%N); \
+	awk -v s=$$start -v e=$$end 'BEGIN { printf "make benchmark: %.1f s wall-clock (run + plot + report)\n", e - s }'
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
