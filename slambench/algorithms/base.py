@@ -18,7 +18,8 @@ An algorithm is built in three stages, in the spirit of pymoo and Nevergrad:
    stopped at the first step that reaches the budget spends it to within one population.
 
 An algorithm sees only the Problem (bounds, `error(poses)` over a whole population) and one numpy
-Generator; all randomness comes from that Generator, so a run is a pure function of its seed.
+Generator; all randomness comes from that Generator, so a run is a pure function of its seed. A
+method that uses no randomness at all (`deterministic`, bnb) gives the same run for every seed.
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ class AlgorithmParams(BaseModel):
 class Algorithm(ABC):
     name: ClassVar[str]
     Params: ClassVar[type[AlgorithmParams]] = AlgorithmParams
+    deterministic: ClassVar[bool] = False  # True: the rng changes nothing, every seed gives the same run
 
     def __init__(self, **params: Any) -> None:
         self.params = dict(params)
@@ -121,4 +123,4 @@ def create(name: str, params: dict[str, Any] | None = None) -> Algorithm:
 
 
 def _load_builtin_algorithms() -> None:
-    from slambench.algorithms import gaqpr, icp, pso, qiga, sga  # noqa: F401
+    from slambench.algorithms import bnb, gaqpr, icp, pso, qiga, sga  # noqa: F401

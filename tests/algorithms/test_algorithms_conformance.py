@@ -13,6 +13,7 @@ from slambench.errors import SlambenchError
 
 GENERATIONS = 25
 POPULATION = 30
+ANYTIME = {"bnb"}  # methods whose steps spend a varying number of evaluations (batches of nodes)
 
 # The textbook forms offered as options, tested alongside the defaults.
 OPTIONS = {"pso": [{"variant": "standard"}], "icp": [{"variant": "standard"}], "qiga": [{"table": "qea2002"}]}
@@ -37,10 +38,15 @@ def test_same_seed_gives_the_identical_trace(name, params, kind, small_problem, 
 
 
 @over_cases
-def test_different_seeds_give_different_traces(name, params, kind, small_problem, run, trace):
+def test_different_seeds_give_different_traces_unless_the_method_is_deterministic(
+    name, params, kind, small_problem, run, trace
+):
     first = trace(run(create(name, params), small_problem(kind), 1, GENERATIONS))
     second = trace(run(create(name, params), small_problem(kind), 2, GENERATIONS))
-    assert first.shape != second.shape or not np.array_equal(first, second)
+    if registered()[name].deterministic:  # the seed changes nothing (bnb)
+        np.testing.assert_array_equal(first, second)
+    else:
+        assert first.shape != second.shape or not np.array_equal(first, second)
 
 
 @over_cases
@@ -48,9 +54,13 @@ def test_evaluations_are_counted_exactly(name, params, kind, small_problem, run)
     problem = small_problem(kind)
     algorithm = create(name, params)
     reports = run(algorithm, problem, 3, GENERATIONS, population=POPULATION)
+    assert reports[-1].evaluations == problem.evaluations
+    if name in ANYTIME:  # bnb: what its node batches cost, at least one per step, within the run's budget
+        spent = np.diff([0] + [r.evaluations for r in reports])
+        assert np.all(spent >= 1) and reports[-1].evaluations <= GENERATIONS * POPULATION + POPULATION
+        return
     per_step = 2 if name == "icp" else POPULATION  # ICP: E and its nearest-neighbour pass
     assert [r.evaluations for r in reports] == [per_step * (k + 1) for k in range(len(reports))]
-    assert reports[-1].evaluations == problem.evaluations
 
 
 @over_cases

@@ -1,0 +1,392 @@
+"""Branch and bound over (x, y, alpha): the global minimum of the exact E in the box, with a certificate.
+
+In the spirit of Go-ICP (Yang et al.: rigorous bounds of the registration error over nested boxes of
+poses, local refinement for the upper bound) and Cartographer's fast correlative matcher (Hess et al.
+2016: a precomputation stack of pooled grids makes coarse nodes cheap), on our own objective.
+
+- A node is a translation rectangle (half-widths hx, hy) times an angle interval (half-width ha). Its
+  lower bound is `bound_grids.node_bounds`: per scan point the smallest distance to the map reachable
+  over the node (pooled grids at coarse levels, exact distances minus the node's reach at fine ones),
+  squared and summed; the same pass gives an upper bound of E at the node's centre, exact where every
+  point's cell has a candidate list. One pass = one evaluation.
+- Best-first: the open node with the smallest lower bound is split first (ties: the better centre).
+  A node is split in rotation, in translation or in both, whichever reach (the rotation's, at the mean
+  range, or the translation's half-diagonal) is larger.
+- Upper bounds: a centre better than the incumbent gets its exact E (one evaluation; free when the pass
+  was exact) and, when the node is small, a local refinement by Nelder-Mead on the exact E within the
+  box (its evaluations counted), so that pruning starts early.
+- The certificate, mode "ball" (default): every pose of the box farther than rho (rho_m in translation
+  OR rho_deg in rotation) from the returned pose has E >= (1 - gap) E(returned). Nodes pruned by their
+  bound satisfy it; nodes wholly inside the rho-ball of the incumbent need no splitting (parked; put
+  back when the incumbent moves). Mode "relative": no ball; every node is pruned by its bound, so the
+  returned E is within `gap` of the global minimum (far more nodes near the optimum).
+- After a run: `certified` (the queue emptied), `lower_bound` (the smallest bound of any node outside the
+  ball, or of any node in relative mode), `gap_reached` = 1 - lower_bound / E (0 when it meets the gap),
+  `nodes_expanded`, and the time split `seconds` (bounds, refinement, bookkeeping).
+
+Deterministic: the rng is not used. A step expands nodes until it has spent `batch` evaluations
+(default: the population), and never more than one population beyond the budget.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+from scipy.optimize import minimize
+
+from slambench import bound_grids
+from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
+from slambench.geometry import transform_points
+from slambench.problem import Problem
+
+POLISH_STEPS = 5  # the final lattice in the ball: this many steps per radius
+
+
+class ExactEnergy:
+    """Exact E of poses through the bound grids' candidate lists, the KD-tree where a point has none."""
+
+    def __init__(self, problem: Problem, grids: bound_grids.BoundGrids) -> None:
+        self.problem = problem
+        self.grids = grids
+        # Points in a spread-out order, so that a node's partial sum grows fast and it stops early.
+        scan = problem.scan_points[np.argsort((np.arange(len(problem.scan_points)) * 0.6180339887498949) % 1.0)]
+        self.scan_x = np.ascontiguousarray(scan[:, 0])
+        self.scan_y = np.ascontiguousarray(scan[:, 1])
+        self.scan_r = np.hypot(self.scan_x, self.scan_y)
+        self.map_x = np.ascontiguousarray(grids.map_points[:, 0])
+        self.map_y = np.ascontiguousarray(grids.map_points[:, 1])
+
+    def bounds(self, nodes: np.ndarray, threshold: float = math.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Lower bounds over the nodes (a node stops summing at `threshold`), upper bounds at their centres."""
+        g = self.grids
+        return bound_grids.node_bounds(
+            np.ascontiguousarray(nodes, dtype=float),
+            threshold,
+            self.scan_x,
+            self.scan_y,
+            self.scan_r,
+            g.origin[0],
+            g.origin[1],
+            g.cell,
+            g.levels,
+            g.centre_mm,
+            g.nearest,
+            g.offsets,
+            g.candidates,
+            self.map_x,
+            self.map_y,
+            g.bbox,
+        )
+
+    def __call__(self, poses: np.ndarray) -> np.ndarray:
+        poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=float)
+        g = self.grids
+        ny, nx = g.shape
+        distances = bound_grids.point_distances(
+            poses, self.scan_x, self.scan_y, *g.origin, g.cell, nx, ny, g.offsets, g.candidates, self.map_x, self.map_y
+        )
+        missing = np.isnan(distances)
+        if missing.any():
+            rows, columns = np.nonzero(missing)
+            world = transform_points(poses[rows], np.zeros((1, 2)))[:, 0]  # the poses' positions
+            cos, sin = np.cos(poses[rows, 2]), np.sin(poses[rows, 2])
+            px, py = self.scan_x[columns], self.scan_y[columns]
+            points = np.column_stack([cos * px - sin * py + world[:, 0], sin * px + cos * py + world[:, 1]])
+            distances[rows, columns] = self.problem.exact.nearest(points)[0]
+        return np.square(distances).sum(axis=1)
+
+
+@register("bnb")
+class BranchAndBound(Algorithm):
+    class Params(AlgorithmParams):
+        gap: float = Field(0.01, ge=0.0, lt=1.0, description="certified relative gap on E")
+        rho_m: float = Field(0.05, ge=0.0, description="the ball's radius in translation (metres)")
+        rho_deg: float = Field(0.5, ge=0.0, description="the ball's radius in rotation (degrees)")
+        mode: Literal["ball", "relative"] = "ball"
+        batch: int | None = Field(None, ge=1, description="evaluations per step (default: the population)")
+        cell_m: float = Field(0.05, gt=0.0, le=1.0, description="cell of the precomputed distance grids")
+        refine_evaluations: int = Field(400, ge=0, description="at most this many per local refinement")
+
+    deterministic = True
+
+    @property
+    def stays_in_box(self) -> bool:
+        return True
+
+    def setup(
+        self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
+    ) -> None:
+        del rng  # deterministic: nothing random
+        config = self.config
+        self.problem = problem
+        self.population = population
+        self.budget = budget
+        self.batch = config.batch or population
+        self.grids, self.grid_source = bound_grids.grids_for(problem.map_points, config.cell_m)
+        self.energy = ExactEnergy(problem, self.grids)
+        self.lower = np.asarray(problem.lower, dtype=float)
+        self.upper = np.asarray(problem.upper, dtype=float)
+        self.rho_rad = math.radians(config.rho_deg)
+        self.mean_range = float(self.energy.scan_r.mean()) if len(self.energy.scan_r) else 1.0
+        self.evaluations = 0
+        self.finished = False
+        self.certified = False
+        self.best_error = math.inf
+        self.best_pose = 0.5 * (self.lower + self.upper)
+        self.nodes: list[np.ndarray] = []  # node rows (cx, cy, alpha, hx, hy, ha), by id
+        self.heap: list[tuple[float, float, int]] = []  # (lower bound, centre's upper bound, id)
+        self.parked: list[tuple[float, float, int]] = []  # inside the incumbent's ball
+        self.pruned_bound = math.inf  # the smallest bound of a pruned node
+        self.nodes_expanded = 0
+        self.seconds = {"bounds": 0.0, "refinement": 0.0, "bookkeeping": 0.0}
+        self._roots = self._root_nodes()
+        self._polished: np.ndarray | None = None  # the incumbent pose the last polish started from
+
+    # -- the certificate ------------------------------------------------------------------------------
+
+    @property
+    def threshold(self) -> float:
+        return (1.0 - self.config.gap) * self.best_error
+
+    @property
+    def lower_bound(self) -> float:
+        """The smallest bound of E over the box outside the ball (ball mode) or over the box (relative)."""
+        open_bound = self.heap[0][0] if self.heap else math.inf
+        if len(self._roots):
+            return 0.0  # part of the box has no bound yet
+        return min(open_bound, self.pruned_bound)
+
+    @property
+    def gap_reached(self) -> float:
+        if not math.isfinite(self.best_error) or self.best_error <= 0.0:
+            return 0.0 if self.certified else 1.0
+        if self.certified:
+            return max(0.0, 1.0 - min(self.lower_bound, self.best_error) / self.best_error)
+        return max(0.0, 1.0 - min(self.lower_bound, self.best_error) / self.best_error)
+
+    def _inside_ball(self, node: np.ndarray) -> bool:
+        if self.config.mode != "ball" or not math.isfinite(self.best_error):
+            return False
+        dx = abs(node[0] - self.best_pose[0]) + node[3]
+        dy = abs(node[1] - self.best_pose[1]) + node[4]
+        return math.hypot(dx, dy) <= self.config.rho_m and abs(node[2] - self.best_pose[2]) + node[5] <= self.rho_rad
+
+    # -- the search -----------------------------------------------------------------------------------
+
+    def _root_nodes(self) -> np.ndarray:
+        """Rectangles no wider than the grids' top window, angle intervals of a matching reach."""
+        extent = self.upper - self.lower
+        top = self.grids.cell * (1 << (self.grids.max_level - 1))
+        nx, ny = (max(1, math.ceil(extent[i] / top)) for i in (0, 1))
+        hx, hy = extent[0] / (2 * nx), extent[1] / (2 * ny)
+        target_half_angle = max(math.hypot(hx, hy) / max(self.mean_range, 1e-9), 1e-6)
+        na = max(1, math.ceil(extent[2] / (2 * target_half_angle))) if extent[2] > 0 else 1
+        ha = extent[2] / (2 * na)
+        cx = self.lower[0] + hx * (2 * np.arange(nx) + 1)
+        cy = self.lower[1] + hy * (2 * np.arange(ny) + 1)
+        ca = self.lower[2] + ha * (2 * np.arange(na) + 1)
+        grid = np.stack(np.meshgrid(cx, cy, ca, indexing="ij"), axis=-1).reshape(-1, 3)
+        return np.column_stack([grid, np.tile([hx, hy, ha], (len(grid), 1))])
+
+    def _children(self, node: np.ndarray) -> np.ndarray:
+        cx, cy, ca, hx, hy, ha = node
+        rotation_reach = 2.0 * math.sin(0.5 * min(ha, math.pi)) * self.mean_range
+        translation_reach = math.hypot(hx, hy)
+        split_angle = rotation_reach >= 0.5 * translation_reach
+        split_translation = translation_reach >= 0.5 * rotation_reach
+        xs = (cx - hx / 2, cx + hx / 2) if split_translation else (cx,)
+        ys = (cy - hy / 2, cy + hy / 2) if split_translation else (cy,)
+        alphas = (ca - ha / 2, ca + ha / 2) if split_angle else (ca,)
+        hx, hy = (hx / 2, hy / 2) if split_translation else (hx, hy)
+        ha = ha / 2 if split_angle else ha
+        return np.array([[x, y, a, hx, hy, ha] for x in xs for y in ys for a in alphas])
+
+    def _evaluate(self, nodes: np.ndarray) -> list[float]:
+        """Bound the nodes, file them (pruned, parked or open), improve the incumbent from their centres.
+
+        Returns the exact E of the centres computed here (the step's population for its report).
+        """
+        started = time.perf_counter()
+        lower, upper, inexact = self.energy.bounds(nodes, self.threshold)
+        self.problem.count_evaluations(len(nodes))
+        self.evaluations += len(nodes)
+        self.seconds["bounds"] += time.perf_counter() - started
+        exact_values: list[float] = []
+        best = int(np.argmin(upper))
+        if upper[best] < self.best_error:
+            value = float(upper[best])
+            if inexact[best]:
+                value = float(self.problem.exact_error(nodes[best, :3])[0])
+                self.problem.count_evaluations(1)
+                self.evaluations += 1
+            exact_values.append(value)
+            if value < self.best_error:
+                self._improve(nodes[best], value)
+        for k in range(len(nodes)):
+            entry = (float(lower[k]), float(upper[k]), len(self.nodes))
+            self.nodes.append(nodes[k])
+            if lower[k] >= self.threshold:
+                self.pruned_bound = min(self.pruned_bound, float(lower[k]))
+            elif self._inside_ball(nodes[k]):
+                self.parked.append(entry)
+            else:
+                heapq.heappush(self.heap, entry)
+        return exact_values
+
+    def _improve(self, node: np.ndarray, value: float) -> None:
+        pose = node[:3].copy()
+        if self.config.refine_evaluations > 0:
+            pose, value = self._refine(pose, value, node)
+        self._set_incumbent(pose, value)
+
+    def _set_incumbent(self, pose: np.ndarray, value: float) -> None:
+        if value < self.best_error:
+            moved = not np.array_equal(pose, self.best_pose)
+            self.best_error, self.best_pose = value, pose
+            if moved and self.parked:  # the ball moved: what it covered must be searched again
+                for entry in self.parked:
+                    heapq.heappush(self.heap, entry)
+                self.parked = []
+
+    def _refine(self, pose: np.ndarray, value: float, node: np.ndarray) -> tuple[np.ndarray, float]:
+        started = time.perf_counter()
+        limit = self.config.refine_evaluations
+        if self.budget is not None:
+            limit = min(limit, max(0, self.budget + self.population - self.evaluations))
+        if limit < 8:
+            return pose, value
+        count = 0
+
+        def energy(q: np.ndarray) -> float:
+            nonlocal count
+            count += 1
+            return float(self.energy(q[None, :])[0])
+
+        steps = np.array([min(max(node[3], 1e-3), 0.05), min(max(node[4], 1e-3), 0.05), min(max(node[5], 1e-4), 0.02)])
+        simplex = np.vstack([pose, pose + np.diag(steps)])
+        simplex = np.clip(simplex, self.lower, self.upper)
+        result = minimize(
+            energy,
+            pose,
+            method="Nelder-Mead",
+            bounds=list(zip(self.lower, self.upper, strict=True)),
+            options={"initial_simplex": simplex, "maxfev": limit, "xatol": 1e-6, "fatol": 1e-10 * max(value, 1.0)},
+        )
+        self.problem.count_evaluations(count)
+        self.evaluations += count
+        self.seconds["refinement"] += time.perf_counter() - started
+        refined = np.clip(np.asarray(result.x, dtype=float), self.lower, self.upper)
+        refined_value = float(self.energy(refined[None, :])[0])
+        if refined_value < value:
+            return refined, refined_value
+        return pose, value
+
+    def step(self) -> StepReport:
+        started = time.perf_counter()
+        bounds_before = self.seconds["bounds"] + self.seconds["refinement"]
+        target = self.evaluations + self.batch
+        if self.budget is not None:
+            target = min(target, self.budget + self.population)
+        exact_values: list[float] = []
+        if len(self._roots):  # the roots first, as many as the step may spend
+            count = max(1, min(len(self._roots), target - self.evaluations - 1))
+            roots, self._roots = self._roots[:count], self._roots[count:]
+            exact_values += self._evaluate(roots)
+        while self.evaluations < target and self.heap and not len(self._roots):
+            group: list[np.ndarray] = []
+            room = target - self.evaluations - 1  # one for the exact E of the best new centre
+            size = 0
+            while self.heap:
+                entry = heapq.heappop(self.heap)
+                node = self.nodes[entry[2]]
+                if entry[0] >= self.threshold:
+                    self.pruned_bound = min(self.pruned_bound, entry[0])
+                    continue
+                if self._inside_ball(node):
+                    self.parked.append(entry)
+                    continue
+                children = self._children(node)
+                if size + len(children) > room and (group or not self._may_exceed(len(children))):
+                    heapq.heappush(self.heap, entry)
+                    break
+                group.append(children)
+                size += len(children)
+                self.nodes_expanded += 1
+            if not group:
+                break
+            exact_values += self._evaluate(np.concatenate(group))
+        if not self.heap and not len(self._roots) and not self._polish():
+            self.finished = True
+            self.certified = True
+        elif self.budget is not None and (
+            self.evaluations >= self.budget or self.evaluations + 9 > self.budget + self.population
+        ):
+            self.finished = True
+        if not exact_values:  # the report needs the E of at least one centre: the best open node's
+            exact_values.append(self._exact_at_best_open() if self.heap else self.best_error)
+        elapsed = time.perf_counter() - started
+        self.seconds["bookkeeping"] += elapsed - (self.seconds["bounds"] + self.seconds["refinement"] - bounds_before)
+        return StepReport(
+            best_error=float(min(exact_values)),
+            mean_error=float(np.mean(exact_values)),
+            best_so_far_error=self.best_error,
+            best_so_far_pose=self.best_pose.copy(),
+            evaluations=self.evaluations,
+        )
+
+    def _polish(self) -> bool:
+        """Once the queue is empty: the minimum inside the incumbent's ball, from a lattice of poses in it
+        (a fifth of rho apart) and a local refinement of its best three. True when that moved the
+        incumbent (then the nodes parked in the old ball are searched again)."""
+        if self._polished is not None and np.array_equal(self._polished, self.best_pose):
+            return False
+        started = time.perf_counter()
+        steps = np.linspace(-1.0, 1.0, 2 * POLISH_STEPS + 1)
+        dx, dy, da = (v.ravel() for v in np.meshgrid(steps, steps, steps, indexing="ij"))
+        inside = np.hypot(dx, dy) <= 1.0
+        lattice = self.best_pose + np.column_stack(
+            [dx[inside] * self.config.rho_m, dy[inside] * self.config.rho_m, da[inside] * self.rho_rad]
+        )
+        lattice = lattice[np.all((lattice >= self.lower) & (lattice <= self.upper), axis=1)]
+        if self.budget is not None:
+            lattice = lattice[: max(0, self.budget + self.population - self.evaluations)]
+        values = self.energy(lattice) if len(lattice) else np.zeros(0)
+        self.problem.count_evaluations(len(lattice))
+        self.evaluations += len(lattice)
+        self.seconds["refinement"] += time.perf_counter() - started
+        start_pose, start_value = self.best_pose.copy(), self.best_error
+        size = (
+            np.array(
+                [self.config.rho_m, self.config.rho_m, self.rho_rad, self.config.rho_m, self.config.rho_m, self.rho_rad]
+            )
+            / POLISH_STEPS
+        )
+        for k in np.argsort(values, kind="stable")[:3]:
+            node = np.concatenate([lattice[k], size[3:]])
+            pose, value = self._refine(lattice[k].copy(), float(values[k]), node)
+            if value < self.best_error:
+                self.best_error, self.best_pose = value, pose
+        pose, value = self._refine(self.best_pose.copy(), self.best_error, np.concatenate([self.best_pose, size[3:]]))
+        best_pose, best_value = (pose, value) if value < self.best_error else (self.best_pose, self.best_error)
+        self.best_pose, self.best_error = start_pose, start_value
+        self._set_incumbent(best_pose, best_value)
+        self._polished = self.best_pose.copy()
+        return bool(self.heap)
+
+    def _may_exceed(self, count: int) -> bool:
+        """Whether a step that has spent nothing yet may spend `count` (a step must make progress)."""
+        return self.budget is None or self.evaluations + count + 1 <= self.budget + self.population
+
+    def _exact_at_best_open(self) -> float:
+        node = self.nodes[self.heap[0][2]]
+        value = float(self.energy(node[None, :3])[0])
+        self.problem.count_evaluations(1)
+        self.evaluations += 1
+        if value < self.best_error:
+            self._improve(node, value)
+        return value

@@ -1,0 +1,458 @@
+"""Rigorous bounds of the distance to a map over boxes of the plane: the precomputed grids of branch and bound.
+
+The map's area (its bounding box grown by MARGIN_M) is cut into square cells of side `cell`. Per cell:
+- `centre_mm`: the exact distance from the cell's centre to the nearest map point, in millimetres rounded
+  DOWN (uint16), and `nearest`: that map point's index;
+- a candidate list (CSR: `offsets`, `candidates`): every map point that can be the nearest one of some
+  point of the cell, i.e. every map point within d(centre) + 2 x half-diagonal of the centre (for w in
+  the cell, d(w) <= d(centre) + half-diagonal and the nearest point of w is within d(w) of w). With it, the
+  distance of any point in the cell is exact. Cells whose list would exceed MAX_CANDIDATES (far from the
+  map, or in dense corners) get none and use d(centre) - |w - centre|, a lower bound;
+- `levels[0]`: the smallest distance over the whole cell, exact where the list exists (the distance from
+  the cell's square to its nearest candidate), else d(centre) - half-diagonal; in millimetres, rounded down;
+- `levels[k]`, k >= 1: the minimum of levels[0] over the window of 2^(k-1) + 1 cells (per axis) whose
+  lower-left cell is this one: Cartographer's precomputation stack, with min in place of max and a window
+  one cell wider, because a continuous translation interval of length 2^(k-1) cells meets at most
+  2^(k-1) + 1 cells. A window reaching beyond the area counts the outside as MARGIN_M (no map point lies
+  within MARGIN_M of the outside).
+Beyond the area, the distance to the map's bounding box is a lower bound (every map point is inside it).
+All stored distances are rounded down, so every value read is a lower bound of the true one.
+
+The grids depend only on the map and the settings: built once per map and cached on disk (cache.py, by
+content hash with BNB_GRID_VERSION) and in the process (a dict keyed by the same hash).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from filelock import FileLock
+from numba import njit
+from scipy.spatial import cKDTree
+
+from slambench import cache
+
+BNB_GRID_VERSION = 1
+MARGIN_M = 1.0  # the area covers the map's bounding box grown by this much
+MAX_CANDIDATES = 24  # a cell with more possible nearest points gets no list (lower bound from its centre)
+CANDIDATE_REACH_M = 2.0  # cells farther than this from the map get no list either (build time)
+LEVELS = 9  # levels[0..8]: windows of 1, 2, 3, 5, ..., 129 cells
+MM = 1e-3
+UINT16_MAX_MM = 65535
+
+
+@dataclass(frozen=True)
+class BoundGrids:
+    """The grids of one map (see the module docstring); arrays are C-contiguous, in the kernels' layout."""
+
+    origin: np.ndarray  # (2,) world coordinates of the area's lower-left corner
+    cell: float
+    levels: np.ndarray  # (LEVELS, ny, nx) uint16, millimetres, rounded down
+    centre_mm: np.ndarray  # (ny, nx) uint16
+    nearest: np.ndarray  # (ny, nx) int32
+    offsets: np.ndarray  # (ny * nx + 1,) int64 into candidates
+    candidates: np.ndarray  # int32 map point indices
+    map_points: np.ndarray  # (m, 2) float64
+    bbox: np.ndarray  # (4,) xmin, ymin, xmax, ymax of the map points
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.centre_mm.shape
+
+    @property
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in (self.levels, self.centre_mm, self.nearest, self.offsets, self.candidates))
+
+    @property
+    def max_level(self) -> int:
+        return self.levels.shape[0] - 1
+
+    def window_cells(self, level: int) -> int:
+        return 1 if level == 0 else (1 << (level - 1)) + 1
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {
+            "version": np.array(BNB_GRID_VERSION),
+            "origin": self.origin,
+            "cell": np.array(self.cell),
+            "levels": self.levels,
+            "centre_mm": self.centre_mm,
+            "nearest": self.nearest,
+            "offsets": self.offsets,
+            "candidates": self.candidates,
+        }
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], map_points: np.ndarray) -> BoundGrids | None:
+        """The grids saved by `arrays()`, or None unless complete and consistent (the kernels check no bounds)."""
+        try:
+            if int(arrays["version"]) != BNB_GRID_VERSION:
+                return None
+            origin = np.asarray(arrays["origin"], dtype=float)
+            cell = float(arrays["cell"])
+            levels, centre, nearest = arrays["levels"], arrays["centre_mm"], arrays["nearest"]
+            offsets, candidates = arrays["offsets"], arrays["candidates"]
+        except (KeyError, TypeError, ValueError):
+            return None
+        m = len(map_points)
+        if origin.shape != (2,) or not (np.isfinite(cell) and cell > 0) or levels.ndim != 3:
+            return None
+        if levels.dtype != np.uint16 or centre.dtype != np.uint16 or nearest.dtype != np.int32:
+            return None
+        if levels.shape[1:] != centre.shape or nearest.shape != centre.shape or levels.shape[0] < 2:
+            return None
+        if offsets.dtype != np.int64 or offsets.shape != (centre.size + 1,) or candidates.dtype != np.int32:
+            return None
+        if offsets[0] != 0 or offsets[-1] != len(candidates) or np.any(np.diff(offsets) < 0):
+            return None
+        if (
+            nearest.min() < 0
+            or nearest.max() >= m
+            or (candidates.size and (candidates.min() < 0 or candidates.max() >= m))
+        ):
+            return None
+        return cls(origin, cell, levels, centre, nearest, offsets, candidates, map_points, _bbox(map_points))
+
+
+def _bbox(map_points: np.ndarray) -> np.ndarray:
+    return np.concatenate([map_points.min(axis=0), map_points.max(axis=0)])
+
+
+_MEMORY: dict[str, BoundGrids] = {}
+_MEMORY_LOCK = threading.Lock()
+_MEMORY_SIZE = 4
+
+
+def grids_for(map_points: np.ndarray, cell: float) -> tuple[BoundGrids, str]:
+    """The grids of a map at `cell` metres, and where they came from: "memory", "disk" or "built"."""
+    map_points = np.ascontiguousarray(map_points, dtype=float)
+    parameters = (BNB_GRID_VERSION, float(cell), MARGIN_M, MAX_CANDIDATES, CANDIDATE_REACH_M, LEVELS)
+    key = cache.content_hash("bnb-grids", repr(parameters), map_points)
+    with _MEMORY_LOCK:
+        if key in _MEMORY:
+            return _MEMORY[key], "memory"
+    path = cache.cache_dir() / f"bnb-grids-{key}.npz"
+    with FileLock(str(path) + ".lock"):
+        arrays = cache.load_arrays(path)
+        grids = None if arrays is None else BoundGrids.from_arrays(arrays, map_points)
+        source = "disk"
+        if grids is None:
+            grids = build_grids(map_points, cell)
+            cache.save_arrays_atomically(path, **grids.arrays())
+            source = "built"
+    with _MEMORY_LOCK:
+        while len(_MEMORY) >= _MEMORY_SIZE:
+            _MEMORY.pop(next(iter(_MEMORY)))
+        _MEMORY[key] = grids
+    return grids, source
+
+
+def build_grids(map_points: np.ndarray, cell: float) -> BoundGrids:
+    map_points = np.ascontiguousarray(map_points, dtype=float)
+    if map_points.ndim != 2 or map_points.shape[1] != 2 or len(map_points) == 0:
+        raise ValueError("bound grids need a non-empty (m, 2) array of map points")
+    bbox = _bbox(map_points)
+    origin = bbox[:2] - MARGIN_M
+    nx, ny = (int(v) for v in np.ceil((bbox[2:] + MARGIN_M - origin) / cell))
+    xs = origin[0] + cell * (np.arange(nx) + 0.5)
+    ys = origin[1] + cell * (np.arange(ny) + 0.5)
+    gx, gy = np.meshgrid(xs, ys)
+    tree = cKDTree(map_points)
+    distance, nearest = tree.query(np.column_stack([gx.ravel(), gy.ravel()]), workers=-1)
+    distance = distance.reshape(ny, nx)
+    half_diagonal = cell * math.sqrt(0.5)
+    offsets, candidates = _candidate_lists(map_points, distance, origin, cell, half_diagonal)
+    cell_min = _cell_minimum(map_points, distance, origin, cell, half_diagonal, offsets, candidates)
+    levels = np.empty((LEVELS, ny, nx), dtype=np.uint16)
+    levels[0] = to_mm_down(cell_min)
+    margin_mm = np.uint16(to_mm_down(np.array([MARGIN_M]))[0])
+    for k in range(1, LEVELS):
+        step = 1 if k == 1 else 1 << (k - 2)
+        previous = levels[k - 1]
+        padded = np.full((ny + step, nx + step), margin_mm, dtype=np.uint16)
+        padded[:ny, :nx] = previous
+        levels[k] = np.minimum(
+            np.minimum(padded[:ny, :nx], padded[:ny, step : nx + step]),
+            np.minimum(padded[step : ny + step, :nx], padded[step : ny + step, step : nx + step]),
+        )
+    return BoundGrids(
+        origin=origin,
+        cell=float(cell),
+        levels=levels,
+        centre_mm=to_mm_down(distance),
+        nearest=nearest.reshape(ny, nx).astype(np.int32),
+        offsets=offsets,
+        candidates=candidates,
+        map_points=map_points,
+        bbox=bbox,
+    )
+
+
+def to_mm_down(metres: np.ndarray) -> np.ndarray:
+    """Millimetres rounded down (a hair more, against the rounding of the multiplication), as uint16."""
+    return np.clip(np.floor(np.asarray(metres) * 1000.0 - 1e-6), 0, UINT16_MAX_MM).astype(np.uint16)
+
+
+def _candidate_lists(map_points, distance, origin, cell, half_diagonal):
+    """CSR lists of every map point within d(centre) + 2 half-diagonals of each cell's centre (see above)."""
+    bucket = max(4 * cell, 0.25)
+    lo = map_points.min(axis=0)
+    bx = np.floor((map_points[:, 0] - lo[0]) / bucket).astype(np.int64)
+    by = np.floor((map_points[:, 1] - lo[1]) / bucket).astype(np.int64)
+    nbx, nby = int(bx.max()) + 1, int(by.max()) + 1
+    order = np.argsort(by * nbx + bx, kind="stable")
+    bucket_start = np.searchsorted((by * nbx + bx)[order], np.arange(nbx * nby + 1))
+    args = (map_points, distance, origin[0], origin[1], cell, half_diagonal, lo[0], lo[1], bucket, nbx, nby)
+    counts = _count_candidates(*args, order, bucket_start)
+    counts[counts > MAX_CANDIDATES] = 0
+    offsets = np.zeros(distance.size + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    candidates = np.empty(int(offsets[-1]), dtype=np.int32)
+    _fill_candidates(*args, order, bucket_start, offsets, candidates)
+    return offsets, candidates
+
+
+@njit(cache=True, nogil=True)
+def _candidate_loop(
+    map_points, distance, ox, oy, cell, hd, lx, ly, bucket, nbx, nby, order, start, offsets, out
+):  # pragma: no cover - compiled
+    # Counts (out is None-like: offsets empty) or fills the lists; shared so that both passes agree.
+    ny, nx = distance.shape
+    counts = np.zeros(ny * nx, dtype=np.int64)
+    fill = offsets.shape[0] > 0
+    for j in range(ny):
+        cy = oy + cell * (j + 0.5)
+        for i in range(nx):
+            d = distance[j, i]
+            if d > CANDIDATE_REACH_M:
+                continue
+            at = j * nx + i
+            if fill and offsets[at + 1] == offsets[at]:
+                continue
+            cx = ox + cell * (i + 0.5)
+            radius = d + 2.0 * hd + 1e-9
+            r2 = radius * radius
+            b0x = max(int(math.floor((cx - radius - lx) / bucket)), 0)
+            b1x = min(int(math.floor((cx + radius - lx) / bucket)), nbx - 1)
+            b0y = max(int(math.floor((cy - radius - ly) / bucket)), 0)
+            b1y = min(int(math.floor((cy + radius - ly) / bucket)), nby - 1)
+            n = 0
+            for b in range(b0y, b1y + 1):
+                for a in range(b0x, b1x + 1):
+                    bk = b * nbx + a
+                    for s in range(start[bk], start[bk + 1]):
+                        p = order[s]
+                        dx = map_points[p, 0] - cx
+                        dy = map_points[p, 1] - cy
+                        if dx * dx + dy * dy <= r2:
+                            if fill:
+                                out[offsets[at] + n] = p
+                            n += 1
+                            if not fill and n > MAX_CANDIDATES:
+                                break
+                    if not fill and n > MAX_CANDIDATES:
+                        break
+                if not fill and n > MAX_CANDIDATES:
+                    break
+            counts[at] = n
+    return counts
+
+
+def _count_candidates(*args):
+    return _candidate_loop(*args, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int32))
+
+
+def _fill_candidates(*args):
+    *head, order, start, offsets, out = args
+    _candidate_loop(*head, order, start, offsets, out)
+
+
+@njit(cache=True, nogil=True)
+def _cell_minimum_kernel(map_points, distance, ox, oy, cell, hd, offsets, candidates, out):  # pragma: no cover
+    ny, nx = distance.shape
+    for j in range(ny):
+        y0 = oy + cell * j
+        for i in range(nx):
+            at = j * nx + i
+            if offsets[at + 1] == offsets[at]:
+                out[j, i] = max(distance[j, i] - hd, 0.0)
+                continue
+            x0 = ox + cell * i
+            best = np.inf
+            for s in range(offsets[at], offsets[at + 1]):
+                p = candidates[s]
+                dx = max(x0 - map_points[p, 0], 0.0, map_points[p, 0] - x0 - cell)
+                dy = max(y0 - map_points[p, 1], 0.0, map_points[p, 1] - y0 - cell)
+                best = min(best, dx * dx + dy * dy)
+            out[j, i] = math.sqrt(best)
+
+
+def _cell_minimum(map_points, distance, origin, cell, hd, offsets, candidates):
+    """The smallest distance to the map over each cell's closed square (a lower bound where no list)."""
+    out = np.empty_like(distance)
+    _cell_minimum_kernel(map_points, distance, origin[0], origin[1], cell, hd, offsets, candidates, out)
+    return out
+
+
+def timed_grids_for(map_points: np.ndarray, cell: float) -> tuple[BoundGrids, str, float]:
+    started = time.perf_counter()
+    grids, source = grids_for(map_points, cell)
+    return grids, source, time.perf_counter() - started
+
+
+FINE_LEVEL = 2  # nodes up to this level (side <= 2 cells) also use the exact distance at each point
+
+
+@njit(cache=True, nogil=True)
+def node_bounds(
+    nodes,
+    threshold,
+    scan_x,
+    scan_y,
+    scan_r,
+    ox,
+    oy,
+    cell,
+    levels,
+    centre_mm,
+    nearest,
+    offsets,
+    candidates,
+    map_x,
+    map_y,
+    bbox,
+):  # pragma: no cover - compiled
+    """Per node (cx, cy, alpha, hx, hy, half_angle): a lower bound of E over the node, an upper bound of E at
+    its centre, and how many points of that upper bound are not exact (no candidate list).
+
+    Per scan point at range r, over the node it lies within 2 r sin(half_angle / 2) (rotation) of the
+    rectangle of half-widths (hx, hy) around its position w at the centre. The smallest distance over that
+    rectangle is bounded below by the pooled level whose window covers it and by the distance of the
+    rectangle to the map's bounding box; at fine levels also by d(w) minus the rectangle's half-diagonal
+    (d(w) exact where the cell has a list, else d(centre) - |w - centre|). The rotation's reach is
+    subtracted, the rest squared and summed. The upper bound at the centre uses the exact d(w) at fine
+    levels and the distance to the nearest map point of w's cell at coarse ones.
+
+    A node whose partial sum reaches `threshold` stops there (it is pruned; its bound is still a lower
+    bound) and gets an upper bound of +inf.
+    """
+    n_levels, ny, nx = levels.shape
+    inv = 1.0 / cell
+    top_half = 0.5 * cell * (1 << (n_levels - 2))  # the top window covers a half-width this large
+    n_nodes = nodes.shape[0]
+    lower = np.empty(n_nodes)
+    upper = np.empty(n_nodes)
+    inexact = np.zeros(n_nodes, dtype=np.int64)
+    for n in range(n_nodes):
+        cx, cy, ca, hx, hy, ha = nodes[n, 0], nodes[n, 1], nodes[n, 2], nodes[n, 3], nodes[n, 4], nodes[n, 5]
+        cos_a = math.cos(ca)
+        sin_a = math.sin(ca)
+        chord = 2.0 * math.sin(0.5 * min(ha, math.pi))
+        half = max(hx, hy)
+        slack = 0.0
+        if half <= 0.0:
+            level = 0
+        elif 2.0 * half <= cell:
+            level = 1
+        else:
+            level = 1 + int(math.ceil(math.log2(2.0 * half * inv) - 1e-12))
+            if level > n_levels - 1:
+                level = n_levels - 1
+                slack = math.hypot(max(hx - top_half, 0.0), max(hy - top_half, 0.0))
+        width = 1 if level == 0 else (1 << (level - 1)) + 1
+        fine = level <= FINE_LEVEL
+        wx_half = min(hx, top_half)
+        wy_half = min(hy, top_half)
+        diagonal = math.hypot(hx, hy)
+        lb = 0.0
+        ub = 0.0
+        missing = 0
+        stopped = False
+        for k in range(scan_x.shape[0]):
+            wx = cos_a * scan_x[k] - sin_a * scan_y[k] + cx
+            wy = sin_a * scan_x[k] + cos_a * scan_y[k] + cy
+            # the pooled level over the translation rectangle
+            i0 = int(math.floor((wx - wx_half - ox) * inv))
+            j0 = int(math.floor((wy - wy_half - oy) * inv))
+            if i0 >= nx or j0 >= ny or i0 + width <= 0 or j0 + width <= 0:
+                t = 0.0
+            else:
+                t = levels[level, max(j0, 0), max(i0, 0)] * MM
+                if i0 < 0 or j0 < 0:
+                    t = min(t, MARGIN_M)
+            t -= slack
+            gap_x = max(bbox[0] - (wx + hx), 0.0, (wx - hx) - bbox[2])
+            gap_y = max(bbox[1] - (wy + hy), 0.0, (wy - hy) - bbox[3])
+            if gap_x > 0.0 or gap_y > 0.0:
+                t = max(t, math.hypot(gap_x, gap_y))
+            # the distance at w itself
+            i = int(math.floor((wx - ox) * inv))
+            j = int(math.floor((wy - oy) * inv))
+            if 0 <= i < nx and 0 <= j < ny:
+                at = j * nx + i
+                if fine and offsets[at + 1] > offsets[at]:
+                    best = np.inf
+                    for s in range(offsets[at], offsets[at + 1]):
+                        p = candidates[s]
+                        best = min(best, (wx - map_x[p]) ** 2 + (wy - map_y[p]) ** 2)
+                    point_lower = math.sqrt(best)
+                    point_upper = point_lower
+                else:
+                    p = nearest[j, i]
+                    point_upper = math.hypot(wx - map_x[p], wy - map_y[p])
+                    missing += 1
+                    if fine:
+                        off = math.hypot(wx - ox - cell * (i + 0.5), wy - oy - cell * (j + 0.5))
+                        point_lower = centre_mm[j, i] * MM - off
+                    else:
+                        point_lower = 0.0
+            else:
+                point_lower = math.hypot(max(bbox[0] - wx, 0.0, wx - bbox[2]), max(bbox[1] - wy, 0.0, wy - bbox[3]))
+                p = nearest[min(max(j, 0), ny - 1), min(max(i, 0), nx - 1)]
+                point_upper = math.hypot(wx - map_x[p], wy - map_y[p])
+                missing += 1
+            t = max(t, point_lower - diagonal)
+            b = t - chord * scan_r[k]
+            if b > 0.0:
+                lb += b * b
+                if lb >= threshold:
+                    stopped = True
+                    break
+            ub += point_upper * point_upper
+        lower[n] = lb * (1.0 - 1e-12)  # against the rounding of the sums: a bound, never above
+        upper[n] = np.inf if stopped else ub
+        inexact[n] = missing
+    return lower, upper, inexact
+
+
+@njit(cache=True, nogil=True)
+def point_distances(
+    poses, scan_x, scan_y, ox, oy, cell, shape_x, shape_y, offsets, candidates, map_x, map_y
+):  # pragma: no cover - compiled
+    """(n, k) exact distances of the scan points at each pose to the map where the point's cell has a
+    candidate list, NaN elsewhere (the caller asks the KD-tree for those)."""
+    inv = 1.0 / cell
+    out = np.empty((poses.shape[0], scan_x.shape[0]))
+    for n in range(poses.shape[0]):
+        cos_a = math.cos(poses[n, 2])
+        sin_a = math.sin(poses[n, 2])
+        for k in range(scan_x.shape[0]):
+            wx = cos_a * scan_x[k] - sin_a * scan_y[k] + poses[n, 0]
+            wy = sin_a * scan_x[k] + cos_a * scan_y[k] + poses[n, 1]
+            i = int(math.floor((wx - ox) * inv))
+            j = int(math.floor((wy - oy) * inv))
+            value = np.nan
+            if 0 <= i < shape_x and 0 <= j < shape_y:
+                at = j * shape_x + i
+                if offsets[at + 1] > offsets[at]:
+                    best = np.inf
+                    for s in range(offsets[at], offsets[at + 1]):
+                        p = candidates[s]
+                        best = min(best, (wx - map_x[p]) ** 2 + (wy - map_y[p]) ** 2)
+                    value = math.sqrt(best)
+            out[n, k] = value
+    return out

@@ -1,0 +1,148 @@
+"""The certified global optimum E* of a problem (the answer key of a benchmark instance), and a run's outcome.
+
+`certified_optimum(problem)` runs `bnb` (slambench/algorithms/bnb.py) to completion on the exact E in
+the problem's box and returns E*, its pose and the certificate: every pose of the box farther than rho
+from that pose (rho_m in translation or rho_deg in rotation) has E >= (1 - gap) E*. The result is
+cached on disk by content (map points, scan points, box, settings, OPTIMUM_VERSION and the bound
+grids' version), so that a second call in any process costs a file read.
+
+`classify_outcome` names what a run achieved, given E*:
+- "solved": the run's pose is within the success thresholds of the ground truth;
+- "optimum-elsewhere": not solved, but the run's exact E is at most E* x (1 + OUTCOME_TOLERANCE) (1%):
+  the run reached the global minimum of E, which lies away from the truth, so the objective is
+  ambiguous there, not the optimizer weak;
+- "not-converged": neither.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from filelock import FileLock
+
+from slambench import bound_grids, cache
+from slambench.algorithms.bnb import BranchAndBound
+from slambench.geometry import pose_errors
+from slambench.problem import Problem
+
+OPTIMUM_VERSION = 1
+OUTCOME_TOLERANCE = 0.01  # a run within 1% of E* reached the global minimum
+DEFAULT_MAX_EVALUATIONS = 50_000_000
+CERTIFY_BATCH = 4096  # evaluations per step of the solver (no generation table to fill here)
+OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")
+
+
+@dataclass(frozen=True)
+class Optimum:
+    error: float  # E* (exact E at `pose`)
+    pose: np.ndarray  # (3,)
+    gap: float  # the gap reached: poses farther than rho have E >= (1 - gap) E*
+    certified: bool  # the search completed (gap <= the gap asked for); False when stopped at the budget
+    evaluations: int
+    seconds: float  # of the solve that produced it (not of the cache read)
+    truth_error: float  # exact E at the ground truth, for reference
+
+
+def optimum_errors(optimum: Optimum, truth: np.ndarray) -> tuple[float, float]:
+    """Translation (m) and rotation (rad) of E*'s pose from the ground truth."""
+    translation, rotation = pose_errors(optimum.pose, truth)
+    return float(translation), float(rotation)
+
+
+def certified_optimum(
+    problem: Problem,
+    *,
+    gap: float = 0.01,
+    rho_m: float = 0.05,
+    rho_deg: float = 0.5,
+    max_evaluations: int = DEFAULT_MAX_EVALUATIONS,
+) -> Optimum:
+    """E* of `problem` with its certificate, from the disk cache when this content was solved before."""
+    settings = {"gap": gap, "rho_m": rho_m, "rho_deg": rho_deg, "max_evaluations": int(max_evaluations)}
+    key = cache.content_hash(
+        "certified-optimum",
+        json.dumps({**settings, "version": OPTIMUM_VERSION, "grids": bound_grids.BNB_GRID_VERSION}, sort_keys=True),
+        np.ascontiguousarray(problem.map_points, dtype=float),
+        np.ascontiguousarray(problem.scan_points, dtype=float),
+        np.asarray(problem.lower, dtype=float),
+        np.asarray(problem.upper, dtype=float),
+    )
+    path = cache.cache_dir() / f"optimum-{key}.npz"
+    with FileLock(str(path) + ".lock"):
+        stored = _read(path)
+        if stored is not None:
+            return stored
+        optimum = _solve(problem, settings)
+        cache.save_arrays_atomically(
+            path,
+            error=np.array(optimum.error),
+            pose=optimum.pose,
+            gap=np.array(optimum.gap),
+            certified=np.array(optimum.certified),
+            evaluations=np.array(optimum.evaluations),
+            seconds=np.array(optimum.seconds),
+            truth_error=np.array(optimum.truth_error),
+        )
+        return optimum
+
+
+def _read(path) -> Optimum | None:
+    arrays = cache.load_arrays(path)
+    if arrays is None:
+        return None
+    try:
+        pose = np.asarray(arrays["pose"], dtype=float)
+        if pose.shape != (3,):
+            return None
+        return Optimum(
+            error=float(arrays["error"]),
+            pose=pose,
+            gap=float(arrays["gap"]),
+            certified=bool(arrays["certified"]),
+            evaluations=int(arrays["evaluations"]),
+            seconds=float(arrays["seconds"]),
+            truth_error=float(arrays["truth_error"]),
+        )
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _solve(problem: Problem, settings: dict) -> Optimum:
+    started = time.perf_counter()
+    solver = BranchAndBound(
+        gap=settings["gap"], rho_m=settings["rho_m"], rho_deg=settings["rho_deg"], batch=CERTIFY_BATCH
+    )
+    problem = problem.fresh()
+    solver.setup(problem, np.random.default_rng(0), population=CERTIFY_BATCH, budget=settings["max_evaluations"])
+    while not solver.finished:
+        solver.step()
+    error = float(problem.exact_error(solver.best_pose)[0])
+    return Optimum(
+        error=error,
+        pose=solver.best_pose.copy(),
+        gap=float(solver.gap_reached),
+        certified=bool(solver.certified),
+        evaluations=int(solver.evaluations),
+        seconds=time.perf_counter() - started,
+        truth_error=float(problem.truth_error),
+    )
+
+
+def classify_outcome(
+    run_translation_m: float,
+    run_rotation_rad: float,
+    run_exact_error: float,
+    optimum: Optimum,
+    translation_threshold_m: float,
+    rotation_threshold_rad: float,
+) -> str:
+    """ "solved", "optimum-elsewhere" or "not-converged" (see the module docstring)."""
+    if run_translation_m <= translation_threshold_m and run_rotation_rad <= rotation_threshold_rad:
+        return "solved"
+    if math.isfinite(run_exact_error) and run_exact_error <= optimum.error * (1.0 + OUTCOME_TOLERANCE):
+        return "optimum-elsewhere"
+    return "not-converged"
