@@ -36,7 +36,7 @@ from scipy.spatial import cKDTree
 
 from slambench import cache
 
-BNB_GRID_VERSION = 1
+BNB_GRID_VERSION = 2
 MARGIN_M = 1.0  # the area covers the map's bounding box grown by this much
 MAX_CANDIDATES = 24  # a cell with more possible nearest points gets no list (lower bound from its centre)
 CANDIDATE_REACH_M = 2.0  # cells farther than this from the map get no list either (build time)
@@ -54,7 +54,7 @@ class BoundGrids:
     levels: np.ndarray  # (LEVELS, ny, nx) uint16, millimetres, rounded down
     centre_mm: np.ndarray  # (ny, nx) uint16
     nearest: np.ndarray  # (ny, nx) int32
-    offsets: np.ndarray  # (ny * nx + 1,) int64 into candidates
+    offsets: np.ndarray  # (ny * nx + 1,) int32 into candidates
     candidates: np.ndarray  # int32 map point indices
     map_points: np.ndarray  # (m, 2) float64
     bbox: np.ndarray  # (4,) xmin, ymin, xmax, ymax of the map points
@@ -105,7 +105,7 @@ class BoundGrids:
             return None
         if levels.shape[1:] != centre.shape or nearest.shape != centre.shape or levels.shape[0] < 2:
             return None
-        if offsets.dtype != np.int64 or offsets.shape != (centre.size + 1,) or candidates.dtype != np.int32:
+        if offsets.dtype != np.int32 or offsets.shape != (centre.size + 1,) or candidates.dtype != np.int32:
             return None
         if offsets[0] != 0 or offsets[-1] != len(candidates) or np.any(np.diff(offsets) < 0):
             return None
@@ -209,8 +209,11 @@ def _candidate_lists(map_points, distance, origin, cell, half_diagonal):
     args = (map_points, distance, origin[0], origin[1], cell, half_diagonal, lo[0], lo[1], bucket, nbx, nby)
     counts = _count_candidates(*args, order, bucket_start)
     counts[counts > MAX_CANDIDATES] = 0
-    offsets = np.zeros(distance.size + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
+    total = np.cumsum(counts)
+    if total.size and total[-1] >= 2**31:
+        raise ValueError("too many candidates for int32 offsets: use a larger cell")
+    offsets = np.zeros(distance.size + 1, dtype=np.int32)
+    offsets[1:] = total
     candidates = np.empty(int(offsets[-1]), dtype=np.int32)
     _fill_candidates(*args, order, bucket_start, offsets, candidates)
     return offsets, candidates
@@ -263,7 +266,7 @@ def _candidate_loop(
 
 
 def _count_candidates(*args):
-    return _candidate_loop(*args, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int32))
+    return _candidate_loop(*args, np.zeros(0, dtype=np.int32), np.zeros(0, dtype=np.int32))
 
 
 def _fill_candidates(*args):
@@ -378,8 +381,9 @@ def node_bounds(
             # the pooled level over the translation rectangle
             i0 = int(math.floor((wx - wx_half - ox) * inv))
             j0 = int(math.floor((wy - wy_half - oy) * inv))
-            if i0 >= nx or j0 >= ny or i0 + width <= 0 or j0 + width <= 0:
-                t = 0.0
+
+            if level <= 1 or i0 >= nx or j0 >= ny or i0 + width <= 0 or j0 + width <= 0:
+                t = 0.0  # sub-cell nodes: the exact distance below is the tighter bound
             else:
                 t = levels[level, max(j0, 0), max(i0, 0)] * MM
                 if i0 < 0 or j0 < 0:

@@ -9,9 +9,10 @@ poses, local refinement for the upper bound) and Cartographer's fast correlative
   over the node (pooled grids at coarse levels, exact distances minus the node's reach at fine ones),
   squared and summed; the same pass gives an upper bound of E at the node's centre, exact where every
   point's cell has a candidate list. One pass = one evaluation.
-- Best-first: the open node with the smallest lower bound is split first (ties: the better centre).
-  A node is split in rotation, in translation or in both, whichever reach (the rotation's, at the mean
-  range, or the translation's half-diagonal) is larger.
+- Best-first: the open node with the smallest lower bound is split first (ties: the better centre),
+  in two halves along its widest reach: x, y or the angle (its reach at the scan's mean range). Binary
+  splits cost fewer bounds than splitting all three at once: 74,000 against 125,000 on the embedded
+  real map, 29,000 against 39,000 on the paper's artificial one (bench/bnb.py).
 - Upper bounds: a centre better than the incumbent gets its exact E (one evaluation; free when the pass
   was exact) and, when the node is small, a local refinement by Nelder-Mead on the exact E within the
   box (its evaluations counted), so that pruning starts early.
@@ -44,6 +45,7 @@ from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, re
 from slambench.geometry import transform_points
 from slambench.problem import Problem
 
+SPLIT_RATIO = 1.0  # split the angle when its reach at the mean range is this many half-widths (measured)
 POLISH_STEPS = 5  # the final lattice in the ball: this many steps per radius
 
 
@@ -138,7 +140,8 @@ class BranchAndBound(Algorithm):
         self.certified = False
         self.best_error = math.inf
         self.best_pose = 0.5 * (self.lower + self.upper)
-        self.nodes: list[np.ndarray] = []  # node rows (cx, cy, alpha, hx, hy, ha), by id
+        self.rows = np.empty((1024, 6))  # node rows (cx, cy, alpha, hx, hy, ha), by id
+        self.stored = 0
         self.heap: list[tuple[float, float, int]] = []  # (lower bound, centre's upper bound, id)
         self.parked: list[tuple[float, float, int]] = []  # inside the incumbent's ball
         self.pruned_bound = math.inf  # the smallest bound of a pruned node
@@ -169,12 +172,19 @@ class BranchAndBound(Algorithm):
             return max(0.0, 1.0 - min(self.lower_bound, self.best_error) / self.best_error)
         return max(0.0, 1.0 - min(self.lower_bound, self.best_error) / self.best_error)
 
-    def _inside_ball(self, node: np.ndarray) -> bool:
+    def _inside_ball(self, nodes: np.ndarray) -> np.ndarray | bool:
+        """Whether each node (rows, or one row) lies wholly inside the incumbent's rho-ball."""
         if self.config.mode != "ball" or not math.isfinite(self.best_error):
-            return False
-        dx = abs(node[0] - self.best_pose[0]) + node[3]
-        dy = abs(node[1] - self.best_pose[1]) + node[4]
-        return math.hypot(dx, dy) <= self.config.rho_m and abs(node[2] - self.best_pose[2]) + node[5] <= self.rho_rad
+            return np.zeros(len(nodes), dtype=bool) if nodes.ndim == 2 else False
+        if nodes.ndim == 1:  # one node: plain floats are faster than numpy on six numbers
+            cx, cy, ca, hx, hy, ha = nodes.tolist()
+            x, y, a = self.best_pose.tolist()
+            translation = math.hypot(abs(cx - x) + hx, abs(cy - y) + hy)
+            return translation <= self.config.rho_m and abs(ca - a) + ha <= self.rho_rad
+        dx = np.abs(nodes[..., 0] - self.best_pose[0]) + nodes[..., 3]
+        dy = np.abs(nodes[..., 1] - self.best_pose[1]) + nodes[..., 4]
+        da = np.abs(nodes[..., 2] - self.best_pose[2]) + nodes[..., 5]
+        return (np.hypot(dx, dy) <= self.config.rho_m) & (da <= self.rho_rad)
 
     # -- the search -----------------------------------------------------------------------------------
 
@@ -193,18 +203,15 @@ class BranchAndBound(Algorithm):
         grid = np.stack(np.meshgrid(cx, cy, ca, indexing="ij"), axis=-1).reshape(-1, 3)
         return np.column_stack([grid, np.tile([hx, hy, ha], (len(grid), 1))])
 
-    def _children(self, node: np.ndarray) -> np.ndarray:
-        cx, cy, ca, hx, hy, ha = node
+    def _children(self, node: np.ndarray) -> list[list[float]]:
+        """Two halves along the node's widest reach: x, y (half-widths) or the angle (at the mean range)."""
+        cx, cy, ca, hx, hy, ha = node.tolist()
         rotation_reach = 2.0 * math.sin(0.5 * min(ha, math.pi)) * self.mean_range
-        translation_reach = math.hypot(hx, hy)
-        split_angle = rotation_reach >= 0.5 * translation_reach
-        split_translation = translation_reach >= 0.5 * rotation_reach
-        xs = (cx - hx / 2, cx + hx / 2) if split_translation else (cx,)
-        ys = (cy - hy / 2, cy + hy / 2) if split_translation else (cy,)
-        alphas = (ca - ha / 2, ca + ha / 2) if split_angle else (ca,)
-        hx, hy = (hx / 2, hy / 2) if split_translation else (hx, hy)
-        ha = ha / 2 if split_angle else ha
-        return np.array([[x, y, a, hx, hy, ha] for x in xs for y in ys for a in alphas])
+        if rotation_reach >= SPLIT_RATIO * max(hx, hy):
+            return [[cx, cy, ca - ha / 2, hx, hy, ha / 2], [cx, cy, ca + ha / 2, hx, hy, ha / 2]]
+        if hx >= hy:
+            return [[cx - hx / 2, cy, ca, hx / 2, hy, ha], [cx + hx / 2, cy, ca, hx / 2, hy, ha]]
+        return [[cx, cy - hy / 2, ca, hx, hy / 2, ha], [cx, cy + hy / 2, ca, hx, hy / 2, ha]]
 
     def _evaluate(self, nodes: np.ndarray) -> list[float]:
         """Bound the nodes, file them (pruned, parked or open), improve the incumbent from their centres.
@@ -227,20 +234,36 @@ class BranchAndBound(Algorithm):
             exact_values.append(value)
             if value < self.best_error:
                 self._improve(nodes[best], value)
-        for k in range(len(nodes)):
-            entry = (float(lower[k]), float(upper[k]), len(self.nodes))
-            self.nodes.append(nodes[k])
-            if lower[k] >= self.threshold:
-                self.pruned_bound = min(self.pruned_bound, float(lower[k]))
-            elif self._inside_ball(nodes[k]):
-                self.parked.append(entry)
-            else:
-                heapq.heappush(self.heap, entry)
+        ids = self._store(nodes)
+        pruned = lower >= self.threshold
+        if pruned.any():
+            self.pruned_bound = min(self.pruned_bound, float(lower[pruned].min()))
+        kept = ~pruned
+        parked = kept & self._inside_ball(nodes)
+        for k in np.flatnonzero(parked):
+            self.parked.append((float(lower[k]), float(upper[k]), int(ids[k])))
+        for bound, centre, node_id in zip(
+            lower[kept & ~parked].tolist(), upper[kept & ~parked].tolist(), ids[kept & ~parked].tolist(), strict=True
+        ):
+            heapq.heappush(self.heap, (bound, centre, node_id))
         return exact_values
 
+    def _store(self, nodes: np.ndarray) -> np.ndarray:
+        """Append node rows to the store (grown by doubling); their ids."""
+        count = len(nodes)
+        if self.stored + count > len(self.rows):
+            grown = np.empty((max(2 * len(self.rows), self.stored + count), 6))
+            grown[: self.stored] = self.rows[: self.stored]
+            self.rows = grown
+        self.rows[self.stored : self.stored + count] = nodes
+        self.stored += count
+        return np.arange(self.stored - count, self.stored)
+
     def _improve(self, node: np.ndarray, value: float) -> None:
+        """A centre better than the incumbent: refined locally when it improves on it by more than the gap
+        (a new basin, most likely), else taken as it is (the final polish refines the last one)."""
         pose = node[:3].copy()
-        if self.config.refine_evaluations > 0:
+        if self.config.refine_evaluations > 0 and value < self.threshold:
             pose, value = self._refine(pose, value, node)
         self._set_incumbent(pose, value)
 
@@ -298,12 +321,12 @@ class BranchAndBound(Algorithm):
             roots, self._roots = self._roots[:count], self._roots[count:]
             exact_values += self._evaluate(roots)
         while self.evaluations < target and self.heap and not len(self._roots):
-            group: list[np.ndarray] = []
+            group: list[list[float]] = []
             room = target - self.evaluations - 1  # one for the exact E of the best new centre
             size = 0
             while self.heap:
                 entry = heapq.heappop(self.heap)
-                node = self.nodes[entry[2]]
+                node = self.rows[entry[2]]
                 if entry[0] >= self.threshold:
                     self.pruned_bound = min(self.pruned_bound, entry[0])
                     continue
@@ -314,12 +337,12 @@ class BranchAndBound(Algorithm):
                 if size + len(children) > room and (group or not self._may_exceed(len(children))):
                     heapq.heappush(self.heap, entry)
                     break
-                group.append(children)
+                group.extend(children)
                 size += len(children)
                 self.nodes_expanded += 1
             if not group:
                 break
-            exact_values += self._evaluate(np.concatenate(group))
+            exact_values += self._evaluate(np.array(group))
         if not self.heap and not len(self._roots) and not self._polish():
             self.finished = True
             self.certified = True
@@ -383,7 +406,7 @@ class BranchAndBound(Algorithm):
         return self.budget is None or self.evaluations + count + 1 <= self.budget + self.population
 
     def _exact_at_best_open(self) -> float:
-        node = self.nodes[self.heap[0][2]]
+        node = self.rows[self.heap[0][2]]
         value = float(self.energy(node[None, :3])[0])
         self.problem.count_evaluations(1)
         self.evaluations += 1
