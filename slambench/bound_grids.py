@@ -36,9 +36,9 @@ from scipy.spatial import cKDTree
 
 from slambench import cache
 
-BNB_GRID_VERSION = 2
+BNB_GRID_VERSION = 3
 MARGIN_M = 1.0  # the area covers the map's bounding box grown by this much
-MAX_CANDIDATES = 24  # a cell with more possible nearest points gets no list (lower bound from its centre)
+MAX_CANDIDATES = 40  # a cell with more possible nearest points gets no list (lower bound from its centre)
 CANDIDATE_REACH_M = 2.0  # cells farther than this from the map get no list either (build time)
 LEVELS = 9  # levels[0..8]: windows of 1, 2, 3, 5, ..., 129 cells
 MM = 1e-3
@@ -433,12 +433,86 @@ def node_bounds(
     return lower, upper, inexact
 
 
+@dataclass(frozen=True)
+class Buckets:
+    """The map points sorted into square buckets (CSR), for exact nearest-point searches by rings."""
+
+    origin: np.ndarray  # (2,)
+    size: float
+    shape: tuple[int, int]  # (nby, nbx)
+    order: np.ndarray  # int64 map point indices, bucket by bucket
+    start: np.ndarray  # int64 (nby * nbx + 1,)
+
+    @classmethod
+    def of(cls, map_points: np.ndarray, size: float = 0.5) -> Buckets:
+        origin = map_points.min(axis=0)
+        cells = np.floor((map_points - origin) / size).astype(np.int64)
+        nbx, nby = int(cells[:, 0].max()) + 1, int(cells[:, 1].max()) + 1
+        keys = cells[:, 1] * nbx + cells[:, 0]
+        order = np.argsort(keys, kind="stable")
+        start = np.searchsorted(keys[order], np.arange(nbx * nby + 1)).astype(np.int64)
+        return cls(origin, float(size), (nby, nbx), order.astype(np.int64), start)
+
+
+@njit(cache=True, nogil=True)
+def _nearest_squared(wx, wy, map_x, map_y, bx0, by0, size, nbx, nby, order, start):  # pragma: no cover
+    # Rings of buckets around w's bucket (clamped into the grid) until no farther ring can hold a nearer
+    # point: every point of ring r + 1 is at least r * size - (w's distance outside the grid) away.
+    fx = (wx - bx0) / size
+    fy = (wy - by0) / size
+    ci = min(max(int(math.floor(fx)), 0), nbx - 1)
+    cj = min(max(int(math.floor(fy)), 0), nby - 1)
+    outside = math.hypot(max(-fx, 0.0, fx - nbx), max(-fy, 0.0, fy - nby)) * size
+    best = np.inf
+    ring = 0
+    largest = max(nbx, nby)
+    while ring <= largest:
+        for j in range(cj - ring, cj + ring + 1):
+            if j < 0 or j >= nby:
+                continue
+            edge = j == cj - ring or j == cj + ring
+            step = 1 if edge else 2 * ring
+            i = ci - ring
+            while i <= ci + ring:
+                if 0 <= i < nbx:
+                    b = j * nbx + i
+                    for s in range(start[b], start[b + 1]):
+                        p = order[s]
+                        best = min(best, (wx - map_x[p]) ** 2 + (wy - map_y[p]) ** 2)
+                if step == 0:
+                    break
+                i += step
+        reach = ring * size - outside
+        if reach > 0.0 and best <= reach * reach:
+            break
+        ring += 1
+    return best
+
+
 @njit(cache=True, nogil=True)
 def point_distances(
-    poses, scan_x, scan_y, ox, oy, cell, shape_x, shape_y, offsets, candidates, map_x, map_y
+    poses,
+    scan_x,
+    scan_y,
+    ox,
+    oy,
+    cell,
+    shape_x,
+    shape_y,
+    offsets,
+    candidates,
+    map_x,
+    map_y,
+    bx0,
+    by0,
+    bucket,
+    nbx,
+    nby,
+    order,
+    start,
 ):  # pragma: no cover - compiled
-    """(n, k) exact distances of the scan points at each pose to the map where the point's cell has a
-    candidate list, NaN elsewhere (the caller asks the KD-tree for those)."""
+    """(n, k) exact distances of the scan points at each pose to the map: through the candidate list of
+    the point's cell, or (no list: far from the map, a dense corner, beyond the grid) the buckets."""
     inv = 1.0 / cell
     out = np.empty((poses.shape[0], scan_x.shape[0]))
     for n in range(poses.shape[0]):
@@ -449,14 +523,16 @@ def point_distances(
             wy = sin_a * scan_x[k] + cos_a * scan_y[k] + poses[n, 1]
             i = int(math.floor((wx - ox) * inv))
             j = int(math.floor((wy - oy) * inv))
-            value = np.nan
+            first, last = 0, 0
             if 0 <= i < shape_x and 0 <= j < shape_y:
                 at = j * shape_x + i
-                if offsets[at + 1] > offsets[at]:
-                    best = np.inf
-                    for s in range(offsets[at], offsets[at + 1]):
-                        p = candidates[s]
-                        best = min(best, (wx - map_x[p]) ** 2 + (wy - map_y[p]) ** 2)
-                    value = math.sqrt(best)
-            out[n, k] = value
+                first, last = offsets[at], offsets[at + 1]
+            if last > first:
+                best = np.inf
+                for s in range(first, last):
+                    p = candidates[s]
+                    best = min(best, (wx - map_x[p]) ** 2 + (wy - map_y[p]) ** 2)
+            else:
+                best = _nearest_squared(wx, wy, map_x, map_y, bx0, by0, bucket, nbx, nby, order, start)
+            out[n, k] = math.sqrt(best)
     return out

@@ -42,7 +42,6 @@ from scipy.optimize import minimize
 
 from slambench import bound_grids
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
-from slambench.geometry import transform_points
 from slambench.problem import Problem
 
 SPLIT_RATIO = 1.0  # split the angle when its reach at the mean range is this many half-widths (measured)
@@ -50,7 +49,8 @@ POLISH_STEPS = 5  # the final lattice in the ball: this many steps per radius
 
 
 class ExactEnergy:
-    """Exact E of poses through the bound grids' candidate lists, the KD-tree where a point has none."""
+    """Exact E of poses through the bound grids' candidate lists (all map points where a cell has none),
+    and the bounds of nodes (`bounds`)."""
 
     def __init__(self, problem: Problem, grids: bound_grids.BoundGrids) -> None:
         self.problem = problem
@@ -62,6 +62,7 @@ class ExactEnergy:
         self.scan_r = np.hypot(self.scan_x, self.scan_y)
         self.map_x = np.ascontiguousarray(grids.map_points[:, 0])
         self.map_y = np.ascontiguousarray(grids.map_points[:, 1])
+        self.buckets = bound_grids.Buckets.of(grids.map_points)
 
     def bounds(self, nodes: np.ndarray, threshold: float = math.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lower bounds over the nodes (a node stops summing at `threshold`), upper bounds at their centres."""
@@ -89,17 +90,26 @@ class ExactEnergy:
         poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=float)
         g = self.grids
         ny, nx = g.shape
+        b = self.buckets
         distances = bound_grids.point_distances(
-            poses, self.scan_x, self.scan_y, *g.origin, g.cell, nx, ny, g.offsets, g.candidates, self.map_x, self.map_y
+            poses,
+            self.scan_x,
+            self.scan_y,
+            *g.origin,
+            g.cell,
+            nx,
+            ny,
+            g.offsets,
+            g.candidates,
+            self.map_x,
+            self.map_y,
+            *b.origin,
+            b.size,
+            b.shape[1],
+            b.shape[0],
+            b.order,
+            b.start,
         )
-        missing = np.isnan(distances)
-        if missing.any():
-            rows, columns = np.nonzero(missing)
-            world = transform_points(poses[rows], np.zeros((1, 2)))[:, 0]  # the poses' positions
-            cos, sin = np.cos(poses[rows, 2]), np.sin(poses[rows, 2])
-            px, py = self.scan_x[columns], self.scan_y[columns]
-            points = np.column_stack([cos * px - sin * py + world[:, 0], sin * px + cos * py + world[:, 1]])
-            distances[rows, columns] = self.problem.exact.nearest(points)[0]
         return np.square(distances).sum(axis=1)
 
 
