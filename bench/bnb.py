@@ -88,7 +88,8 @@ def main() -> None:
     import slambench
     from slambench import bound_grids
     from slambench.algorithms.bnb import BranchAndBound
-    from slambench.problem import Problem
+    from slambench.maps import MapData
+    from slambench.problem import Problem, problem_from_map
 
     print(f"load average before: {os.getloadavg()}")
     entries: dict[str, object] = {"artificial": "artificial", "real": "real"}
@@ -102,10 +103,24 @@ def main() -> None:
         for name, e in entries.items()
     }
 
-    # numba: compile or load from its cache before any timing, on a throwaway problem
-    warm = problems["real"]["local"]
+    # numba: compile or load from its cache before any timing, on a throwaway map (a square room), so
+    # that every map's grids below are built cold
+    side = np.linspace(0.0, 4.0, 81)
+    room = np.concatenate(
+        [
+            np.column_stack([side, 0 * side]),
+            np.column_stack([side, 0 * side + 4.0]),
+            np.column_stack([0 * side, side]),
+            np.column_stack([0 * side + 4.0, side]),
+        ]
+    )
+    warm = problem_from_map(
+        MapData(name="room", map_points=room, scan_points=room[::7] - 2.0, truth=np.array([2.0, 2.0, 0.0])),
+        "local",
+        objective="exact",
+    )
     solver = BranchAndBound(batch=64)
-    solver.setup(warm.fresh(), np.random.default_rng(0), population=64, budget=200)
+    solver.setup(warm, np.random.default_rng(0), population=64, budget=300)
     while not solver.finished:
         solver.step()
 

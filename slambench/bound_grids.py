@@ -355,6 +355,8 @@ def node_bounds(
         cos_a = math.cos(ca)
         sin_a = math.sin(ca)
         chord = 2.0 * math.sin(0.5 * min(ha, math.pi))
+        sin_half = math.sin(min(ha, 0.5 * math.pi))  # the rotation's reach per axis (fine nodes: ha small)
+        one_minus_cos = 1.0 - math.cos(min(ha, math.pi))
         half = max(hx, hy)
         slack = 0.0
         if half <= 0.0:
@@ -394,17 +396,37 @@ def node_bounds(
             if gap_x > 0.0 or gap_y > 0.0:
                 t = max(t, math.hypot(gap_x, gap_y))
             # the distance at w itself
+            box_bound = 0.0
             i = int(math.floor((wx - ox) * inv))
             j = int(math.floor((wy - oy) * inv))
             if 0 <= i < nx and 0 <= j < ny:
                 at = j * nx + i
                 if fine and offsets[at + 1] > offsets[at]:
+                    # Where the point can be over the node: within (ex, ey) of w, the translation's
+                    # half-widths plus the rotation's displacement (1 - cos) q + sin J q per axis, q = w - t.
+                    qx = abs(wx - cx)
+                    qy = abs(wy - cy)
+                    ex = hx + one_minus_cos * qx + sin_half * qy
+                    ey = hy + one_minus_cos * qy + sin_half * qx
+                    x0 = ox + cell * i
+                    y0 = oy + cell * j
+                    # that box inside the cell: its list holds the nearest point of all of it, and the
+                    # distance to the box is the point's bound (else the distance to w less the reaches)
+                    boxed = wx - ex >= x0 and wx + ex < x0 + cell and wy - ey >= y0 and wy + ey < y0 + cell
                     best = np.inf
+                    best_box = np.inf
                     for s in range(offsets[at], offsets[at + 1]):
                         p = candidates[s]
-                        best = min(best, (wx - map_x[p]) ** 2 + (wy - map_y[p]) ** 2)
+                        dx = wx - map_x[p]
+                        dy = wy - map_y[p]
+                        best = min(best, dx * dx + dy * dy)
+                        gx = max(abs(dx) - ex, 0.0)
+                        gy = max(abs(dy) - ey, 0.0)
+                        best_box = min(best_box, gx * gx + gy * gy)
                     point_lower = math.sqrt(best)
                     point_upper = point_lower
+                    if boxed:
+                        box_bound = math.sqrt(best_box)
                 else:
                     p = nearest[j, i]
                     point_upper = math.hypot(wx - map_x[p], wy - map_y[p])
@@ -420,7 +442,7 @@ def node_bounds(
                 point_upper = math.hypot(wx - map_x[p], wy - map_y[p])
                 missing += 1
             t = max(t, point_lower - diagonal)
-            b = t - chord * scan_r[k]
+            b = max(t - chord * scan_r[k], box_bound)
             if b > 0.0:
                 lb += b * b
                 if lb >= threshold:

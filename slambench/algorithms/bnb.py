@@ -176,10 +176,9 @@ class BranchAndBound(Algorithm):
 
     @property
     def gap_reached(self) -> float:
+        """1 - lower_bound / E of the returned pose: at most `gap` once certified, 1 before any bound."""
         if not math.isfinite(self.best_error) or self.best_error <= 0.0:
             return 0.0 if self.certified else 1.0
-        if self.certified:
-            return max(0.0, 1.0 - min(self.lower_bound, self.best_error) / self.best_error)
         return max(0.0, 1.0 - min(self.lower_bound, self.best_error) / self.best_error)
 
     def _inside_ball(self, nodes: np.ndarray) -> np.ndarray | bool:
@@ -237,8 +236,8 @@ class BranchAndBound(Algorithm):
         best = int(np.argmin(upper))
         if upper[best] < self.best_error:
             value = float(upper[best])
-            if inexact[best]:
-                value = float(self.problem.exact_error(nodes[best, :3])[0])
+            if inexact[best]:  # some point had no candidate list: the centre's exact E costs one more
+                value = float(self.energy(nodes[best, None, :3])[0])
                 self.problem.count_evaluations(1)
                 self.evaluations += 1
             exact_values.append(value)
@@ -357,9 +356,9 @@ class BranchAndBound(Algorithm):
             self.finished = True
             self.certified = True
         elif self.budget is not None and (
-            self.evaluations >= self.budget or self.evaluations + 9 > self.budget + self.population
+            self.evaluations >= self.budget or self.evaluations + 3 > self.budget + self.population
         ):
-            self.finished = True
+            self.finished = True  # the next node's two children and a centre would overrun the budget
         if not exact_values:  # the report needs the E of at least one centre: the best open node's
             exact_values.append(self._exact_at_best_open() if self.heap else self.best_error)
         elapsed = time.perf_counter() - started
@@ -392,21 +391,15 @@ class BranchAndBound(Algorithm):
         self.problem.count_evaluations(len(lattice))
         self.evaluations += len(lattice)
         self.seconds["refinement"] += time.perf_counter() - started
-        start_pose, start_value = self.best_pose.copy(), self.best_error
-        size = (
-            np.array(
-                [self.config.rho_m, self.config.rho_m, self.rho_rad, self.config.rho_m, self.config.rho_m, self.rho_rad]
-            )
-            / POLISH_STEPS
-        )
+        half = np.array([self.config.rho_m, self.config.rho_m, self.rho_rad]) / POLISH_STEPS  # the simplex
+        best_pose, best_value = self.best_pose.copy(), self.best_error
         for k in np.argsort(values, kind="stable")[:3]:
-            node = np.concatenate([lattice[k], size[3:]])
-            pose, value = self._refine(lattice[k].copy(), float(values[k]), node)
-            if value < self.best_error:
-                self.best_error, self.best_pose = value, pose
-        pose, value = self._refine(self.best_pose.copy(), self.best_error, np.concatenate([self.best_pose, size[3:]]))
-        best_pose, best_value = (pose, value) if value < self.best_error else (self.best_pose, self.best_error)
-        self.best_pose, self.best_error = start_pose, start_value
+            pose, value = self._refine(lattice[k].copy(), float(values[k]), np.concatenate([lattice[k], half]))
+            if value < best_value:
+                best_pose, best_value = pose, value
+        pose, value = self._refine(best_pose.copy(), best_value, np.concatenate([best_pose, half]))
+        if value < best_value:
+            best_pose, best_value = pose, value
         self._set_incumbent(best_pose, best_value)
         self._polished = self.best_pose.copy()
         return bool(self.heap)

@@ -146,6 +146,7 @@ def test_the_lower_bound_never_exceeds_the_exact_e_in_its_node(name, embedded_pr
     nodes = np.array(
         [
             [*truth[:2], truth[2], 0.002, 0.002, 0.0001],  # finest: exact distances minus a tiny reach
+            [*(truth[:2] + 0.01), truth[2] - 0.003, 0.01, 0.012, 0.002],  # sub-cell: boxes within cells
             [*(truth[:2] + 0.03), truth[2] + 0.01, 0.02, 0.03, 0.005],  # fine
             [*truth[:2], truth[2], 0.4, 0.3, 0.05],  # middle
             [*(0.5 * (low + high)), 0.0, 3.2, 3.2, 0.4],  # coarse: the top level
@@ -155,7 +156,7 @@ def test_the_lower_bound_never_exceeds_the_exact_e_in_its_node(name, embedded_pr
         ]
     )
     if name == "artificial":
-        nodes = nodes[[0, 3, 4, 5]]
+        nodes = nodes[[0, 1, 4, 5, 6]]
     lower, upper, _ = energy.bounds(nodes)
     rng = np.random.default_rng(0)
     for node, bound, centre_upper in zip(nodes, lower, upper, strict=True):
