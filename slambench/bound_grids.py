@@ -1,13 +1,13 @@
 """Rigorous bounds of the distance to a map over boxes of the plane: the precomputed grids of branch and bound.
 
 The map's area (its bounding box grown by MARGIN_M) is cut into square cells of side `cell`. Per cell:
-- `centre_mm`: the exact distance from the cell's centre to the nearest map point, in millimetres rounded
-  DOWN (uint16), and `nearest`: that map point's index;
+- `nearest`: the index of the map point nearest to the cell's centre;
 - a candidate list (CSR: `offsets`, `candidates`): every map point that can be the nearest one of some
   point of the cell, i.e. every map point within d(centre) + 2 x half-diagonal of the centre (for w in
   the cell, d(w) <= d(centre) + half-diagonal and the nearest point of w is within d(w) of w). With it, the
   distance of any point in the cell is exact. Cells whose list would exceed MAX_CANDIDATES (far from the
-  map, or in dense corners) get none and use d(centre) - |w - centre|, a lower bound;
+  map, or in dense corners) get none: there an exact distance comes from a ring search over the map
+  points sorted into buckets (`Buckets`, built in the process: it costs milliseconds);
 - `levels[0]`: the smallest distance over the whole cell, exact where the list exists (the distance from
   the cell's square to its nearest candidate), else d(centre) - half-diagonal; in millimetres, rounded down;
 - `levels[k]`, k >= 1: the minimum of levels[0] over the window of 2^(k-1) + 1 cells (per axis) whose
@@ -36,9 +36,9 @@ from scipy.spatial import cKDTree
 
 from slambench import cache
 
-BNB_GRID_VERSION = 3
+BNB_GRID_VERSION = 4
 MARGIN_M = 1.0  # the area covers the map's bounding box grown by this much
-MAX_CANDIDATES = 40  # a cell with more possible nearest points gets no list (lower bound from its centre)
+MAX_CANDIDATES = 40  # a cell with more possible nearest points gets no list (the buckets answer there)
 CANDIDATE_REACH_M = 2.0  # cells farther than this from the map get no list either (build time)
 LEVELS = 9  # levels[0..8]: windows of 1, 2, 3, 5, ..., 129 cells
 MM = 1e-3
@@ -52,7 +52,6 @@ class BoundGrids:
     origin: np.ndarray  # (2,) world coordinates of the area's lower-left corner
     cell: float
     levels: np.ndarray  # (LEVELS, ny, nx) uint16, millimetres, rounded down
-    centre_mm: np.ndarray  # (ny, nx) uint16
     nearest: np.ndarray  # (ny, nx) int32
     offsets: np.ndarray  # (ny * nx + 1,) int32 into candidates
     candidates: np.ndarray  # int32 map point indices
@@ -61,11 +60,11 @@ class BoundGrids:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.centre_mm.shape
+        return self.nearest.shape
 
     @property
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.levels, self.centre_mm, self.nearest, self.offsets, self.candidates))
+        return sum(a.nbytes for a in (self.levels, self.nearest, self.offsets, self.candidates))
 
     @property
     def max_level(self) -> int:
@@ -80,7 +79,6 @@ class BoundGrids:
             "origin": self.origin,
             "cell": np.array(self.cell),
             "levels": self.levels,
-            "centre_mm": self.centre_mm,
             "nearest": self.nearest,
             "offsets": self.offsets,
             "candidates": self.candidates,
@@ -94,18 +92,18 @@ class BoundGrids:
                 return None
             origin = np.asarray(arrays["origin"], dtype=float)
             cell = float(arrays["cell"])
-            levels, centre, nearest = arrays["levels"], arrays["centre_mm"], arrays["nearest"]
+            levels, nearest = arrays["levels"], arrays["nearest"]
             offsets, candidates = arrays["offsets"], arrays["candidates"]
         except (KeyError, TypeError, ValueError):
             return None
         m = len(map_points)
         if origin.shape != (2,) or not (np.isfinite(cell) and cell > 0) or levels.ndim != 3:
             return None
-        if levels.dtype != np.uint16 or centre.dtype != np.uint16 or nearest.dtype != np.int32:
+        if levels.dtype != np.uint16 or nearest.dtype != np.int32 or nearest.ndim != 2:
             return None
-        if levels.shape[1:] != centre.shape or nearest.shape != centre.shape or levels.shape[0] < 2:
+        if levels.shape[1:] != nearest.shape or levels.shape[0] < 2:
             return None
-        if offsets.dtype != np.int32 or offsets.shape != (centre.size + 1,) or candidates.dtype != np.int32:
+        if offsets.dtype != np.int32 or offsets.shape != (nearest.size + 1,) or candidates.dtype != np.int32:
             return None
         if offsets[0] != 0 or offsets[-1] != len(candidates) or np.any(np.diff(offsets) < 0):
             return None
@@ -115,7 +113,7 @@ class BoundGrids:
             or (candidates.size and (candidates.min() < 0 or candidates.max() >= m))
         ):
             return None
-        return cls(origin, cell, levels, centre, nearest, offsets, candidates, map_points, _bbox(map_points))
+        return cls(origin, cell, levels, nearest, offsets, candidates, map_points, _bbox(map_points))
 
 
 def _bbox(map_points: np.ndarray) -> np.ndarray:
@@ -183,7 +181,6 @@ def build_grids(map_points: np.ndarray, cell: float) -> BoundGrids:
         origin=origin,
         cell=float(cell),
         levels=levels,
-        centre_mm=to_mm_down(distance),
         nearest=nearest.reshape(ny, nx).astype(np.int32),
         offsets=offsets,
         candidates=candidates,
@@ -321,24 +318,33 @@ def node_bounds(
     oy,
     cell,
     levels,
-    centre_mm,
     nearest,
     offsets,
     candidates,
     map_x,
     map_y,
     bbox,
+    bx0,
+    by0,
+    bucket,
+    nbx,
+    nby,
+    order,
+    start,
 ):  # pragma: no cover - compiled
     """Per node (cx, cy, alpha, hx, hy, half_angle): a lower bound of E over the node, an upper bound of E at
-    its centre, and how many points of that upper bound are not exact (no candidate list).
+    its centre, and how many points of that upper bound are not exact (coarse nodes only: a fine node's
+    is E at its centre, from the candidate lists or else the buckets, `Buckets`).
 
     Per scan point at range r, over the node it lies within 2 r sin(half_angle / 2) (rotation) of the
     rectangle of half-widths (hx, hy) around its position w at the centre. The smallest distance over that
     rectangle is bounded below by the pooled level whose window covers it and by the distance of the
     rectangle to the map's bounding box; at fine levels also by d(w) minus the rectangle's half-diagonal
-    (d(w) exact where the cell has a list, else d(centre) - |w - centre|). The rotation's reach is
-    subtracted, the rest squared and summed. The upper bound at the centre uses the exact d(w) at fine
-    levels and the distance to the nearest map point of w's cell at coarse ones.
+    (d(w) exact: from the cell's list, else from the buckets), or, when the box the node can move the
+    point in lies in its cell, the distance from that box to the list. The rotation's reach is
+    subtracted, the rest squared and summed. A zero-size node's bound is E at its centre. The upper bound
+    at the centre uses the exact d(w) at fine levels and the distance to the nearest map point of w's
+    cell at coarse ones.
 
     A node whose partial sum reaches `threshold` stops there (it is pruned; its bound is still a lower
     bound) and gets an upper bound of +inf.
@@ -427,15 +433,21 @@ def node_bounds(
                     point_upper = point_lower
                     if boxed:
                         box_bound = math.sqrt(best_box)
+                elif fine:  # no list: the exact distance from the buckets, so that tiny nodes converge
+                    point_lower = math.sqrt(
+                        _nearest_squared(wx, wy, map_x, map_y, bx0, by0, bucket, nbx, nby, order, start)
+                    )
+                    point_upper = point_lower
                 else:
                     p = nearest[j, i]
                     point_upper = math.hypot(wx - map_x[p], wy - map_y[p])
                     missing += 1
-                    if fine:
-                        off = math.hypot(wx - ox - cell * (i + 0.5), wy - oy - cell * (j + 0.5))
-                        point_lower = centre_mm[j, i] * MM - off
-                    else:
-                        point_lower = 0.0
+                    point_lower = 0.0
+            elif fine:
+                point_lower = math.sqrt(
+                    _nearest_squared(wx, wy, map_x, map_y, bx0, by0, bucket, nbx, nby, order, start)
+                )
+                point_upper = point_lower
             else:
                 point_lower = math.hypot(max(bbox[0] - wx, 0.0, wx - bbox[2]), max(bbox[1] - wy, 0.0, wy - bbox[3]))
                 p = nearest[min(max(j, 0), ny - 1), min(max(i, 0), nx - 1)]

@@ -45,6 +45,8 @@ from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, re
 from slambench.problem import Problem
 
 SPLIT_RATIO = 1.0  # split the angle when its reach at the mean range is this many half-widths (measured)
+MIN_HALF_M = 1e-7  # nodes smaller than this (and MIN_HALF_RAD) are not split: their bound is E to rounding
+MIN_HALF_RAD = 1e-9
 POLISH_STEPS = 5  # the final lattice in the ball: this many steps per radius
 
 
@@ -77,13 +79,18 @@ class ExactEnergy:
             g.origin[1],
             g.cell,
             g.levels,
-            g.centre_mm,
             g.nearest,
             g.offsets,
             g.candidates,
             self.map_x,
             self.map_y,
             g.bbox,
+            *self.buckets.origin,
+            self.buckets.size,
+            self.buckets.shape[1],
+            self.buckets.shape[0],
+            self.buckets.order,
+            self.buckets.start,
         )
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
@@ -341,6 +348,10 @@ class BranchAndBound(Algorithm):
                     continue
                 if self._inside_ball(node):
                     self.parked.append(entry)
+                    continue
+                if node[3] < MIN_HALF_M and node[4] < MIN_HALF_M and node[5] < MIN_HALF_RAD:
+                    # a node this small bounds E at its centre to rounding: nothing left to split
+                    self.pruned_bound = min(self.pruned_bound, entry[0])
                     continue
                 children = self._children(node)
                 if size + len(children) > room and (group or not self._may_exceed(len(children))):
