@@ -124,20 +124,22 @@ def main() -> None:
     while not solver.finished:
         solver.step()
 
-    print(f"\nbound grids (cell {BranchAndBound.Params().cell_m} m):")
+    print("\nbound grids (the default cell: 0.6 x the map points' median spacing, within 5 to 10 cm):")
     for name, kinds in problems.items():
         points = kinds["global"].map_points
         bound_grids._MEMORY.clear()
         started = time.perf_counter()
-        grids, source = bound_grids.grids_for(points, BranchAndBound.Params().cell_m)
+        cell = bound_grids.default_cell(points)
+        grids, source = bound_grids.grids_for(points, cell)
         build = time.perf_counter() - started
         bound_grids._MEMORY.clear()
         started = time.perf_counter()
-        _, again = bound_grids.grids_for(points, BranchAndBound.Params().cell_m)
+        _, again = bound_grids.grids_for(points, cell)
         load = time.perf_counter() - started
         lists = float(np.mean(np.diff(grids.offsets) > 0))
         print(
-            f"  {name:<18} {grids.shape[1]} x {grids.shape[0]} cells, {grids.nbytes / 2**20:6.1f} MiB, "
+            f"  {name:<18} cell {cell:.3f} m, {grids.shape[1]} x {grids.shape[0]} cells, "
+            f"{grids.nbytes / 2**20:6.1f} MiB, "
             f"{lists:.0%} of cells with lists | build ({source}) {build:5.2f} s | load ({again}) {load:5.3f} s"
         )
 

@@ -40,6 +40,8 @@ BNB_GRID_VERSION = 4
 MARGIN_M = 1.0  # the area covers the map's bounding box grown by this much
 MAX_CANDIDATES = 40  # a cell with more possible nearest points gets no list (the buckets answer there)
 CANDIDATE_REACH_M = 2.0  # cells farther than this from the map get no list either (build time)
+CELL_PER_SPACING = 0.6
+CELL_LIMITS = (0.05, 0.1)
 LEVELS = 9  # levels[0..8]: windows of 1, 2, 3, 5, ..., 129 cells
 MM = 1e-3
 UINT16_MAX_MM = 65535
@@ -118,6 +120,18 @@ class BoundGrids:
 
 def _bbox(map_points: np.ndarray) -> np.ndarray:
     return np.concatenate([map_points.min(axis=0), map_points.max(axis=0)])
+
+
+def default_cell(map_points: np.ndarray) -> float:
+    """CELL_PER_SPACING times the median spacing of the map points, within CELL_LIMITS (metres).
+
+    Dense maps want small cells (short candidate lists); on a sparse map (the paper's artificial one,
+    13 cm between points) 7.5 cm cells are faster than 5 cm and take half the memory (bench/bnb.py).
+    """
+    if len(map_points) < 2:
+        return CELL_LIMITS[1]
+    spacing, _ = cKDTree(map_points).query(map_points, k=2)
+    return float(np.clip(CELL_PER_SPACING * np.median(spacing[:, 1]), *CELL_LIMITS))
 
 
 _MEMORY: dict[str, BoundGrids] = {}

@@ -128,7 +128,9 @@ class BranchAndBound(Algorithm):
         rho_deg: float = Field(0.5, ge=0.0, description="the ball's radius in rotation (degrees)")
         mode: Literal["ball", "relative"] = "ball"
         batch: int | None = Field(None, ge=1, description="evaluations per step (default: the population)")
-        cell_m: float = Field(0.05, gt=0.0, le=1.0, description="cell of the precomputed distance grids")
+        cell_m: float | None = Field(
+            None, gt=0.0, le=1.0, description="cell of the distance grids (default: from the map's point spacing)"
+        )
         refine_evaluations: int = Field(400, ge=0, description="at most this many per local refinement")
 
     deterministic = True
@@ -146,7 +148,8 @@ class BranchAndBound(Algorithm):
         self.population = population
         self.budget = budget
         self.batch = config.batch or population
-        self.grids, self.grid_source = bound_grids.grids_for(problem.map_points, config.cell_m)
+        cell = config.cell_m or bound_grids.default_cell(problem.map_points)
+        self.grids, self.grid_source = bound_grids.grids_for(problem.map_points, cell)
         self.energy = ExactEnergy(problem, self.grids)
         self.lower = np.asarray(problem.lower, dtype=float)
         self.upper = np.asarray(problem.upper, dtype=float)

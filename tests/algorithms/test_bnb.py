@@ -134,13 +134,13 @@ def _random_poses_of(node: np.ndarray, count: int, rng: np.random.Generator) -> 
     return np.concatenate([corners, inside])
 
 
-@pytest.mark.parametrize("name", ["real", "artificial"])
-def test_the_lower_bound_never_exceeds_the_exact_e_in_its_node(name, embedded_problems):
+@pytest.mark.parametrize(("name", "cell"), [("real", 0.05), ("artificial", 0.1)])
+def test_the_lower_bound_never_exceeds_the_exact_e_in_its_node(name, cell, embedded_problems):
     problem = small_instance(embedded_problems[name], 0)  # a fourth of the scan: 10,000 exact E per node stay cheap
     if name == "artificial":  # 16,000 map points, 208 scan points: half of those, and fewer nodes
         problem = dataclasses.replace(problem, scan_points=problem.scan_points[::2])
         problem = dataclasses.replace(problem, exact=ExactObjective(problem.map_points, problem.scan_points))
-    energy = ExactEnergy(problem, bound_grids.grids_for(problem.map_points, 0.05)[0])
+    energy = ExactEnergy(problem, bound_grids.grids_for(problem.map_points, cell)[0])
     low, high = problem.map_points.min(axis=0), problem.map_points.max(axis=0)
     truth = problem.truth
     nodes = np.array(
