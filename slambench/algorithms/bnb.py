@@ -7,23 +7,28 @@ poses, local refinement for the upper bound) and Cartographer's fast correlative
 - A node is a translation rectangle (half-widths hx, hy) times an angle interval (half-width ha). Its
   lower bound is `bound_grids.node_bounds`: per scan point the smallest distance to the map reachable
   over the node (pooled grids at coarse levels, exact distances minus the node's reach at fine ones),
-  squared and summed; the same pass gives an upper bound of E at the node's centre, exact where every
-  point's cell has a candidate list. One pass = one evaluation.
+  squared and summed; the same pass gives an upper bound of E at the node's centre (exact at fine
+  nodes). A pass that reaches the pruning threshold stops there. One pass = one evaluation.
 - Best-first: the open node with the smallest lower bound is split first (ties: the better centre),
   in two halves along its widest reach: x, y or the angle (its reach at the scan's mean range). Binary
-  splits cost fewer bounds than splitting all three at once: 74,000 against 125,000 on the embedded
-  real map, 29,000 against 39,000 on the paper's artificial one (bench/bnb.py).
+  splits cost fewer bounds than splitting all three at once (measured: 40% fewer on the embedded real
+  map, 25% on the paper's artificial one).
 - Upper bounds: a centre better than the incumbent gets its exact E (one evaluation; free when the pass
-  was exact) and, when the node is small, a local refinement by Nelder-Mead on the exact E within the
-  box (its evaluations counted), so that pruning starts early.
+  was exact) and, when it improves on it by more than the gap (a new basin), a local refinement by
+  Nelder-Mead on the exact E within the box (its evaluations counted), so that pruning starts early.
+  Once the queue is empty, a lattice of poses in the ball (a fifth of rho apart) and the refinement of
+  its best give the minimum inside the ball; if that moves the incumbent, the search resumes.
 - The certificate, mode "ball" (default): every pose of the box farther than rho (rho_m in translation
   OR rho_deg in rotation) from the returned pose has E >= (1 - gap) E(returned). Nodes pruned by their
   bound satisfy it; nodes wholly inside the rho-ball of the incumbent need no splitting (parked; put
   back when the incumbent moves). Mode "relative": no ball; every node is pruned by its bound, so the
   returned E is within `gap` of the global minimum (far more nodes near the optimum).
 - After a run: `certified` (the queue emptied), `lower_bound` (the smallest bound of any node outside the
-  ball, or of any node in relative mode), `gap_reached` = 1 - lower_bound / E (0 when it meets the gap),
+  ball, or of any node in relative mode; pruned passes stop at the threshold, so once certified it is
+  about (1 - gap) E), `gap_reached` = 1 - lower_bound / E (at most `gap` once certified),
   `nodes_expanded`, and the time split `seconds` (bounds, refinement, bookkeeping).
+
+bnb works on the exact E whatever the grid's `objective`, and reports exact E values.
 
 Deterministic: the rng is not used. A step expands nodes until it has spent `batch` evaluations
 (default: the population), and never more than one population beyond the budget.
