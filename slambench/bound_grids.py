@@ -146,6 +146,7 @@ def grids_for(map_points: np.ndarray, cell: float) -> tuple[BoundGrids, str]:
     key = cache.content_hash("bnb-grids", repr(parameters), map_points)
     with _MEMORY_LOCK:
         if key in _MEMORY:
+            _MEMORY[key] = _MEMORY.pop(key)  # least recently used last: evicted first
             return _MEMORY[key], "memory"
     path = cache.cache_dir() / f"bnb-grids-{key}.npz"
     with FileLock(str(path) + ".lock"):
