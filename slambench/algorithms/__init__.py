@@ -27,6 +27,7 @@ BUILTIN_MODULES = (
     "slambench.algorithms.de",
     "slambench.algorithms.multistart_icp",
     "slambench.algorithms.hybrid",
+    "slambench.algorithms.bnb",
 )
 
 __all__ = ["BUILTIN_MODULES", "Algorithm", "StepReport", "create", "load_algorithms", "register", "registered"]

@@ -24,7 +24,8 @@ An algorithm is built in three stages and closed, in the spirit of pymoo and Nev
 restarts) or nests other methods (hybrid): those cannot be hybrid's global stage.
 
 An algorithm sees only the Problem (bounds, `error(poses)` over a whole population) and one numpy
-Generator; all randomness comes from that Generator, so a run is a pure function of its seed.
+Generator; all randomness comes from that Generator, so a run is a pure function of its seed. A
+method that uses no randomness at all (`deterministic`, bnb) gives the same run for every seed.
 
 Every registered class declares `version`, a short string naming its behaviour: bump it whenever the same
 parameters, problem and seed could give another result (a fixed bug, a changed operator). It is part of each
@@ -70,6 +71,7 @@ class Algorithm(ABC):
     version: ClassVar[str]  # the behaviour version; see the module docstring
     Params: ClassVar[type[AlgorithmParams]] = AlgorithmParams
     population_method: ClassVar[bool] = True
+    deterministic: ClassVar[bool] = False  # True: the rng changes nothing, every seed gives the same run
 
     def __init__(self, **params: Any) -> None:
         self.params = dict(params)

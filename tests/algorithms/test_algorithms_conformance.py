@@ -30,10 +30,12 @@ OPTIONS = {
     "cmaes": [{"popsize_factor": 1.0}],  # restarts without growth
     "hybrid": [{"global": "de"}],  # a global stage driven from a helper thread
 }
-# Methods that may stop before their budget by design: icp's single start, hybrid out of distinct starts.
-FINISH_EARLY = {"icp", "hybrid"}
-# What one step spends when it is not one population: ICP one iteration; CMA-ES grows at its restarts.
-SPEND_PER_STEP = {"icp": 2, "cmaes": None}
+# Methods that may stop before their budget by design: icp's single start, hybrid out of distinct starts,
+# bnb once certified.
+FINISH_EARLY = {"icp", "hybrid", "bnb"}  # bnb: certified before the budget
+# What one step spends when it is not one population: ICP one iteration; CMA-ES grows at its restarts;
+# bnb a batch of nodes (bounds and E at their centres).
+SPEND_PER_STEP = {"icp": 2, "cmaes": None, "bnb": None}  # bnb: batches of nodes, varying
 CASES = [(name, {}) for name in registered()] + [
     (name, params) for name, options in OPTIONS.items() for params in options
 ]
@@ -55,10 +57,15 @@ def test_same_seed_gives_the_identical_trace(name, params, kind, small_problem, 
 
 
 @over_cases
-def test_different_seeds_give_different_traces(name, params, kind, small_problem, run, trace):
+def test_different_seeds_give_different_traces_unless_the_method_is_deterministic(
+    name, params, kind, small_problem, run, trace
+):
     first = trace(run(create(name, params), small_problem(kind), 1, GENERATIONS))
     second = trace(run(create(name, params), small_problem(kind), 2, GENERATIONS))
-    assert first.shape != second.shape or not np.array_equal(first, second)
+    if registered()[name].deterministic:  # the seed changes nothing (bnb)
+        np.testing.assert_array_equal(first, second)
+    else:
+        assert first.shape != second.shape or not np.array_equal(first, second)
 
 
 @over_cases
