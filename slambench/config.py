@@ -132,6 +132,9 @@ class Grid(_Strict):
     budget: StrictInt | None = Field(None, gt=0)  # evaluations per run, in place of `generations`
     population: StrictInt = Field(gt=0)
     timeout_s: float | None = Field(None, gt=0, allow_inf_nan=False)  # per run: a run past it is stored as failed
+    # The certified optimum E* of each (instance, problem), computed once by bnb and cached: the optimum_* and
+    # outcome columns of the run rows. False leaves them null (and skips the branch and bound).
+    optimum: bool = True
     objective: str = DEFAULT_OBJECTIVE  # a name registered in slambench.objective.OBJECTIVES
     maps: list[dict[str, Any]] = Field(min_length=1)
     problems: list[Literal["local", "global"]] = Field(min_length=1)
@@ -218,6 +221,7 @@ class RunSpec(_Strict):
     generations: int
     budget: int | None  # evaluations per run when the grid gives a budget
     timeout_s: float | None
+    optimum: bool  # fill the optimum_* and outcome columns (slambench.optimum)
     objective: str
     success: SuccessThresholds
 
@@ -540,6 +544,8 @@ def expand(grid: Grid) -> list[RunSpec]:
                             "generations": grid.generations,
                             "success": grid.success.model_dump(),
                         }
+                        if not grid.optimum:  # absent by default, so that the ids of grids that have it keep
+                            run["optimum"] = False
                         specs.append(
                             RunSpec(
                                 run_id=_digest(run).hex()[:16],
@@ -559,6 +565,7 @@ def expand(grid: Grid) -> list[RunSpec]:
                                 generations=grid.generations,
                                 budget=grid.budget,
                                 timeout_s=grid.timeout_s,
+                                optimum=grid.optimum,
                                 objective=grid.objective,
                                 success=grid.success,
                             )

@@ -94,7 +94,8 @@ def run_one(spec: RunSpec) -> RunResult:
     try:
         problem = load_problem(spec.map_entry, spec.problem, objective=spec.objective, base_dir=spec.base_dir)
         algorithm = create(spec.algorithm, spec.params)
-        started = time.perf_counter()  # elapsed_s counts the search, not loading the (cached) problem
+        optimum = _certified_optimum(problem) if spec.optimum else None  # cached: once per (instance, problem)
+        started = time.perf_counter()  # elapsed_s counts the search, not loading the (cached) problem or E*
         with _hard_stop(spec.timeout_s):
             steps = iterate(
                 algorithm,
@@ -125,26 +126,48 @@ def run_one(spec: RunSpec) -> RunResult:
                 )
                 if spec.timeout_s is not None and elapsed > spec.timeout_s:
                     raise RunTimedOut(spec.timeout_s)
-        return RunResult(run=_run_row(spec, _ok_outcome(spec, problem, rows)), generations=_generations(spec, rows))
+        outcome = _ok_outcome(spec, problem, rows, optimum)
+        return RunResult(run=_run_row(spec, outcome), generations=_generations(spec, rows))
     except RunTimedOut as error:
         return _failed(spec, str(error), started)
     except Exception as error:  # a failure is data: the grid goes on
         return _failed(spec, f"{type(error).__name__}: {error}", started)
 
 
-def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation]) -> dict[str, Any]:
+def _certified_optimum(problem: Any) -> Any:
+    from slambench.optimum import certified_optimum
+
+    return certified_optimum(problem)
+
+
+def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: Any) -> dict[str, Any]:
     last = rows[-1]
     pose = np.array([last.best_x, last.best_y, last.best_alpha])
+    rotation_threshold = math.radians(spec.success.rotation_deg)
     success = bool(
-        last.translation_error_m <= spec.success.translation_m
-        and last.rotation_error_rad <= math.radians(spec.success.rotation_deg)
+        last.translation_error_m <= spec.success.translation_m and last.rotation_error_rad <= rotation_threshold
     )
+    exact_best_error = float(problem.exact_error(pose)[0])
+    known = {}
+    if optimum is not None:
+        from slambench.optimum import outcome_columns
+
+        known = outcome_columns(
+            optimum,
+            problem.truth,
+            last.translation_error_m,
+            last.rotation_error_rad,
+            exact_best_error,
+            spec.success.translation_m,
+            rotation_threshold,
+        )
     return {
+        **known,
         "status": "ok",
         "message": "",
         "generations_run": len(rows),
         "best_error": last.best_so_far_error,
-        "exact_best_error": float(problem.exact_error(pose)[0]),
+        "exact_best_error": exact_best_error,
         "truth_error": problem.truth_error,
         "degeneracy": problem.degeneracy,
         "x": last.best_x,

@@ -132,6 +132,36 @@ def _solve(problem: Problem, settings: dict) -> Optimum:
     )
 
 
+def outcome_columns(
+    optimum: Optimum,
+    truth: np.ndarray,
+    run_translation_m: float,
+    run_rotation_rad: float,
+    run_exact_error: float,
+    translation_threshold_m: float,
+    rotation_threshold_rad: float,
+) -> dict[str, float | str]:
+    """The run row's optimum_* columns (E*, its certificate, its pose and that pose's errors) and `outcome`."""
+    translation, rotation = optimum_errors(optimum, truth)
+    return {
+        "optimum_error": optimum.error,
+        "optimum_gap": optimum.gap,
+        "optimum_x": float(optimum.pose[0]),
+        "optimum_y": float(optimum.pose[1]),
+        "optimum_alpha": float(optimum.pose[2]),
+        "optimum_translation_m": translation,
+        "optimum_rotation_rad": rotation,
+        "outcome": classify_outcome(
+            run_translation_m,
+            run_rotation_rad,
+            run_exact_error,
+            optimum,
+            translation_threshold_m,
+            rotation_threshold_rad,
+        ),
+    }
+
+
 def classify_outcome(
     run_translation_m: float,
     run_rotation_rad: float,

@@ -9,7 +9,8 @@ other threads running, "forkserver" or "spawn" start clean workers that import t
 Preparing the problems scales with the grid: up to PRELOAD_KEYS (map entry, problem) pairs are loaded in the
 parent before forking; beyond that (suites of many instances), the parent loads only the first, and the
 workers prepare the other map entries in parallel, one entry per task, before the runs start: each map and
-distance field is built once, by one worker, into the disk cache, from which the runs then load it.
+distance field is built once, by one worker, into the disk cache, from which the runs then load it. The
+certified optima of the problems (the grid's `optimum:`) are then solved the same way, one problem per task.
 """
 
 from __future__ import annotations
@@ -65,6 +66,9 @@ class LocalPool(Executor):
         # One map entry per task: its map and distance field, what takes time, are built once, the entries in
         # parallel (a task per (map, problem) pair would have a map's two problems wait for the same field).
         list(self.pool.map(prepare, one_per_entry(keys[len(preloaded) :])))
+        # The certified optima next, one (instance, problem) per task: each is solved once, in parallel, into the
+        # disk cache that the runs read (a run would otherwise wait for another worker's solve of its problem).
+        list(self.pool.map(prepare_optimum, problem_keys(spec for spec in pending if spec.optimum)))
         self.futures = {self.pool.submit(execute_batch, batch): batch for batch in batches(pending, self.workers)}
 
     def completed(self) -> Iterator[tuple[RunSpec, Executed]]:
@@ -171,6 +175,16 @@ def one_per_entry(keys: list[ProblemKey]) -> list[ProblemKey]:
         entry, _, objective, base_dir = key
         first.setdefault((entry, objective, base_dir), key)
     return list(first.values())
+
+
+def prepare_optimum(key: ProblemKey) -> None:
+    """Solve (or find in the disk cache) the certified optimum of a problem, for its runs to read."""
+    from slambench.optimum import certified_optimum
+    from slambench.problem import load_problem
+
+    entry, kind, objective, base_dir = key
+    with contextlib.suppress(Exception):  # the runs of this pair will then fail with the message, as data
+        certified_optimum(load_problem(json.loads(entry), kind, objective=objective, base_dir=base_dir))
 
 
 def prepare(key: ProblemKey) -> None:
