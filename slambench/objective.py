@@ -10,6 +10,8 @@ name maps to the class that implements it, imported on first use (scipy and numb
 from __future__ import annotations
 
 import importlib
+import math
+import time
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -22,6 +24,7 @@ OBJECTIVES: dict[str, str] = {
     "exact": "slambench.objective:ExactObjective",  # a KD-tree: the reference
 }
 DEFAULT_OBJECTIVE = "field"
+GRIDS_RECHECK_S = 1.0  # ExactObjective.nearest: how often to look for the bound grids while absent
 
 
 class Objective(ABC):
@@ -43,6 +46,8 @@ class ExactObjective(Objective):
 
         super().__init__(map_points, scan_points)
         self.tree = cKDTree(self.map_points)
+        self.grid_nearest = None  # bound_grids.GridNearest once the map's grids are found cached
+        self._grids_checked_at = -math.inf
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         world = transform_points(poses, self.scan_points)
@@ -50,8 +55,34 @@ class ExactObjective(Objective):
         return np.square(distances).reshape(world.shape[0], -1).sum(axis=1)
 
     def nearest(self, world_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Distances and indices of the nearest map point of each (k, 2) world point (ICP's pairing)."""
+        """Distances and indices of the nearest map point of each (k, 2) world point (ICP's pairing).
+
+        Through the map's bound grids (bnb's, at their default cell: slambench.bound_grids.GridNearest)
+        when they are cached in this process or on disk, else the KD-tree: the same points either way, up
+        to exact ties of distance. The grids are never built here: on a large map a build costs seconds,
+        more than one run's nearest-neighbour passes save (bench/nearest.py), while a load from disk costs
+        a fraction of a second once per process. While they are absent, the cache is looked at again at
+        most every GRIDS_RECHECK_S (another run, bnb's, may have built them meanwhile).
+        """
+        if self.grid_nearest is None and time.monotonic() - self._grids_checked_at >= GRIDS_RECHECK_S:
+            self._find_grids()
+        if self.grid_nearest is not None:
+            return self.grid_nearest.query(world_points)
         return self.tree.query(world_points, workers=1)
+
+    def __getstate__(self) -> dict:
+        # the grids are the cache's (tens of MiB): a copy elsewhere finds them in its own cache
+        return {**self.__dict__, "grid_nearest": None, "_grids_checked_at": -math.inf}
+
+    def _find_grids(self) -> None:
+        from slambench import bound_grids
+
+        if not hasattr(self, "_grids_cell"):
+            self._grids_cell = bound_grids.default_cell(self.map_points)
+        grids, _ = bound_grids.cached_grids(self.map_points, self._grids_cell)
+        if grids is not None:
+            self.grid_nearest = bound_grids.GridNearest(grids)
+        self._grids_checked_at = time.monotonic()
 
 
 def check_objective(kind: str) -> str:
