@@ -27,8 +27,8 @@ from __future__ import annotations
 import math
 import threading
 import time
-from pathlib import Path
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from filelock import FileLock
