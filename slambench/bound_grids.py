@@ -123,7 +123,7 @@ def _bbox(map_points: np.ndarray) -> np.ndarray:
     return np.concatenate([map_points.min(axis=0), map_points.max(axis=0)])
 
 
-def default_cell(map_points: np.ndarray) -> float:
+def default_cell(map_points: np.ndarray, tree: cKDTree | None = None) -> float:
     """CELL_PER_SPACING times the median spacing of the map points, within CELL_LIMITS (metres).
 
     Dense maps want small cells (short candidate lists); on a sparse map (the paper's artificial one,
@@ -131,7 +131,7 @@ def default_cell(map_points: np.ndarray) -> float:
     """
     if len(map_points) < 2:
         return CELL_LIMITS[1]
-    spacing, _ = cKDTree(map_points).query(map_points, k=2)
+    spacing, _ = (cKDTree(map_points) if tree is None else tree).query(map_points, k=2)
     return float(np.clip(CELL_PER_SPACING * np.median(spacing[:, 1]), *CELL_LIMITS))
 
 
@@ -755,6 +755,24 @@ class GridNearest:
             *f.origin, f.cell, f.shape[1], f.shape[0], f.offsets, f.candidates,
             self.map_x, self.map_y, *b.origin, b.size, b.shape[1], b.shape[0], b.order, b.start,
         )  # fmt: skip
+
+
+_NEAREST: dict[int, GridNearest] = {}  # by id of the grids, which each entry keeps alive
+
+
+def nearest_for(grids: BoundGrids) -> GridNearest:
+    """The GridNearest of these grids, made once per process (its far lists depend only on the map)."""
+    with _MEMORY_LOCK:
+        found = _NEAREST.get(id(grids))
+        if found is not None:
+            _NEAREST[id(grids)] = _NEAREST.pop(id(grids))  # least recently used last: evicted first
+            return found
+    nearest = GridNearest(grids)
+    with _MEMORY_LOCK:
+        while len(_NEAREST) >= _MEMORY_SIZE:
+            _NEAREST.pop(next(iter(_NEAREST)))
+        _NEAREST[id(grids)] = nearest
+    return nearest
 
 
 @njit(cache=True, nogil=True)

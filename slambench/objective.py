@@ -48,6 +48,7 @@ class ExactObjective(Objective):
         self.tree = cKDTree(self.map_points)
         self.grid_nearest = None  # bound_grids.GridNearest once the map's grids are found cached
         self._grids_checked_at = -math.inf
+        self._grids_cell: float | None = None  # bnb's default cell of this map, found on the first look
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         world = transform_points(poses, self.scan_points)
@@ -77,11 +78,11 @@ class ExactObjective(Objective):
     def _find_grids(self) -> None:
         from slambench import bound_grids
 
-        if not hasattr(self, "_grids_cell"):
-            self._grids_cell = bound_grids.default_cell(self.map_points)
+        if self._grids_cell is None:
+            self._grids_cell = bound_grids.default_cell(self.map_points, self.tree)
         grids, _ = bound_grids.cached_grids(self.map_points, self._grids_cell)
         if grids is not None:
-            self.grid_nearest = bound_grids.GridNearest(grids)
+            self.grid_nearest = bound_grids.nearest_for(grids)
         self._grids_checked_at = time.monotonic()
 
 

@@ -1,6 +1,6 @@
 """Point-to-point ICP, the paper's analytic baseline, from a uniformly random pose in the box.
 
-Each iteration pairs every transformed scan point with its nearest map point (exact KD-tree), solves
+Each iteration pairs every transformed scan point with its nearest map point (exact: ExactObjective.nearest), solves
 the rigid alignment of the pairs in closed form with their means, and updates the pose. The error
 reported for an iteration is the configured objective at the pose the pairs were found for: one
 `problem.error` call and one nearest-neighbour pass over the scan, counted as two evaluations per
