@@ -1,12 +1,12 @@
 """ICP's nearest-neighbour pass: the KD-tree against the bound grids (bound_grids.GridNearest), and whole
-multistart-icp runs with each.
+multistart-icp and hybrid runs with each.
 
 Run: .venv/bin/python bench/nearest.py [--runs 3] [--budget 3900]
 
 Per built-in map: what the grids cost (a cold build, a load from disk in a fresh process's memory, the far
 lists built in the process), then the per-query time of both on the queries of one multistart-icp run on
 the global problem (recorded, then replayed in order: one query = one transformed scan), then `--runs`
-whole multistart-icp runs (population 30, the budget) with the KD-tree and with the grids, the same seeds:
+whole multistart-icp and hybrid runs (population 30, the budget) with the KD-tree and with the grids, the same seeds:
 their results must be identical. The load average is printed before and after: the machine may be shared.
 """
 
@@ -28,21 +28,21 @@ from slambench.loop import iterate
 from slambench.objective import ExactObjective
 
 
-def run(problem, seed: int, budget: int, grids: bound_grids.GridNearest | None):
-    """(seconds, final report) of one multistart-icp run whose nearest pass uses `grids` (None: the KD-tree)."""
+def run(problem, method: str, seed: int, budget: int, grids: bound_grids.GridNearest | None):
+    """(seconds, final report) of one run of `method` whose nearest pass uses `grids` (None: the KD-tree)."""
     exact = ExactObjective(problem.map_points, problem.scan_points)
     exact.grid_nearest = grids
     exact._grids_checked_at = np.inf if grids is None else -np.inf  # None: never look for the grids
     problem = problem.fresh()
     problem.exact = exact
     started = time.perf_counter()
-    reports = multistart(problem, seed, budget)
+    reports = whole_run(problem, method, seed, budget)
     return time.perf_counter() - started, reports[-1]
 
 
-def multistart(problem, seed: int, budget: int) -> list:
+def whole_run(problem, method: str, seed: int, budget: int) -> list:
     rng = np.random.default_rng(seed)
-    return list(iterate(create("multistart-icp"), problem, rng, population=30, generations=1, budget=budget))
+    return list(iterate(create(method), problem, rng, population=30, generations=1, budget=budget))
 
 
 def summary(report) -> tuple:
@@ -62,7 +62,7 @@ def recorded_queries(problem, budget: int) -> list[np.ndarray]:
     exact.nearest = recording
     problem = problem.fresh()
     problem.exact = exact
-    multistart(problem, 0, budget)
+    whole_run(problem, "multistart-icp", 0, budget)
     return queries
 
 
@@ -107,18 +107,19 @@ def main() -> None:
             f"  per query ({len(queries)} queries of one run): KD-tree {kd_us:.0f} us, grids {grid_us:.0f} us "
             f"({kd_us / grid_us:.1f}x)"
         )
-        kd_times, grid_times = [], []
-        for seed in range(args.runs):
-            kd_s, kd_report = run(problem, seed, args.budget, None)
-            grid_s, grid_report = run(problem, seed, args.budget, nearest)
-            assert summary(kd_report) == summary(grid_report), "the grids changed a run"
-            kd_times.append(kd_s)
-            grid_times.append(grid_s)
-        kd_run, grid_run = statistics.median(kd_times), statistics.median(grid_times)
-        print(
-            f"  multistart-icp run, budget {args.budget} (median of {args.runs}): KD-tree {kd_run:.3f} s, "
-            f"grids {grid_run:.3f} s ({kd_run / grid_run:.1f}x); identical results"
-        )
+        for method in ("multistart-icp", "hybrid"):
+            kd_times, grid_times = [], []
+            for seed in range(args.runs):
+                kd_s, kd_report = run(problem, method, seed, args.budget, None)
+                grid_s, grid_report = run(problem, method, seed, args.budget, nearest)
+                assert summary(kd_report) == summary(grid_report), "the grids changed a run"
+                kd_times.append(kd_s)
+                grid_times.append(grid_s)
+            kd_run, grid_run = statistics.median(kd_times), statistics.median(grid_times)
+            print(
+                f"  {method} run, budget {args.budget} (median of {args.runs}): KD-tree {kd_run:.3f} s, "
+                f"grids {grid_run:.3f} s ({kd_run / grid_run:.1f}x); identical results"
+            )
     print(f"\nload average after: {os.getloadavg()}")
 
 
