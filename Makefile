@@ -63,6 +63,9 @@ bench: $(STAMP)
 	$(BIN)/python bench/algorithms.py
 	$(BIN)/python bench/grid.py
 	$(BIN)/python bench/suites.py
+	$(BIN)/python bench/bnb.py
+	$(BIN)/python bench/nearest.py
+	$(BIN)/python bench/references.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check slambench tests bench

@@ -26,11 +26,21 @@ BOXPLOT_SIZE_IN = (10.0, 4.8)
 DPI = 150  # PNG pixels = size in inches x DPI: 1200 x 720 for curves, 1500 x 720 for box plots
 Y_CLIP_PERCENTILE = 98.0
 
-# The paper's five algorithms keep fixed colours; other labels get one from FALLBACK_COLORS chosen by a hash of
-# the label (hashlib, not Python's salted hash()), so a label has the same colour in every figure and session.
-KNOWN_COLORS = {"icp": "#000000", "sga": "#1f77b4", "pso": "#2ca02c", "qiga": "#d62728", "gaqpr": "#9467bd"}
-FALLBACK_COLORS = ("#ff7f0e", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#7f7f7f", "#aec7e8", "#98df8a", "#ff9896")
-KNOWN_ORDER = tuple(KNOWN_COLORS)
+# The paper's five algorithms and the built-in reference methods keep fixed, distinct colours (a benchmark
+# figure shows all eleven at once); other labels get one from FALLBACK_COLORS chosen by a hash of the label
+# (hashlib, not Python's salted hash()), so a label has the same colour in every figure and session.
+PAPER_COLORS = {"icp": "#000000", "sga": "#1f77b4", "pso": "#2ca02c", "qiga": "#d62728", "gaqpr": "#9467bd"}
+REFERENCE_COLORS = {
+    "bnb": "#8c564b",
+    "hybrid": "#e377c2",
+    "multistart-icp": "#17becf",
+    "cmaes": "#ff7f0e",
+    "de": "#bcbd22",
+    "random": "#7f7f7f",
+}
+KNOWN_COLORS = {**PAPER_COLORS, **REFERENCE_COLORS}
+FALLBACK_COLORS = ("#aec7e8", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#ffbb78")
+KNOWN_ORDER = tuple(PAPER_COLORS)
 
 X_LABELS = {
     "generation": "generation",

@@ -83,8 +83,12 @@ def test_bad_options_write_nothing(one_cell_folder, tmp_path, option, value):
     assert not (tmp_path / "plots").exists()
 
 
-def test_colours_are_fixed_for_the_paper_and_deterministic_otherwise():
-    assert len(set(KNOWN_COLORS.values())) == 5
+def test_colours_are_fixed_and_distinct_for_the_built_in_methods_and_deterministic_otherwise():
+    from slambench.algorithms import BUILTIN_MODULES, registered
+
+    built_in = {name for name, cls in registered().items() if cls.__module__ in BUILTIN_MODULES}
+    assert len(built_in) == 11 and built_in <= set(KNOWN_COLORS)  # every built-in method has its own colour
+    assert len(set(KNOWN_COLORS.values())) == len(KNOWN_COLORS)
     assert algorithm_color("pso") == KNOWN_COLORS["pso"]
     assert algorithm_color("pso-fast") == algorithm_color("pso-fast") in FALLBACK_COLORS
     assert not set(FALLBACK_COLORS) & set(KNOWN_COLORS.values())
