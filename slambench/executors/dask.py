@@ -82,6 +82,11 @@ class DaskExecutor(Executor):
     def completed(self) -> Iterator[tuple[RunSpec, Executed]]:
         for future in distributed.as_completed(list(self.futures), loop=self.client.loop):
             batch = self.futures.pop(future)
+            if future.status == "lost":
+                # It finished on a worker that died before this process fetched the result: the scheduler
+                # computes it again, since this client still holds it; wait for that.
+                with contextlib.suppress(Exception):
+                    future.result()
             if future.status != "finished":  # its worker died allowed-failures times (KilledWorker), or cancelled
                 error = future.exception() if future.status == "error" else None
                 self.lost.extend(batch)

@@ -88,7 +88,8 @@ def test_a_worker_killed_mid_grid_and_the_grid_completes_each_run_stored_once(cl
     grid = load_grid(make_grid(seeds=5, algorithms=[SLOW_WALK, SLOWER_WALK]))
     killer = KillAWorker(client)
     outcome = run_grid(grid, tmp_path / "out", scheduler=local.scheduler_address, progress=killer)
-    assert killer.killed is not None and (outcome.ok, outcome.failed, outcome.lost) == (20, [], [])
+    assert killer.killed is not None, "no worker was killed"
+    assert (outcome.ok, outcome.failed, outcome.lost) == (20, [], []), outcome.lost_reason
     assert len(killer.stored) == 20 and len(set(killer.stored)) == 20  # each run stored once
     runs = pd.read_parquet(tmp_path / "out" / "runs")
     assert len(runs) == 20 and runs["run_id"].is_unique and set(runs["status"]) == {"ok"}
