@@ -71,6 +71,9 @@ class Algorithm(ABC):
     version: ClassVar[str]  # the behaviour version; see the module docstring
     Params: ClassVar[type[AlgorithmParams]] = AlgorithmParams
     population_method: ClassVar[bool] = True
+    # True when every pose this method reports lies within the problem's box (binary codings do); a method
+    # for which it depends on a parameter (pso's variant) overrides it with a property.
+    stays_in_box: bool = False
     deterministic: ClassVar[bool] = False  # True: the rng changes nothing, every seed gives the same run
 
     def __init__(self, **params: Any) -> None:
@@ -82,11 +85,6 @@ class Algorithm(ABC):
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
     ) -> None: ...
-
-    @property
-    def stays_in_box(self) -> bool:
-        """True when every pose this method reports lies within the problem's box (binary codings do)."""
-        return False
 
     @abstractmethod
     def step(self) -> StepReport: ...

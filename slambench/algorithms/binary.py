@@ -42,9 +42,7 @@ class BinaryCodedAlgorithm(Algorithm):
     strictly better individual, as in the authors' code.
     """
 
-    @property
-    def stays_in_box(self) -> bool:
-        return True
+    stays_in_box = True
 
     def start_search(self, problem: Problem, rng: np.random.Generator) -> None:
         self.problem = problem

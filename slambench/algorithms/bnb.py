@@ -142,9 +142,7 @@ class BranchAndBound(Algorithm):
     deterministic = True
     population_method = False  # expands nodes, not a population: not a global stage for hybrid
 
-    @property
-    def stays_in_box(self) -> bool:
-        return True
+    stays_in_box = True
 
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None

@@ -41,9 +41,7 @@ class CmaEs(Algorithm):
         sigma0: float = Field(0.25, gt=0.0, le=1.0, description="initial step size, as a fraction of the box")
         popsize_factor: float = Field(2.0, ge=1.0, description="population growth at each restart (IPOP)")
 
-    @property
-    def stays_in_box(self) -> bool:
-        return True
+    stays_in_box = True
 
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None

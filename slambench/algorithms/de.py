@@ -49,9 +49,7 @@ class DifferentialEvolution(Algorithm):
                 raise ValueError(f"mutation_min {self.mutation_min} exceeds mutation_max {self.mutation_max}")
             return self
 
-    @property
-    def stays_in_box(self) -> bool:
-        return True
+    stays_in_box = True
 
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None

@@ -16,9 +16,7 @@ class RandomSearch(Algorithm):
     class Params(AlgorithmParams):
         pass
 
-    @property
-    def stays_in_box(self) -> bool:
-        return True
+    stays_in_box = True
 
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
