@@ -94,7 +94,7 @@ def run_one(spec: RunSpec) -> RunResult:
     try:
         problem = load_problem(spec.map_entry, spec.problem, objective=spec.objective, base_dir=spec.base_dir)
         algorithm = create(spec.algorithm, spec.params)
-        optimum = _certified_optimum(problem) if spec.optimum else None  # cached: once per (instance, problem)
+        optimum = _certified_optimum(problem, _problem_key(spec)) if spec.optimum else None
         started = time.perf_counter()  # elapsed_s counts the search, not loading the (cached) problem or E*
         with _hard_stop(spec.timeout_s):
             steps = iterate(
@@ -134,10 +134,22 @@ def run_one(spec: RunSpec) -> RunResult:
         return _failed(spec, f"{type(error).__name__}: {error}", started)
 
 
-def _certified_optimum(problem: Any) -> Any:
-    from slambench.optimum import certified_optimum
+def _problem_key(spec: RunSpec) -> tuple[str, str, str, str]:
+    """What identifies a run's problem in this process (load_problem's cache key)."""
+    return canonical_json(spec.map_entry), spec.problem, spec.objective, spec.base_dir
 
-    return certified_optimum(problem)
+
+_OPTIMA: dict[tuple[str, str, str, str], Any] = {}
+
+
+def _certified_optimum(problem: Any, key: tuple[str, str, str, str]) -> Any:
+    """E* of the run's problem: solved once per (instance, problem) into the disk cache, and kept in this
+    process, so that a run pays neither a solve nor the content hash of the map the disk cache is keyed by."""
+    if key not in _OPTIMA:
+        from slambench.optimum import certified_optimum
+
+        _OPTIMA[key] = certified_optimum(problem)
+    return _OPTIMA[key]
 
 
 def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: Any) -> dict[str, Any]:
