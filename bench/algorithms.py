@@ -22,8 +22,8 @@ import numpy as np
 
 import slambench
 from slambench.algorithms.base import create, registered
-from slambench.objective import Objective
-from slambench.problem import Problem
+from slambench.search.objective import Objective
+from slambench.search.problem import Problem
 
 OVERHEAD_TARGET_US = 100.0
 

@@ -47,7 +47,7 @@ def paper_entries(folder: Path) -> dict[str, dict]:
 
 def solve(problem, repeats: int) -> tuple[object, dict]:
     from slambench.algorithms.bnb import BranchAndBound
-    from slambench.optimum import CERTIFY_BATCH
+    from slambench.engine.optimum import CERTIFY_BATCH
 
     runs = []
     for _ in range(repeats):
@@ -86,10 +86,10 @@ def main() -> None:
     os.environ["SLAMBENCH_CACHE"] = tempfile.mkdtemp(prefix="slambench-bench-bnb-")
     sys.path.insert(0, str(ROOT))
     import slambench
-    from slambench import bound_grids
     from slambench.algorithms.bnb import BranchAndBound
     from slambench.maps import MapData
-    from slambench.problem import Problem, problem_from_map
+    from slambench.search import bound_grids
+    from slambench.search.problem import Problem, problem_from_map
 
     print(f"load average before: {os.getloadavg()}")
     entries: dict[str, object] = {"artificial": "artificial", "real": "real"}

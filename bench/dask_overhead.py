@@ -48,7 +48,7 @@ def main() -> None:
     parser.add_argument("--driver", type=int, help=argparse.SUPPRESS)  # as a process: the CLI with MAX_BATCH set
     args, rest = parser.parse_known_args()
     if args.driver is not None:
-        from slambench.executors import dask
+        from slambench.engine.executors import dask
 
         dask.MAX_BATCH = args.driver
         sys.argv = ["slambench", *rest]
@@ -66,7 +66,7 @@ def main() -> None:
         warm = Path(scratch) / "warm.yaml"
         warm.write_text(yaml.safe_dump({**GRID, "seeds": 1}, sort_keys=False))
         command(["--workers", "1"], warm, Path(scratch) / "warm")  # the field built, the kernels cached
-        from slambench.executors.dask import MAX_BATCH
+        from slambench.engine.executors.dask import MAX_BATCH
 
         variants = {
             "pool (--workers 2)": ["--workers", "2"],

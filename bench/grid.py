@@ -80,9 +80,9 @@ def main() -> None:
 
 def prepare(config: str) -> list:
     """The specs of the grid, with every problem loaded (disk cache filled) and the kernels compiled."""
-    from slambench.config import expand, load_grid
-    from slambench.one_run import run_one
-    from slambench.problem import load_problem
+    from slambench.engine.config import expand, load_grid
+    from slambench.engine.one_run import run_one
+    from slambench.search.problem import load_problem
 
     started = time.perf_counter()
     grid = load_grid(config)
@@ -97,7 +97,7 @@ def prepare(config: str) -> list:
 
 
 def warm_loop(specs: list, per_run: list[tuple[str, float]]) -> float:
-    from slambench.one_run import run_one
+    from slambench.engine.one_run import run_one
 
     started = time.perf_counter()
     for spec in specs:
@@ -110,8 +110,8 @@ def warm_loop(specs: list, per_run: list[tuple[str, float]]) -> float:
 
 def loop(config: str, part: int, parts: int) -> None:
     """(b), (d): what a user's own script would do: load the grid, then run_one over (every parts-th of) its specs."""
-    from slambench.config import expand, load_grid
-    from slambench.one_run import run_one
+    from slambench.engine.config import expand, load_grid
+    from slambench.engine.one_run import run_one
 
     for spec in expand(load_grid(config))[part::parts]:
         run_one(spec)

@@ -22,10 +22,10 @@ import time
 import numpy as np
 
 import slambench
-from slambench import bound_grids
 from slambench.algorithms.base import create
-from slambench.loop import iterate
-from slambench.objective import ExactObjective
+from slambench.engine.loop import iterate
+from slambench.search import bound_grids
+from slambench.search.objective import ExactObjective
 
 
 def run(problem, method: str, seed: int, budget: int, grids: bound_grids.GridNearest | None):

@@ -87,9 +87,9 @@ def ns_per_point(
 
 def bench_map(label: str, entry, args: argparse.Namespace) -> None:
     import slambench
-    from slambench import field
-    from slambench.objective import ExactObjective
-    from slambench.problem import LOCAL_HALF_WIDTH
+    from slambench.search import field
+    from slambench.search.objective import ExactObjective
+    from slambench.search.problem import LOCAL_HALF_WIDTH
 
     problem = slambench.load_problem(entry, "global", objective="exact")
     map_points, scan_points = problem.map_points, problem.scan_points

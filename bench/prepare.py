@@ -33,7 +33,7 @@ def main() -> None:
     parser.add_argument("--driver", type=int, help=argparse.SUPPRESS)  # as a process: the CLI with PRELOAD_KEYS set
     args, rest = parser.parse_known_args()
     if args.driver is not None:
-        from slambench.executors import pool
+        from slambench.engine.executors import pool
 
         pool.PRELOAD_KEYS = args.driver
         sys.argv = ["slambench", *rest]
@@ -42,7 +42,7 @@ def main() -> None:
         entry_point()
         return
 
-    from slambench.executors.pool import PRELOAD_KEYS
+    from slambench.engine.executors.pool import PRELOAD_KEYS
 
     with tempfile.TemporaryDirectory(prefix="slambench-prepare-bench-") as scratch:
         config = write_grid(Path(scratch), args.maps)

@@ -2,7 +2,7 @@
 
 Run: PYTHONPATH=. .venv/bin/python bench/references.py [--budget 3900] [--seeds 10] [--maps artificial real]
 
-Each method runs through slambench.loop.iterate (population 30) on the embedded maps' global problems
+Each method runs through slambench.engine.loop.iterate (population 30) on the embedded maps' global problems
 with their default objective (the distance field), one run per seed. Success: the best-so-far pose
 within 0.2 m and 2 degrees of problem.truth (the runner's default thresholds). Evaluations per
 second: all evaluations of a method's runs over the time spent in them (the objective included).
@@ -18,8 +18,8 @@ import numpy as np
 
 import slambench
 from slambench.algorithms.base import create
+from slambench.engine.loop import iterate
 from slambench.geometry import wrap_angle
-from slambench.loop import iterate
 
 METHODS = ["random", "cmaes", "de", "multistart-icp", "hybrid", "icp", "sga", "pso", "qiga", "gaqpr"]
 POPULATION = 30

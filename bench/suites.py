@@ -29,7 +29,7 @@ def build(entry: dict) -> dict:
     started = time.perf_counter()
     from slambench.maps import load_map
     from slambench.maps.suites import instances
-    from slambench.problem import Backends
+    from slambench.search.problem import Backends
 
     imported = time.perf_counter()
     suite = instances(entry)

@@ -14,7 +14,7 @@ except PackageNotFoundError:  # running from a source tree without an install
 
 from slambench.errors import InputError, SlambenchError  # noqa: E402
 
-_LAZY = {"Problem": "slambench.problem", "load_problem": "slambench.problem"}
+_LAZY = {"Problem": "slambench.search.problem", "load_problem": "slambench.search.problem"}
 
 __all__ = ["InputError", "Problem", "SlambenchError", "__version__", "load_problem"]
 

@@ -152,9 +152,9 @@ def run(
     goes to stderr, the summary to stdout. Algorithms from your own modules: SLAMBENCH_PLUGINS=my.module
     (comma-separated) imports them everywhere, Dask workers included.
     """
-    from slambench.config import load_grid
-    from slambench.progress import terminal_progress
-    from slambench.runner import run_grid
+    from slambench.engine.config import load_grid
+    from slambench.engine.progress import terminal_progress
+    from slambench.engine.runner import run_grid
 
     if workers is not None and scheduler is not None:
         raise SlambenchError("give --workers (local processes) or --scheduler (a Dask cluster), not both")
@@ -194,7 +194,7 @@ def status(
     """
     import json
 
-    from slambench.status import folder_status
+    from slambench.engine.status import folder_status
 
     state = folder_status(folder)
     if as_json:
@@ -279,7 +279,7 @@ def plot(
 ) -> None:
     """Figures per (map, problem): by default each algorithm's mean curve over seeds with a 95% band, and box
     plots of the final results; --kind picks one kind."""
-    from slambench.plots import plot_folder
+    from slambench.report.plots import plot_folder
 
     for each in results_folders(folder):
         paths = plot_folder(
@@ -302,8 +302,8 @@ def report(
     """Ranking per (map, problem): success rate, then ERT to the success target; pairwise tests; ERT per target;
     fixed budgets; the final E table. Printed and written to the folder (summary.md, summary.csv; --format html
     also writes report.html, one self-contained page with the figures, and prints its path)."""
-    from slambench.analysis import report_folder
-    from slambench.claims import claims_folder
+    from slambench.analysis.claims import claims_folder
+    from slambench.report.summary import report_folder
 
     folders = results_folders(folder)
     for each in folders:
@@ -327,7 +327,7 @@ def export(
 ) -> None:
     """Export the runs for other tools: --format ioh writes IOHprofiler files (JSON meta and .dat data, one
     function per (map, problem), one folder per algorithm) that IOHanalyzer and iohinspector read."""
-    from slambench.ioh import export_ioh
+    from slambench.report.ioh import export_ioh
 
     target = out if out is not None else folder / "ioh"
     paths = export_ioh(folder, target)
@@ -368,8 +368,8 @@ def maps_show(
     out: Annotated[Path | None, typer.Option("--out", help="Image file [default: results/maps/NAME.png].")] = None,
 ) -> None:
     """Draw a map, its scan at the ground-truth pose and the pose itself to an image; a suite as a contact sheet."""
-    from slambench.maps.show import draw_map, draw_suite
     from slambench.maps.suites import is_suite
+    from slambench.report.maps import draw_map, draw_suite
 
     entry = _map_entry(name)
     if queries is not None:

@@ -33,22 +33,24 @@ run's id and stored in the run row (`algorithm_version`), so a results folder ne
 behaviours: runs of the old version are another grid's ("foreign") until `--force` replaces them. It is not
 part of the random stream: a version bump alone leaves every draw as it was.
 
-The registry fills from the modules listed in slambench/algorithms/__init__.py (BUILTIN_MODULES), from the
+The registry fills from the modules listed in BUILTIN_MODULES below, from the
 entry point group `slambench.algorithms` of installed packages, and from $SLAMBENCH_PLUGINS.
 """
 
 from __future__ import annotations
 
+import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib.metadata import entry_points
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from slambench.errors import SlambenchError
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 
 @dataclass(frozen=True)
@@ -132,8 +134,6 @@ def unregister(name: str) -> None:
 
 
 def registered() -> dict[str, type[Algorithm]]:
-    from slambench.algorithms import load_algorithms
-
     load_algorithms()
     return dict(sorted(_REGISTRY.items()))
 
@@ -168,3 +168,42 @@ def explicit_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
     canonicalised: `{}` was hashed as `{}` and still is.
     """
     return validate_params(algorithm_class(name), params).model_dump(mode="json", exclude_defaults=True)
+
+
+# ------------------------------------------------------------------------------------- what fills the registry
+
+ENTRY_POINT_GROUP = "slambench.algorithms"
+
+BUILTIN_MODULES = (
+    "slambench.algorithms.icp",
+    "slambench.algorithms.sga",
+    "slambench.algorithms.pso",
+    "slambench.algorithms.qiga",
+    "slambench.algorithms.gaqpr",
+    "slambench.algorithms.random_search",
+    "slambench.algorithms.cmaes",
+    "slambench.algorithms.de",
+    "slambench.algorithms.multistart_icp",
+    "slambench.algorithms.hybrid",
+    "slambench.algorithms.bnb",
+)
+
+_loaded = False
+
+
+def load_algorithms() -> None:
+    """Import the built-in method modules and the installed entry points (once; later calls do nothing)."""
+    global _loaded
+    if _loaded:
+        return
+    for module in BUILTIN_MODULES:
+        importlib.import_module(module)
+    for point in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            point.load()
+        except Exception as error:  # a broken plugin package is one line, not a traceback
+            raise SlambenchError(
+                f"cannot load algorithm plugin {point.name!r} ({point.value}) of the entry point group "
+                f"{ENTRY_POINT_GROUP!r}: {type(error).__name__}: {error}"
+            ) from None
+    _loaded = True

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from slambench.algorithms.base import Algorithm, StepReport
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 FIELD_BITS = 10
 CHROMOSOME_BITS = 3 * FIELD_BITS

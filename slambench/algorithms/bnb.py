@@ -45,9 +45,9 @@ import numpy as np
 from pydantic import Field
 from scipy.optimize import minimize
 
-from slambench import bound_grids
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
-from slambench.problem import Problem
+from slambench.search import bound_grids
+from slambench.search.problem import Problem
 
 SPLIT_RATIO = 1.0  # split the angle when its reach at the mean range is this many half-widths (measured)
 MIN_HALF_M = 1e-7  # nodes smaller than this (and MIN_HALF_RAD) are not split: their bound is E to rounding

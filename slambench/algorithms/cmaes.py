@@ -28,7 +28,7 @@ from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.algorithms.tracking import BestSoFar
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 QUIET = {"verbose": -9, "verb_log": 0, "verb_disp": 0}
 

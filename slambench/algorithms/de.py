@@ -22,7 +22,7 @@ from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, re
 from slambench.algorithms.driven import Driven
 from slambench.algorithms.tracking import BestSoFar
 from slambench.errors import SlambenchError
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 SCIPY_MAXITER = 1000  # scipy's default, for a run set up without a budget
 SCIPY_MIN_POPULATION = 5  # scipy refuses a smaller initial population

@@ -32,7 +32,7 @@ from slambench.algorithms.multistart_icp import EVALUATIONS_PER_ITERATION, Resta
 from slambench.algorithms.tracking import BestSoFar
 from slambench.errors import SlambenchError
 from slambench.geometry import wrap_angle
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 DEFAULT_GENERATIONS = 130  # the budget of a run set up without one: the paper's generations x population
 

@@ -20,7 +20,7 @@ from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.geometry import rotation, transform_points, wrap_angle
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 
 def align(scan: np.ndarray, matched: np.ndarray) -> tuple[float, np.ndarray]:

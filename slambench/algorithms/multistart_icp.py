@@ -19,7 +19,7 @@ from pydantic import Field
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.algorithms.icp import Descent, uniform_pose
 from slambench.algorithms.tracking import BestSoFar
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 EVALUATIONS_PER_ITERATION = 2
 

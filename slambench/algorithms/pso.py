@@ -13,7 +13,7 @@ import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 # The authors' Vmax when the grid does not set one: the whole map for the global problem, centimetres locally.
 DEFAULT_VMAX = {"global": 1.0, "local": 0.01}

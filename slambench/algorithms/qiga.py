@@ -20,7 +20,7 @@ import numpy as np
 
 from slambench.algorithms.base import AlgorithmParams, StepReport, register
 from slambench.algorithms.binary import CHROMOSOME_BITS, BinaryCodedAlgorithm
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 RANDOM_SIGN = 2  # marks a table cell whose sign is drawn as +-1 with equal probability
 

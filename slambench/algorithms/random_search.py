@@ -6,7 +6,7 @@ import numpy as np
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.algorithms.tracking import BestSoFar
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 
 @register("random")

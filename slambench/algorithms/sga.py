@@ -12,7 +12,7 @@ from pydantic import Field
 
 from slambench.algorithms.base import AlgorithmParams, StepReport, register
 from slambench.algorithms.binary import BinaryCodedAlgorithm, random_bits
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 
 def roulette_select(errors: np.ndarray, rng: np.random.Generator) -> np.ndarray:

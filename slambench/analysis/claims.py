@@ -20,9 +20,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from slambench.analysis import Results, curves, load_results
-from slambench.atomic import write_text_atomically
-from slambench.stats import mann_whitney_p
+from slambench.analysis.curves import curves
+from slambench.analysis.load import Results, load_results
+from slambench.analysis.stats import mann_whitney_p
+from slambench.store.atomic import write_text_atomically
 
 METAHEURISTICS = ("sga", "pso", "qiga", "gaqpr")
 QUANTUM = ("qiga", "gaqpr")

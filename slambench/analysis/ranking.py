@@ -15,8 +15,8 @@ from itertools import combinations
 import numpy as np
 import pandas as pd
 
-from slambench.analysis import CELL, GROUP, OUTCOMES
-from slambench.stats import fisher_p, holm, logrank_p, wilson_interval
+from slambench.analysis.load import CELL, GROUP, OUTCOMES
+from slambench.analysis.stats import fisher_p, holm, logrank_p, wilson_interval
 
 OUTCOME_COLUMNS = {outcome: "outcome_" + outcome.replace("-", "_") for outcome in OUTCOMES}
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from slambench.stats import bootstrap_ert_interval, expected_running_time
+from slambench.analysis.stats import bootstrap_ert_interval, expected_running_time
 
 GROUP = ["map", "problem", "algorithm"]
 

@@ -22,7 +22,7 @@ Identity and randomness (DESIGN.md section 1):
   version changes a run's id, not its random numbers).
 
 Sweeps: an algorithm entry's `sweep: {param: [values...]}` stands for one entry per combination of the
-values (slambench.sweeps); load_grid expands them, so grid.yaml, the runs and the analysis see only plain
+values (slambench.engine.sweeps); load_grid expands them, so grid.yaml, the runs and the analysis see only plain
 entries.
 
 Plugins: SLAMBENCH_PLUGINS="pkg.module,other.module" names modules imported before a grid is validated
@@ -55,7 +55,7 @@ from pydantic import (
 )
 
 from slambench.errors import InputError, SlambenchError, read_text
-from slambench.objective import DEFAULT_OBJECTIVE, check_objective
+from slambench.search.objective import DEFAULT_OBJECTIVE, check_objective
 
 PLUGINS_VARIABLE = "SLAMBENCH_PLUGINS"
 FILE_KEYS = ("map", "scan", "log", "poses")  # the options of a file map or log entry that are paths
@@ -87,7 +87,7 @@ class AlgorithmEntry(_Strict):
     """One algorithm of a grid: a registry name, a label (unique in the grid; the name by default), params.
 
     `seeds` replaces the grid's seeds for this algorithm (a deterministic method such as `bnb` needs one).
-    `sweep` ({param: [values...]}) makes it one entry per combination (slambench.sweeps; load_grid expands
+    `sweep` ({param: [values...]}) makes it one entry per combination (slambench.engine.sweeps; load_grid expands
     it, so a loaded grid's entries have none, and grid.yaml lists the combinations).
     """
 
@@ -135,7 +135,7 @@ class Grid(_Strict):
     # The certified optimum E* of each (instance, problem), computed once by bnb and cached: the optimum_* and
     # outcome columns of the run rows. False leaves them null (and skips the branch and bound).
     optimum: bool = True
-    objective: str = DEFAULT_OBJECTIVE  # a name registered in slambench.objective.OBJECTIVES
+    objective: str = DEFAULT_OBJECTIVE  # a name registered in slambench.search.objective.OBJECTIVES
     maps: list[dict[str, Any]] = Field(min_length=1)
     problems: list[Literal["local", "global"]] = Field(min_length=1)
     algorithms: list[AlgorithmEntry] = Field(min_length=1)
@@ -221,7 +221,7 @@ class RunSpec(_Strict):
     generations: int
     budget: int | None  # evaluations per run when the grid gives a budget
     timeout_s: float | None
-    optimum: bool  # fill the optimum_* and outcome columns (slambench.optimum)
+    optimum: bool  # fill the optimum_* and outcome columns (slambench.engine.optimum)
     objective: str
     success: SuccessThresholds
 
@@ -379,7 +379,7 @@ def _grid_error(
 def _expanded_sweeps(grid: Grid, path: Path, root: yaml.Node | None) -> tuple[Grid, list[tuple[int, bool]]]:
     """The grid with every swept entry replaced by its combinations, and where each entry came from:
     (index in the file, whether it came from a sweep)."""
-    from slambench.sweeps import SweepError, expand_entry
+    from slambench.engine.sweeps import SweepError, expand_entry
 
     if all(entry.sweep is None for entry in grid.algorithms):
         return grid, [(index, False) for index in range(len(grid.algorithms))]
@@ -438,7 +438,7 @@ def _check_algorithms(grid: Grid, origins: list[tuple[int, bool]], path: Path, r
 def _resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path) -> list[dict[str, Any]]:
     """The map entries with absolute file paths, each loaded once to prove it usable."""
     from slambench.maps.suites import instances
-    from slambench.problem import load_problem
+    from slambench.search.problem import load_problem
 
     resolved: list[dict[str, Any]] = []
     names: dict[str, int] = {}

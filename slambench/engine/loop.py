@@ -10,7 +10,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from slambench.algorithms.base import Algorithm, StepReport
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 
 def iterate(

@@ -27,17 +27,18 @@ from typing import Any, NamedTuple
 import numpy as np
 import pyarrow as pa
 
-from slambench import __version__, store
-from slambench.config import RunSpec, canonical_json
+from slambench import __version__
+from slambench.engine.config import RunSpec, canonical_json
+from slambench.engine.loop import iterate
 from slambench.geometry import pose_errors
-from slambench.loop import iterate
+from slambench.store import run_files
 
-Executed = tuple[dict[str, Any], store.EncodedRun]  # a run row, and the row and generations encoded as Parquet
+Executed = tuple[dict[str, Any], run_files.EncodedRun]  # a run row, and the row and generations encoded as Parquet
 
 
 @dataclass(frozen=True)
 class RunResult:
-    """A run row (store.RUN_SCHEMA) and its generations (a table of store.GENERATION_SCHEMA, empty if it failed)."""
+    """A run row (schema.RUN_SCHEMA) and its generations (a table of schema.GENERATION_SCHEMA, empty if it failed)."""
 
     run: dict[str, Any]
     generations: pa.Table
@@ -77,7 +78,7 @@ class RunTimedOut(BaseException):  # not an Exception: an algorithm's `except Ex
 def execute(spec: RunSpec) -> Executed:
     """run_one, then the Parquet encoding, both where the run executes: the writer only writes bytes to disk."""
     result = run_one(spec)
-    return result.run, store.encode_run(result.run, result.generations)
+    return result.run, run_files.encode_run(result.run, result.generations)
 
 
 def execute_batch(specs: list[RunSpec]) -> list[Executed]:
@@ -87,7 +88,7 @@ def execute_batch(specs: list[RunSpec]) -> list[Executed]:
 def run_one(spec: RunSpec) -> RunResult:
     """Execute one run. Never raises for a failure of the run itself: that becomes a `failed` row."""
     from slambench.algorithms.base import create
-    from slambench.problem import load_problem
+    from slambench.search.problem import load_problem
 
     started = time.perf_counter()
     rows: list[Generation] = []
@@ -146,7 +147,7 @@ def _certified_optimum(problem: Any, key: tuple[str, str, str, str]) -> Any:
     """E* of the run's problem: solved once per (instance, problem) into the disk cache, and kept in this
     process, so that a run pays neither a solve nor the content hash of the map the disk cache is keyed by."""
     if key not in _OPTIMA:
-        from slambench.optimum import certified_optimum
+        from slambench.engine.optimum import certified_optimum
 
         _OPTIMA[key] = certified_optimum(problem)
     return _OPTIMA[key]
@@ -162,7 +163,7 @@ def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: An
     exact_best_error = float(problem.exact_error(pose)[0])
     known = {}
     if optimum is not None:
-        from slambench.optimum import outcome_columns
+        from slambench.engine.optimum import outcome_columns
 
         known = outcome_columns(
             optimum,
@@ -195,13 +196,13 @@ def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: An
 
 def _generations(spec: RunSpec, rows: list[Generation]) -> pa.Table:
     columns = dict(zip(Generation._fields, zip(*rows, strict=True), strict=True)) if rows else None
-    return store.generations_table(_cell_columns(spec), columns or dict.fromkeys(Generation._fields, ()))
+    return run_files.generations_table(_cell_columns(spec), columns or dict.fromkeys(Generation._fields, ()))
 
 
 def failed_run(spec: RunSpec, message: str) -> Executed:
     """The encoded failed row of a run that could not even start (its plugins would not import)."""
     result = _failed(spec, message, time.perf_counter())
-    return result.run, store.encode_run(result.run, result.generations)
+    return result.run, run_files.encode_run(result.run, result.generations)
 
 
 def _failed(spec: RunSpec, message: str, started: float) -> RunResult:

@@ -24,10 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 from filelock import FileLock
 
-from slambench import bound_grids, cache
 from slambench.algorithms.bnb import BranchAndBound
 from slambench.geometry import pose_errors
-from slambench.problem import Problem
+from slambench.search import bound_grids
+from slambench.search.problem import Problem
+from slambench.store import cache
 
 OPTIMUM_VERSION = 1
 OUTCOME_TOLERANCE = 0.01  # a run within 1% of E* reached the global minimum

@@ -1,7 +1,7 @@
 """Execute a grid into a results folder: `run_grid` checks and locks the folder, resumes, stores each result.
 
-One run is computed by slambench.one_run (pure), somewhere chosen by an executor (slambench.executors: this
-process, the local pool, a Dask cluster); what the user sees while it runs is slambench.progress's.
+One run is computed by engine.one_run (pure), somewhere chosen by an executor (engine.executors: this process, the
+local pool, a Dask cluster); what the user sees while it runs is engine.progress's.
 
 run_grid's rules, in the order it applies them:
 - The folder belongs to one grid. Its grid.yaml is compared with the new grid: the same grid resumes; a
@@ -9,7 +9,7 @@ run_grid's rules, in the order it applies them:
   extends it; anything else (stored runs that the new grid would not contain, another name) is refused
   with a ResultsError, before anything is written, unless `force`, which deletes the foreign runs.
 - The executor is opened (a Dask scheduler that does not answer is refused here, still before anything is
-  written), then the folder is locked (store.FolderLock) while the grid runs: a second `slambench run` on it
+  written), then the folder is locked (lock.FolderLock) while the grid runs: a second `slambench run` on it
   gives up.
 - Runs whose row says ok are skipped; failed runs are retried (a failure may have been fixed since);
   `force` reruns everything. Rows of runs about to be rerun are removed first, so a kill at any moment
@@ -22,12 +22,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from slambench import store
-from slambench.config import Grid, RunSpec, expand
+from slambench.engine.config import Grid, RunSpec, expand
+from slambench.engine.executors import Executor, executor_for
+from slambench.engine.one_run import RunResult, run_one
+from slambench.engine.progress import Progress, SilentProgress
 from slambench.errors import ResultsError
-from slambench.executors import Executor, executor_for
-from slambench.one_run import RunResult, run_one
-from slambench.progress import Progress, SilentProgress
+from slambench.store import lock, run_files, schema
 
 __all__ = ["GridOutcome", "RunResult", "check_folder", "run_grid", "run_one"]
 
@@ -80,7 +80,7 @@ def run_grid(
     outcome = GridOutcome(folder=folder, total=len(specs))
     check_folder(grid, specs, folder, force=force)  # before anything is created or written
     progress = progress or SilentProgress()
-    with executor_for(workers, scheduler) as executor, store.FolderLock(folder):
+    with executor_for(workers, scheduler) as executor, lock.FolderLock(folder):
         _run_pending(grid, specs, folder, executor, force=force, outcome=outcome, progress=progress)
     return outcome
 
@@ -96,23 +96,23 @@ def _run_pending(
     progress: Progress,
 ) -> None:
     foreign = check_folder(grid, specs, folder, force=force)  # again, now that nobody else writes
-    outcome.notes.extend(store.tidy(folder))  # temporary files removed, unreadable run rows set aside
+    outcome.notes.extend(run_files.tidy(folder))  # temporary files removed, unreadable run rows set aside
     for run_id in foreign:
-        store.remove_run(folder, run_id)
+        run_files.remove_run(folder, run_id)
     if foreign:
         outcome.notes.append(f"removed {len(foreign)} runs of the previous grid (--force)")
-    store.write_grid(folder, grid.to_yaml())
-    stored = store.stored_runs(folder)
+    run_files.write_grid(folder, grid.to_yaml())
+    stored = run_files.stored_runs(folder)
     pending = [spec for spec in specs if force or stored.get(spec.run_id) != "ok"]
     outcome.skipped = len(specs) - len(pending)
     for spec in pending:
         if spec.run_id in stored:
-            store.remove_run(folder, spec.run_id)
+            run_files.remove_run(folder, spec.run_id)
     executor.submit(pending)  # before the progress bar starts its refresh thread: a pool forks here
     progress.start(len(pending), outcome.skipped)
     try:
         for spec, (run, encoded) in executor.completed():
-            store.write_run(folder, encoded)
+            run_files.write_run(folder, encoded)
             if run["status"] == "ok":
                 outcome.ok += 1
             else:
@@ -127,18 +127,18 @@ def check_folder(grid: Grid, specs: list[RunSpec], folder: Path, *, force: bool)
     """The run ids stored in `folder` that do not belong to `grid` (empty unless force: else refused)."""
     if folder.exists() and not folder.is_dir():
         raise ResultsError("the results folder is a file, not a folder", source=folder)
-    stored_grid = store.read_grid(folder)
+    stored_grid = run_files.read_grid(folder)
     if stored_grid is None:
-        if (folder / store.RUNS_DIR).is_dir() and not force:
+        if (folder / schema.RUNS_DIR).is_dir() and not force:
             raise ResultsError("the folder holds runs but no grid.yaml; use another --out, or --force", source=folder)
-        if not (folder / store.RUNS_DIR).is_dir():
+        if not (folder / schema.RUNS_DIR).is_dir():
             return set()
     wanted = {spec.run_id for spec in specs}
-    foreign = (set(store.stored_runs(folder)) | store.stored_generation_ids(folder)) - wanted
+    foreign = (set(run_files.stored_runs(folder)) | run_files.stored_generation_ids(folder)) - wanted
     same_name = stored_grid is not None and stored_grid.get("name") == grid.name
     if force or not foreign:  # the same grid, or one that extends it (more seeds, algorithms, maps)
         return foreign
-    stale = store.version_changes(folder, foreign, {spec.algorithm: spec.algorithm_version for spec in specs})
+    stale = run_files.version_changes(folder, foreign, {spec.algorithm: spec.algorithm_version for spec in specs})
     if same_name and stale:
         reason = f"{len(foreign)} stored runs were made by other versions ({stale})"
     elif same_name:

@@ -8,8 +8,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slambench import store
 from slambench.errors import SlambenchError
+from slambench.store import run_files
+from slambench.store.lock import FolderLock
 
 
 @dataclass
@@ -64,11 +65,11 @@ class FolderStatus:
 def folder_status(folder: Path) -> FolderStatus:
     """The status of `folder`; a SlambenchError when it is not a results folder."""
     folder = Path(folder)
-    grid = store.read_grid(folder)
+    grid = run_files.read_grid(folder)
     if grid is None:
         raise SlambenchError("no grid.yaml: not a slambench results folder", source=folder)
     columns = ["run_id", "status", "algorithm", "algorithm_version", "slambench_version"]
-    rows = store.read_run_columns(folder, columns).to_pylist()
+    rows = run_files.read_run_columns(folder, columns).to_pylist()
     wanted, note = _wanted_run_ids(grid, folder)
     if wanted is None:
         total, in_grid = _axes_product(grid, folder), rows
@@ -80,7 +81,7 @@ def folder_status(folder: Path) -> FolderStatus:
         (row["slambench_version"] or "unknown", row["algorithm"], row["algorithm_version"] or "unversioned")
         for row in rows
     )
-    lock = store.FolderLock(folder)
+    lock = FolderLock(folder)
     return FolderStatus(
         folder=str(folder),
         grid=grid.get("name"),
@@ -89,7 +90,7 @@ def folder_status(folder: Path) -> FolderStatus:
         failed=failed,
         missing=max(total - done - failed, 0),
         stale=len(rows) - len(in_grid),
-        unreadable={str(path): why for path, why in store.unreadable_run_files(folder).items()},
+        unreadable={str(path): why for path, why in run_files.unreadable_run_files(folder).items()},
         versions=[
             {"slambench": slambench, "algorithm": algorithm, "version": version, "runs": count}
             for (slambench, algorithm, version), count in sorted(versions.items())
@@ -101,7 +102,7 @@ def folder_status(folder: Path) -> FolderStatus:
 
 def _wanted_run_ids(grid: dict[str, Any], folder: Path) -> tuple[set[str] | None, str]:
     """The run ids of the stored grid as this slambench computes them (None, and why, when it cannot)."""
-    from slambench.config import Grid, expand, import_plugins
+    from slambench.engine.config import Grid, expand, import_plugins
 
     data = dict(grid)
     if data.get("budget") is not None:

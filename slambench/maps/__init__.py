@@ -10,73 +10,33 @@ A map entry is what a grid file's `maps:` list and `slambench.load_problem` acce
 - common options for every source: `box` (the global search box, {x: [lo, hi], y: [lo, hi],
   alpha: [lo, hi]}), `local_box` (the local box, same form) and `start` ([x, y, alpha], the centre
   of the local box when it should not be the ground truth).
+
+The maps layer owns the map sources (scene, laser, logs, files, ROS maps) and the suites and their rule.
+May import: store (the disk cache, atomic writes) and the shared leaves (slambench.geometry, slambench.errors).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from slambench.errors import InputError
+from slambench.maps.base import _SOURCES, COMMON_OPTIONS, MapData, MapSource, parse_box, register_source
 
-COMMON_OPTIONS = ("name", "box", "local_box", "start")
-
-
-@dataclass(frozen=True)
-class MapData:
-    """A map and one query scan on it.
-
-    map_points: (m, 2) world frame; scan_points: (k, 2) robot frame; truth: (3,) the scan's pose.
-    global_box / local_box: (lower, upper) pairs of shape (3,) when the source or entry fixes them.
-    field_reach: the reach the distance field is built for when the source knows its sensor's (the
-    instances of a suite on one map then share one field); None: the scan's own reach.
-    """
-
-    name: str
-    map_points: np.ndarray
-    scan_points: np.ndarray
-    truth: np.ndarray
-    global_box: tuple[np.ndarray, np.ndarray] | None = None
-    local_box: tuple[np.ndarray, np.ndarray] | None = None
-    start: np.ndarray | None = None
-    description: str = ""
-    options: dict[str, Any] = field(default_factory=dict)
-    field_reach: float | None = None
-
-
-# A source builds MapData from its options (the entry less the common keys) and the folder that
-# relative paths are resolved against.
-MapSource = Callable[[dict[str, Any], Path], MapData]
-
-
-@dataclass(frozen=True)
-class _Source:
-    build: MapSource
-    description: str
-    version: str  # the generator's behaviour version: part of every run id on this map
-
-
-_SOURCES: dict[str, _Source] = {}
-
-
-def register_source(name: str, description: str, *, version: str) -> Callable[[MapSource], MapSource]:
-    """Register a built-in map source under `name`; a name registered twice is a programming error.
-
-    `version` names the behaviour of the source's generator (its GENERATOR_VERSION): bump it whenever the
-    same options could give another map, so that the runs on it get new ids (and cached maps are rebuilt).
-    """
-
-    def decorator(source: MapSource) -> MapSource:
-        if name in _SOURCES:
-            raise ValueError(f"map source {name!r} is already registered")
-        _SOURCES[name] = _Source(source, description, version)
-        return source
-
-    return decorator
+__all__ = [
+    "COMMON_OPTIONS",
+    "MapData",
+    "MapSource",
+    "builtin_maps",
+    "load_map",
+    "normalise_entry",
+    "parse_box",
+    "register_source",
+    "source_version",
+]
 
 
 def builtin_maps() -> dict[str, str]:
@@ -147,19 +107,6 @@ def _with_common_options(data: MapData, entry: dict[str, Any]) -> MapData:
             raise InputError("'start' must be three finite numbers [x, y, alpha]", key="maps.start")
         changes["start"] = start
     return replace(data, **changes)
-
-
-def parse_box(box: Any, key: str) -> tuple[np.ndarray, np.ndarray]:
-    """{x: [lo, hi], y: [lo, hi], alpha: [lo, hi]} -> (lower, upper)."""
-    if not isinstance(box, Mapping) or set(box) != {"x", "y", "alpha"}:
-        raise InputError("a box is a mapping with exactly the keys x, y and alpha", key=f"maps.{key}")
-    try:
-        bounds = np.array([[float(v) for v in box[axis]] for axis in ("x", "y", "alpha")])
-    except (TypeError, ValueError):
-        raise InputError("each box axis is a pair of numbers [low, high]", key=f"maps.{key}") from None
-    if bounds.shape != (3, 2) or not np.all(np.isfinite(bounds)) or np.any(bounds[:, 0] >= bounds[:, 1]):
-        raise InputError("each box axis is a pair of finite numbers with low < high", key=f"maps.{key}")
-    return bounds[:, 0].copy(), bounds[:, 1].copy()
 
 
 def _load_builtin_sources() -> None:

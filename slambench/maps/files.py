@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from slambench.errors import InputError, read_text
-from slambench.maps import MapData
+from slambench.maps.base import MapData
 from slambench.maps.ros import is_ros_map, read_ros_map
 
 FILE_OPTIONS = {"map", "scan", "truth"}

@@ -41,12 +41,12 @@ from typing import Any
 
 import numpy as np
 
-from slambench.cache import cache_dir, content_hash, load_arrays, save_arrays_atomically
 from slambench.errors import InputError, read_text
 from slambench.geometry import compose, transform_points, wrap_angle
-from slambench.maps import MapData, register_source
+from slambench.maps.base import MapData, register_source
 from slambench.maps.laser import thin_to_grid
 from slambench.maps.options import check_counts, check_numbers, with_defaults
+from slambench.store.cache import cache_dir, content_hash, load_arrays, save_arrays_atomically
 
 # Bump when parsing or the regional map changes: cached maps of other versions are ignored.
 GENERATOR_VERSION = "killian-2"

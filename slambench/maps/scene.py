@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from slambench.cache import cache_dir, content_hash, load_arrays, save_arrays_atomically
 from slambench.errors import InputError
-from slambench.maps import MapData, register_source
+from slambench.maps.base import MapData, register_source
 from slambench.maps.laser import Laser, polygon_segments, thin_to_grid
 from slambench.maps.options import check_counts, check_numbers, with_defaults
+from slambench.store.cache import cache_dir, content_hash, load_arrays, save_arrays_atomically
 
 # Bump when the scene, the route or the map building changes: cached maps of other versions are ignored.
 GENERATOR_VERSION = "scene-3"

@@ -40,10 +40,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from slambench.atomic import atomic_path
-from slambench.cache import cache_dir, content_hash
 from slambench.errors import InputError
 from slambench.geometry import transform_points
+from slambench.store.atomic import atomic_path
+from slambench.store.cache import cache_dir, content_hash
 
 SUITE_VERSION = "suites-2"  # bump when a rule changes: cached suites of other versions are ignored
 SUITE_KEYS = ("queries", "query_seed")
@@ -174,7 +174,8 @@ def query_suite(entry: dict[str, Any], base_dir: Path) -> list[Instance]:
 
 def _source(base: dict[str, Any], base_dir: Path) -> tuple[str, Any]:
     """The digest of what the suite is drawn from (for its cache key) and the resolved options."""
-    from slambench.maps import COMMON_OPTIONS, killian, scene
+    from slambench.maps import killian, scene
+    from slambench.maps.base import COMMON_OPTIONS
 
     options = {k: v for k, v in base.items() if k not in COMMON_OPTIONS}
     name = str(base["name"])
@@ -228,8 +229,8 @@ def _seeded(seed: int) -> np.random.Generator:
 
 
 def _log_suite(base: dict[str, Any], resolve: Any, queries: int, seed: int, base_dir: Path) -> list[Instance]:
-    from slambench.cache import save_arrays_atomically
     from slambench.maps import killian
+    from slambench.store.cache import save_arrays_atomically
 
     resolved, raw = resolve
     name = str(base["name"])

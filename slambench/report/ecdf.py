@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from slambench.plots import algorithm_color, algorithm_order
+from slambench.report.style import algorithm_color, algorithm_order
 
 ECDF_SIZE_IN = (8.5, 5.0)
 

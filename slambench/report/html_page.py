@@ -10,12 +10,12 @@ import re
 
 from matplotlib.figure import Figure
 
-from slambench.analysis import CELL
-from slambench.report import (
+from slambench.analysis.load import CELL
+from slambench.analysis.tables import Report
+from slambench.report.markdown import (
     BENCHMARK_NOTES,
     PAIRWISE_HEADERS,
     RANKING_COLUMNS,
-    Report,
     budget_matrix,
     error_headers,
     error_rows,
@@ -23,7 +23,7 @@ from slambench.report import (
     instance_matrix,
     pairwise_rows,
     ranking_rows,
-)  # fmt: skip
+)
 
 HTML_DPI = 90  # enough on screen, and keeps the page small
 
@@ -90,10 +90,10 @@ def to_html(report: Report) -> str:
 
 def _figures(report: Report) -> dict:
     """Figures by cell key ((map, problem) or "all"), each a list of (caption, figure)."""
-    from slambench.plot_ecdf import ecdf_figures
-    from slambench.plot_poses import poses_figures
-    from slambench.plots import boxplot_figures, curve_figures
-    from slambench.store import read_grid
+    from slambench.report.ecdf import ecdf_figures
+    from slambench.report.plots import boxplot_figures, curve_figures
+    from slambench.report.poses import poses_figures
+    from slambench.store.run_files import read_grid
 
     results = report.results
     figures: dict = {}

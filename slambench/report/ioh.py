@@ -23,7 +23,7 @@ from pathlib import Path
 import pandas as pd
 
 from slambench import __version__
-from slambench.analysis import load_results
+from slambench.analysis.load import load_results
 from slambench.errors import InputError
 
 DIMENSION = 3

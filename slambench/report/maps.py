@@ -17,7 +17,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from slambench.geometry import transform_points  # noqa: E402
 from slambench.maps import load_map  # noqa: E402
-from slambench.problem import search_box  # noqa: E402
+from slambench.search.problem import search_box  # noqa: E402
 
 
 def draw_map(entry: str | Mapping[str, Any], out_path: Path, base_dir: str | Path = ".") -> Path:
@@ -64,8 +64,8 @@ def draw_map(entry: str | Mapping[str, Any], out_path: Path, base_dir: str | Pat
 
 def draw_suite(entry: Mapping[str, Any], out_path: Path, base_dir: str | Path = ".") -> Path:
     """Write a contact sheet of the suite `entry` to `out_path`: one panel per instance, around its scan."""
-    from slambench.degeneracy import degeneracy
     from slambench.maps.suites import instances
+    from slambench.search.degeneracy import degeneracy
 
     suite = instances(entry, base_dir)
     columns = min(4, len(suite))

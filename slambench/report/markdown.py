@@ -1,125 +1,76 @@
-"""`slambench report`: the benchmark report of a results folder, as Markdown, CSV (summary.csv) or one HTML page.
-
-Per (map, problem) cell: the ranking (success rate, then ERT to the success target; slambench.ranking), the
-pairwise tests over all pairs, the ERT to every target and the values at fixed budgets (slambench.targets), then
-the paper's measure, the final E table of analysis.summary_table, and for suites a table per instance.
-summary.csv: one row per (map, problem, algorithm) with `rank`, `success_rate` and `ert` (names fixed) and the
-final-E statistics (`error_rank` is the cell's rank by median final E).
-"""
+"""The report as Markdown: notes, the ranking, pairwise tests, ERT and fixed-budget matrices, the final-E table and
+per-instance outcomes, per (map, problem) cell. The HTML page (report.html_page) reuses the same rows."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
-from slambench.analysis import (
-    CELL,
-    GROUP,
-    MARKDOWN_COLUMNS,
-    MARKDOWN_NOTES,
-    REPORT_FORMATS,
-    Results,
-    _format,
-    _success_thresholds,
-    check_option,
-    load_results,
-    summary_table,
-)  # fmt: skip
-from slambench.atomic import write_text_atomically
+from slambench.analysis.load import CELL
+from slambench.analysis.ranking import OUTCOME_COLUMNS
+from slambench.analysis.tables import Report
 from slambench.errors import ResultsError
-from slambench.ranking import OUTCOME_COLUMNS, instance_table, pairwise_tests, ranking_table
-from slambench.store import read_grid
-from slambench.targets import (
-    FIXED_BUDGETS,
-    PoseTarget,
-    Target,
-    all_targets,
-    ert_table,
-    fixed_budget_table,
-    hitting_times,
-    success_target,
-)  # fmt: skip
+from slambench.store.run_files import read_grid
 
-HTML_FILE = "report.html"
+MARKDOWN_NOTES = """\
+Columns (statistics over the ok runs; failed runs are counted, never averaged):
+- **E**: the run's final best error, the sum of squared distances between the scan points (at the pose found)
+  and their nearest map points, in m^2, under the run's objective; lower is better. The paper's curves plot
+  the best E of each generation; the final E is the best found in the whole run. *exact E* is that pose under
+  the exact (KD-tree) objective, *E at truth* the exact E at the ground-truth pose: a final E below it means the
+  minimum of E is not at the ground truth.
+- **success**: runs whose final pose is within {thresholds} of the ground truth,
+  out of the ok runs.
+- **transl.**, **rot.**: median translation (m) and rotation (degrees) errors of the final pose.
+  **evals**: mean evaluations of E per run. **time**: median wall time per run (s).
+- **rank**: by median final E within the (map, problem) cell, ties broken by the mean; 1 is the cell's best.
+- **p (Holm)**: two-sided Mann-Whitney U test of this algorithm's final E against the cell's best,
+  Holm-corrected over the comparisons of the cell (the best's own row is blank).
+- **A12**: Vargha-Delaney effect size P(X < Y) + 0.5 P(X = Y), X a run of the cell's best and Y a run of this
+  algorithm: 0.5 no difference, 1 the best is always lower; |A12 - 0.5| >= 0.06 / 0.14 / 0.21 is a small /
+  medium / large effect.
+"""
 
-
-@dataclass(frozen=True)
-class Report:
-    """Every table of the report of one results folder."""
-
-    results: Results
-    success: PoseTarget
-    targets: tuple[Target, ...]
-    errors: pd.DataFrame  # analysis.summary_table: the paper's measure (final E)
-    ranking: pd.DataFrame  # ranking.ranking_table
-    pairwise: pd.DataFrame  # ranking.pairwise_tests
-    hits: pd.DataFrame  # targets.hitting_times
-    erts: pd.DataFrame  # targets.ert_table
-    budgets: pd.DataFrame  # targets.fixed_budget_table
-    instances: pd.DataFrame  # ranking.instance_table
-
-    @property
-    def summary(self) -> pd.DataFrame:
-        """summary.csv: the ranking's columns, then the final-E statistics (rank by E renamed error_rank)."""
-        errors = self.errors.rename(columns={"rank": "error_rank"})
-        extra = [c for c in errors.columns if c not in self.ranking.columns or c in GROUP]
-        table = self.ranking.merge(errors[extra], on=GROUP, how="left")
-        first = [*GROUP, "rank", "success_rate", "ert"]
-        return table[first + [c for c in table.columns if c not in first]]
-
-    def suites(self) -> set[str]:
-        """The maps with more than one instance."""
-        counts = self.results.runs.groupby("map")["instance"].nunique()
-        return set(counts[counts > 1].index)
+MARKDOWN_COLUMNS = {  # header -> (column, format)
+    "rank": ("rank", "d"),
+    "algorithm": ("algorithm", "s"),
+    "ok": ("runs_ok", "d"),
+    "failed": ("runs_failed", "d"),
+    "E mean": ("best_error_mean", ".4g"),
+    "E std": ("best_error_std", ".4g"),
+    "E median": ("best_error_median", ".4g"),
+    "exact E median": ("exact_best_error_median", ".4g"),
+    "E at truth": ("truth_error", ".4g"),
+    "success": ("success", "s"),
+    "transl. median (m)": ("translation_error_median_m", ".3g"),
+    "rot. median (deg)": ("rotation_error_median_deg", ".3g"),
+    "evals": ("evaluations_mean", ".0f"),
+    "time median (s)": ("elapsed_median_s", ".3g"),
+    "p (Holm)": ("p_value_holm", ".2g"),
+    "A12": ("a12", ".2f"),
+}
 
 
-def build_report(folder: Path) -> Report:
-    results = load_results(Path(folder), require_generations=False)
-    grid = _grid(results.folder)
-    success = success_target(grid)
-    targets = all_targets(success)
-    ok = results.ok_runs
-    generations = results.generations
-    if generations.empty or "rotation_error_rad" not in generations.columns:
-        hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "hit", "spent"])
-        erts = pd.DataFrame(columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high"])
-        budgets = pd.DataFrame(columns=[*GROUP, "budget", "evaluations", "runs", "successes", "success_rate"])
-    else:
-        hits = hitting_times(generations, ok, targets)
-        erts = ert_table(hits, targets)
-        budgets = fixed_budget_table(generations, ok, success, FIXED_BUDGETS)
-    success_erts = erts[erts["target"] == success.name]
-    ranking = ranking_table(results.runs, success_erts)
-    pairwise = pairwise_tests(ranking, hits[hits["target"] == success.name])
-    return Report(
-        results=results, success=success, targets=targets, errors=summary_table(results.runs), ranking=ranking,
-        pairwise=pairwise, hits=hits, erts=erts, budgets=budgets, instances=instance_table(results.runs),
-    )  # fmt: skip
-
-
-def report_folder(folder: Path, fmt: str = "md") -> str:
-    """Write folder/summary.md and folder/summary.csv (and folder/report.html for fmt "html"), atomically, and
-    return the text of the requested format."""
-    check_option(fmt, REPORT_FORMATS, "--format")
-    report = build_report(Path(folder))
-    texts = {"md": to_markdown(report), "csv": report.summary.to_csv(index=False)}
-    if fmt == "html":
-        from slambench.report_html import to_html
-
-        texts["html"] = to_html(report)
-    for kind, text in texts.items():
-        name = HTML_FILE if kind == "html" else f"summary.{kind}"
-        write_text_atomically(report.results.folder / name, text)
-    return texts[fmt]
-
-
-def _grid(folder: Path) -> dict | None:
+def _success_thresholds(folder: Path) -> str:
+    """The thresholds the runs were judged by, as the stored grid says (the success column is the truth; this
+    only words the header, so an unreadable grid file falls back to the defaults' wording)."""
     try:
-        return read_grid(folder)
-    except ResultsError:
-        return None  # the thresholds fall back to the defaults; the runs' `success` column is the truth
+        success = (read_grid(folder) or {})["success"]
+        return (
+            f"{float(success['translation_m']):g} m and {float(success['rotation_deg']):g} degrees (as the grid sets)"
+        )
+    except (ResultsError, TypeError, KeyError, ValueError):
+        return "the grid's thresholds (0.2 m and 2 degrees\n  unless it sets others)"
+
+
+def _format(value: object, spec: str) -> str:
+    if value is None or value is pd.NA or (isinstance(value, float) and np.isnan(value)):
+        return ""
+    if spec == "s":
+        return str(value)
+    return format(int(value) if spec == "d" else float(value), spec)
 
 
 # ------------------------------------------------------------------------------------------------ Markdown

@@ -7,40 +7,21 @@ for SVG and PDF. Every algorithm label keeps one colour in every figure (see alg
 
 from __future__ import annotations
 
-import hashlib
-import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib import rc_context
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter, MaxNLocator, NullLocator, ScalarFormatter
 
-from slambench.analysis import CELL, METRICS, X_AXES, check_option, curves, load_results
-from slambench.atomic import atomic_path
+from slambench.analysis.curves import curves
+from slambench.analysis.load import CELL, METRICS, X_AXES, check_option, load_results
+from slambench.report.style import DPI, algorithm_color, algorithm_order, file_slug, save_figure
 
 FORMATS = ("png", "svg", "pdf")
 CURVE_SIZE_IN = (8.0, 4.8)
 BOXPLOT_SIZE_IN = (10.0, 4.8)
-DPI = 150  # PNG pixels = size in inches x DPI: 1200 x 720 for curves, 1500 x 720 for box plots
 Y_CLIP_PERCENTILE = 98.0
-
-# The paper's five algorithms and the built-in reference methods keep fixed, distinct colours (a benchmark
-# figure shows all eleven at once); other labels get one from FALLBACK_COLORS chosen by a hash of the label
-# (hashlib, not Python's salted hash()), so a label has the same colour in every figure and session.
-PAPER_COLORS = {"icp": "#000000", "sga": "#1f77b4", "pso": "#2ca02c", "qiga": "#d62728", "gaqpr": "#9467bd"}
-REFERENCE_COLORS = {
-    "bnb": "#8c564b",
-    "hybrid": "#e377c2",
-    "multistart-icp": "#17becf",
-    "cmaes": "#ff7f0e",
-    "de": "#bcbd22",
-    "random": "#7f7f7f",
-}
-KNOWN_COLORS = {**PAPER_COLORS, **REFERENCE_COLORS}
-FALLBACK_COLORS = ("#aec7e8", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#ffbb78")
-KNOWN_ORDER = tuple(PAPER_COLORS)
 
 X_LABELS = {
     "generation": "generation",
@@ -59,19 +40,6 @@ METRIC_TITLES = {
 }
 
 
-def algorithm_color(label: str) -> str:
-    if label in KNOWN_COLORS:
-        return KNOWN_COLORS[label]
-    digest = hashlib.sha256(label.encode("utf-8")).digest()
-    return FALLBACK_COLORS[int.from_bytes(digest[:4], "big") % len(FALLBACK_COLORS)]
-
-
-def algorithm_order(labels) -> list[str]:
-    """The paper's algorithms in the paper's order, then any other labels alphabetically."""
-    labels = set(labels)
-    return [label for label in KNOWN_ORDER if label in labels] + sorted(labels - set(KNOWN_ORDER))
-
-
 KINDS = ("curves", "boxplot", "ecdf", "poses")
 
 
@@ -88,9 +56,9 @@ def plot_folder(
 
     kind None (the default, as before kinds existed): the curves and the box plots. "curves":
     <map>_<problem>_<metric>_<x>.<fmt> per (map, problem) cell; "boxplot": <map>_<problem>_final_boxplot.<fmt>;
-    "ecdf": <map>_<problem>_ecdf.<fmt> per cell and all_ecdf.<fmt> (slambench.plot_ecdf); "poses":
+    "ecdf": <map>_<problem>_ecdf.<fmt> per cell and all_ecdf.<fmt> (slambench.report.ecdf); "poses":
     <map>_<instance>_<problem>_poses.<fmt> per (map, instance, problem), <map>_<problem>_poses.<fmt> where the
-    map entry is its only instance (slambench.plot_poses).
+    map entry is its only instance (slambench.report.poses).
     """
     check_option(x, X_AXES, "--x")
     check_option(metric, METRICS, "--metric")
@@ -106,18 +74,18 @@ def plot_folder(
     if kind in (None, "boxplot"):
         figures += boxplot_figures(results, log=log)
     if kind == "ecdf":
-        from slambench.plot_ecdf import ecdf_figures
-        from slambench.report import build_report
+        from slambench.analysis.tables import build_report
+        from slambench.report.ecdf import ecdf_figures
 
         report = build_report(folder)
         figures += ecdf_figures(report.hits, [target.name for target in report.targets])
     if kind == "poses":
-        from slambench.plot_poses import poses_figures
-        from slambench.store import read_grid
+        from slambench.report.poses import poses_figures
+        from slambench.store.run_files import read_grid
 
         figures += poses_figures(results.ok_runs, read_grid(folder), folder)
     plots.mkdir(exist_ok=True)
-    return [save_figure(figure, plots / f"{_slug(stem)}.{fmt}") for stem, figure in figures]
+    return [save_figure(figure, plots / f"{file_slug(stem)}.{fmt}") for stem, figure in figures]
 
 
 def curve_figures(results, *, metric: str, x: str, log: bool) -> list[tuple[str, Figure]]:
@@ -128,7 +96,7 @@ def curve_figures(results, *, metric: str, x: str, log: bool) -> list[tuple[str,
     for (map_name, problem), cell in curve_table.groupby(CELL, sort=True):
         reference = truth.get((map_name, problem)) if metric != "translation-error" else None
         figure = curve_figure(cell, map_name, problem, metric=metric, x=x, log=log, truth_error=reference)
-        figures.append((f"{_slug(map_name)}_{_slug(problem)}_{metric}_{x}", figure))
+        figures.append((f"{file_slug(map_name)}_{file_slug(problem)}_{metric}_{x}", figure))
     return figures
 
 
@@ -138,7 +106,7 @@ def boxplot_figures(results, *, log: bool) -> list[tuple[str, Figure]]:
     figures = []
     for (map_name, problem), cell in results.runs.groupby(CELL, sort=True):
         figure = boxplot_figure(cell, map_name, problem, log=log, truth_error=truth.get((map_name, problem)))
-        figures.append((f"{_slug(map_name)}_{_slug(problem)}_final_boxplot", figure))
+        figures.append((f"{file_slug(map_name)}_{file_slug(problem)}_final_boxplot", figure))
     return figures
 
 
@@ -241,17 +209,6 @@ def boxplot_figure(
     return figure
 
 
-def save_figure(figure: Figure, path: Path) -> Path:
-    """Save through a temporary file and os.replace; no timestamps in SVG/PDF, so the same folder gives the
-    same bytes."""
-    fmt = path.suffix.lstrip(".")
-    metadata = {"png": None, "svg": {"Date": None}, "pdf": {"CreationDate": None}}[fmt]
-    # A fixed salt for the SVG element ids (random by default), for the same reason.
-    with atomic_path(path) as temporary, rc_context({"svg.hashsalt": "slambench"}):
-        figure.savefig(temporary, format=fmt, dpi=DPI, metadata=metadata)
-    return path
-
-
 def _log_y(axes) -> None:
     """Log y-axis (call after drawing). Over less than a decade there is no power of ten to label, and
     matplotlib's minor labels all read alike (4e-01), so plain linear-spaced labels are placed instead."""
@@ -263,8 +220,3 @@ def _log_y(axes) -> None:
         axes.yaxis.set_minor_locator(NullLocator())
     else:
         axes.yaxis.set_major_formatter(LogFormatter())  # "1000", "0.01" rather than 10^3, 10^-2
-
-
-def _slug(name: str) -> str:
-    # Map entries and labels may hold characters that are not safe in file names.
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", str(name))

@@ -11,7 +11,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from slambench.errors import SlambenchError
-from slambench.plots import algorithm_color, algorithm_order
+from slambench.report.style import algorithm_color, algorithm_order
 
 POSES_SIZE_IN = (13.0, 6.0)
 CLOSE_UP_M = 1.5  # half-width of the close-up around the truth

@@ -35,7 +35,7 @@ from filelock import FileLock
 from numba import njit
 from scipy.spatial import cKDTree
 
-from slambench import cache
+from slambench.store import cache
 
 BNB_GRID_VERSION = 4
 MARGIN_M = 1.0  # the area covers the map's bounding box grown by this much

@@ -35,8 +35,8 @@ from filelock import FileLock
 from numba import njit
 from scipy.spatial import cKDTree
 
-from slambench import cache
-from slambench.objective import Objective
+from slambench.search.objective import Objective
+from slambench.store import cache
 
 FIELD_VERSION = 2
 TILE_BITS = 3

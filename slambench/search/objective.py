@@ -20,8 +20,8 @@ from slambench.geometry import transform_points
 
 # name -> "module:class" of its backend; the default first
 OBJECTIVES: dict[str, str] = {
-    "field": "slambench.field:FieldObjective",  # a precomputed distance field: fast, the default
-    "exact": "slambench.objective:ExactObjective",  # a KD-tree: the reference
+    "field": "slambench.search.field:FieldObjective",  # a precomputed distance field: fast, the default
+    "exact": "slambench.search.objective:ExactObjective",  # a KD-tree: the reference
 }
 DEFAULT_OBJECTIVE = "field"
 GRIDS_RECHECK_S = 1.0  # ExactObjective.nearest: how often to look for the bound grids while absent
@@ -58,7 +58,7 @@ class ExactObjective(Objective):
     def nearest(self, world_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances and indices of the nearest map point of each (k, 2) world point (ICP's pairing).
 
-        Through the map's bound grids (bnb's, at their default cell: slambench.bound_grids.GridNearest)
+        Through the map's bound grids (bnb's, at their default cell: slambench.search.bound_grids.GridNearest)
         when they are cached in this process or on disk, else the KD-tree: the same points either way, up
         to exact ties of distance. The grids are never built here: on a large map a build costs seconds,
         more than one run's nearest-neighbour passes save (bench/nearest.py), while a load from disk costs
@@ -76,7 +76,7 @@ class ExactObjective(Objective):
         return {**self.__dict__, "grid_nearest": None, "_grids_checked_at": -math.inf}
 
     def _find_grids(self) -> None:
-        from slambench import bound_grids
+        from slambench.search import bound_grids
 
         if self._grids_cell is None:
             self._grids_cell = bound_grids.default_cell(self.map_points, self.tree)

@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from slambench.degeneracy import degeneracy
 from slambench.errors import InputError
 from slambench.maps import MapData, load_map
-from slambench.objective import DEFAULT_OBJECTIVE, ExactObjective, Objective, check_objective, make_objective
+from slambench.search.degeneracy import degeneracy
+from slambench.search.objective import DEFAULT_OBJECTIVE, ExactObjective, Objective, check_objective, make_objective
 
 PROBLEM_KINDS = ("local", "global")
 LOCAL_HALF_WIDTH = np.array([0.3, 0.3, np.pi / 6])  # +-30 cm, +-30 degrees, as in the paper
@@ -26,7 +26,7 @@ class Problem:
 
     `error(poses)` is the configured objective and counts evaluations (one per pose);
     `exact_error(poses)` is the KD-tree reference and counts nothing; `truth_error` is its value at `truth`;
-    `degeneracy` is the scan's constraint strength in its weakest direction at the truth (slambench.degeneracy).
+    `degeneracy` is the scan's constraint strength in its weakest direction at the truth (slambench.search.degeneracy).
     """
 
     name: str
@@ -71,7 +71,7 @@ class Backends:
     objective: Objective
     exact: ExactObjective
     truth_error: float  # exact E at the ground truth
-    degeneracy: float  # slambench.degeneracy of the scan at the truth
+    degeneracy: float  # slambench.search.degeneracy of the scan at the truth
 
     @staticmethod
     def of(data: MapData, objective: str) -> Backends:

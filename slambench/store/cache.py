@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slambench.atomic import atomic_path
+from slambench.store.atomic import atomic_path
 
 
 def cache_dir() -> Path:

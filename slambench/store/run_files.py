@@ -1,110 +1,31 @@
-"""The results folder: the Parquet schema (every column name defined here, once), atomic writes, loading.
+"""The results folder's run files: the grid file, encoding a run into Parquet, atomic writes, reading back.
 
-results/<name>/grid.yaml                     the resolved grid, as run
-results/<name>/runs/<run_id>.parquet         one row per run, written last and atomically (presence = done)
-results/<name>/generations/<run_id>.parquet  one row per generation of that run
+The layout and the schemas are in slambench.store.schema.
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
 import os
-import socket
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
-import filelock
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import yaml
 
-from slambench.atomic import TEMPORARY_SUFFIX, write_bytes_atomically
 from slambench.errors import ResultsError
+from slambench.store.atomic import TEMPORARY_SUFFIX, write_bytes_atomically
+from slambench.store.schema import GENERATION_SCHEMA, GENERATIONS_DIR, GRID_FILE, RUN_SCHEMA, RUNS_DIR
 
 try:
     import fcntl
 except ImportError:  # Windows: filelock instead
     fcntl = None
-
-GENERATION_SCHEMA = pa.schema(
-    [
-        ("run_id", pa.string()),
-        ("map", pa.string()),
-        ("instance", pa.string()),  # the instance's stable id within its map entry
-        ("problem", pa.string()),
-        ("algorithm", pa.string()),  # the entry's label (its name unless a label is given)
-        ("seed", pa.int64()),
-        ("generation", pa.int32()),  # 1-based
-        ("evaluations", pa.int64()),  # cumulative
-        ("best_error", pa.float64()),  # best of this generation (the paper's curve)
-        ("best_so_far_error", pa.float64()),
-        ("mean_error", pa.float64()),
-        ("translation_error_m", pa.float64()),  # of the best-so-far pose against the ground truth
-        ("rotation_error_rad", pa.float64()),
-        ("elapsed_s", pa.float64()),  # since the run's setup began
-        ("best_x", pa.float64()),  # the best-so-far pose
-        ("best_y", pa.float64()),
-        ("best_alpha", pa.float64()),
-    ]
-)
-
-RUN_SCHEMA = pa.schema(
-    [
-        ("run_id", pa.string()),
-        ("name", pa.string()),  # the grid's name
-        ("map", pa.string()),
-        ("instance", pa.string()),  # the instance's stable id within its map entry
-        ("problem", pa.string()),
-        ("algorithm", pa.string()),  # label
-        ("algorithm_name", pa.string()),  # registry name
-        ("seed", pa.int64()),
-        ("params", pa.string()),  # JSON of the parameters as given
-        ("objective", pa.string()),
-        ("population", pa.int64()),
-        ("generations", pa.int64()),  # as configured (or derived from the budget)
-        ("generations_run", pa.int64()),  # ICP may stop early; a budget may take more steps than generations
-        ("budget", pa.int64()),  # evaluations per run when the grid gives a budget, else null
-        ("status", pa.string()),  # ok | failed
-        ("message", pa.string()),
-        ("best_error", pa.float64()),  # best-so-far error under the run's objective
-        ("exact_best_error", pa.float64()),  # the same pose under the exact KD-tree objective
-        ("truth_error", pa.float64()),  # exact E at the ground truth, for reference
-        ("degeneracy", pa.float64()),  # the instance's degeneracy measure at the truth (small: corridor-like)
-        ("optimum_error", pa.float64()),  # E* (exact), the certified global minimum of E in the box
-        ("optimum_gap", pa.float64()),  # the certificate's gap reached by the branch and bound
-        ("optimum_x", pa.float64()),  # E*'s pose
-        ("optimum_y", pa.float64()),
-        ("optimum_alpha", pa.float64()),
-        ("optimum_translation_m", pa.float64()),  # E*'s pose against the ground truth
-        ("optimum_rotation_rad", pa.float64()),
-        ("outcome", pa.string()),  # solved | optimum-elsewhere | not-converged (null without E*)
-        ("x", pa.float64()),
-        ("y", pa.float64()),
-        ("alpha", pa.float64()),
-        ("translation_error_m", pa.float64()),
-        ("rotation_error_rad", pa.float64()),
-        ("success", pa.bool_()),
-        ("evaluations", pa.int64()),
-        ("elapsed_s", pa.float64()),
-        ("slambench_version", pa.string()),
-        ("algorithm_version", pa.string()),  # the method's behaviour version (Algorithm.version), part of run_id
-        ("python_version", pa.string()),
-        ("numpy_version", pa.string()),
-        ("created_at", pa.timestamp("us", tz="UTC")),
-    ]
-)
-
-TIMING_COLUMNS = ("elapsed_s", "created_at")  # the only columns that may differ between identical runs
-
-GRID_FILE = "grid.yaml"
-RUNS_DIR = "runs"
-GENERATIONS_DIR = "generations"
-LOCK_FILE = ".slambench.lock"  # flock-ed while a `slambench run` writes the folder; holds its owner
 
 
 # ------------------------------------------------------------------------------------------------ writing
@@ -354,105 +275,3 @@ def version_changes(folder: Path, run_ids: set[str], current: Mapping[str, str])
 
 def stored_generation_ids(folder: Path) -> set[str]:
     return {path.stem for path in (folder / GENERATIONS_DIR).glob("*.parquet")}
-
-
-# ------------------------------------------------------------------------------------------------ locking
-
-
-class FolderLock:
-    """An exclusive lock on a results folder, held by one `slambench run` at a time.
-
-    It is an flock on `LOCK_FILE`: the operating system releases it when its holder exits, even by
-    SIGKILL, so a killed run never leaves a stale lock. The holder writes its pid, host and start time
-    into the file; a second run that finds the folder locked reports them and gives up at once.
-
-    An flock belongs to the open file, which a forked child shares: a worker forked while the lock is
-    held would keep the folder locked after its parent's death. So the descriptor is closed in every
-    child forked while it is open (os.register_at_fork), before the child runs any code of its own.
-    Where there is no flock (Windows, which has no fork either), filelock provides the same lock.
-    """
-
-    def __init__(self, folder: Path) -> None:
-        self.folder = Path(folder)
-        self.path = self.folder / LOCK_FILE
-        self._descriptor: int | None = None
-        self._fallback: filelock.BaseFileLock | None = None
-
-    def __enter__(self) -> FolderLock:
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self._acquire()
-        self._write_owner(self.path if self._descriptor is None else self._descriptor)
-        return self
-
-    def _acquire(self) -> None:
-        if fcntl is None:
-            self._fallback = filelock.FileLock(self.path, timeout=0)
-            try:
-                self._fallback.acquire()
-            except filelock.Timeout:
-                raise self._busy() from None
-            return
-        descriptor = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
-        try:
-            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(descriptor)
-            raise self._busy() from None
-        self._descriptor = descriptor
-        _HELD_DESCRIPTORS.add(descriptor)
-
-    def __exit__(self, *exc_info: object) -> None:
-        if self._descriptor is not None:
-            _HELD_DESCRIPTORS.discard(self._descriptor)
-            os.close(self._descriptor)  # releases the flock
-            self._descriptor = None
-        if self._fallback is not None:
-            self._fallback.release()
-            self._fallback = None
-
-    def owner(self) -> str:
-        """Who holds (or last held) the lock, as written by its holder."""
-        try:
-            info = json.loads(self.path.read_text(encoding="utf-8"))
-            return f"pid {info['pid']} on {info['host']}, since {info['since']}"
-        except (OSError, ValueError, KeyError, TypeError):
-            return "owner unknown"
-
-    def is_held(self) -> bool:
-        """Whether some process holds the lock now (a non-blocking probe that releases at once)."""
-        if not self.path.is_file():
-            return False
-        probe = FolderLock(self.folder)
-        try:
-            probe._acquire()
-        except ResultsError:
-            return True
-        probe.__exit__()
-        return False
-
-    def _busy(self) -> ResultsError:
-        return ResultsError(f"the folder is in use by another slambench run ({self.owner()})", source=self.folder)
-
-    @staticmethod
-    def _write_owner(target: int | Path) -> None:
-        since = datetime.now(UTC).isoformat(timespec="seconds")
-        info = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": since}).encode()
-        if isinstance(target, Path):
-            target.write_bytes(info)
-            return
-        os.ftruncate(target, 0)
-        os.pwrite(target, info, 0)
-
-
-_HELD_DESCRIPTORS: set[int] = set()  # of the FolderLocks this process holds
-
-
-def _close_inherited_locks() -> None:
-    for descriptor in _HELD_DESCRIPTORS:
-        with contextlib.suppress(OSError):
-            os.close(descriptor)
-    _HELD_DESCRIPTORS.clear()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_close_inherited_locks)

@@ -9,10 +9,10 @@ import pytest
 
 import slambench
 from slambench.algorithms.base import Algorithm, StepReport
+from slambench.engine.loop import iterate
 from slambench.geometry import transform_points
-from slambench.loop import iterate
 from slambench.maps import MapData
-from slambench.problem import Problem, problem_from_map
+from slambench.search.problem import Problem, problem_from_map
 
 # The objective of the runs on the paper's data: the fast distance field, as real runs use.
 PAPER_OBJECTIVE = "field"

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from slambench.algorithms.base import Algorithm, create, register, registered
+from slambench.engine.loop import iterate
 from slambench.errors import SlambenchError
-from slambench.loop import iterate
 
 GENERATIONS = 25
 POPULATION = 30

@@ -16,14 +16,14 @@ import pytest
 from scipy.optimize import minimize
 
 import slambench
-from slambench import bound_grids
 from slambench.algorithms.base import create
 from slambench.algorithms.bnb import ExactEnergy
+from slambench.engine.loop import iterate
 from slambench.errors import SlambenchError
 from slambench.geometry import pose_errors
-from slambench.loop import iterate
-from slambench.objective import ExactObjective
-from slambench.problem import Problem
+from slambench.search import bound_grids
+from slambench.search.objective import ExactObjective
+from slambench.search.problem import Problem
 
 BOXES_PER_MAP = 6
 HALF_BOX = np.array([1.0, 1.0, math.radians(30.0)])

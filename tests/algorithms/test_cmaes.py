@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from slambench.algorithms.base import create
+from slambench.engine.loop import iterate
 from slambench.errors import SlambenchError
-from slambench.loop import iterate
 
 
 def run_cmaes(problem, seed, budget, params=None, population=30):

@@ -10,8 +10,8 @@ import pytest
 
 from slambench.algorithms.base import create
 from slambench.algorithms.driven import Driven
+from slambench.engine.loop import iterate
 from slambench.errors import SlambenchError
-from slambench.loop import iterate
 
 
 def helpers() -> list[threading.Thread]:

@@ -10,7 +10,7 @@ import numpy as np
 from slambench.algorithms.base import create
 from slambench.algorithms.binary import decode
 from slambench.algorithms.qiga import rotate
-from slambench.objective import Objective
+from slambench.search.objective import Objective
 
 
 class RecordingObjective(Objective):

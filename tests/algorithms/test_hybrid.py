@@ -9,8 +9,8 @@ import pytest
 
 from slambench.algorithms.base import create
 from slambench.algorithms.hybrid import distinct_starts
+from slambench.engine.loop import iterate
 from slambench.errors import SlambenchError
-from slambench.loop import iterate
 
 BUDGET = 1500
 

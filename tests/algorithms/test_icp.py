@@ -9,7 +9,7 @@ from slambench.algorithms.base import create
 from slambench.algorithms.icp import align, updated_pose
 from slambench.geometry import transform_points
 from slambench.maps import MapData
-from slambench.problem import problem_from_map
+from slambench.search.problem import problem_from_map
 
 TRUTH = np.array([10.0, 5.0, 0.7])
 START = TRUTH + np.array([0.05, -0.04, 0.02])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from slambench.algorithms.base import create
-from slambench.loop import iterate
+from slambench.engine.loop import iterate
 
 
 def run_multistart(problem, seed, budget, params=None):

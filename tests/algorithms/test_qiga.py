@@ -10,7 +10,7 @@ import pytest
 from slambench.algorithms.base import create
 from slambench.algorithms.binary import decode
 from slambench.algorithms.qiga import TABLES, observe, rotate
-from slambench.objective import Objective
+from slambench.search.objective import Objective
 
 PI = np.pi
 R = "random"  # the sign is drawn, +1 or -1

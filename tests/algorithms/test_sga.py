@@ -9,7 +9,7 @@ import numpy as np
 from slambench.algorithms.base import create
 from slambench.algorithms.binary import decode
 from slambench.algorithms.sga import mating_pairs, mutate, one_point_crossover, roulette_select
-from slambench.objective import Objective
+from slambench.search.objective import Objective
 
 
 class ConstantObjective(Objective):

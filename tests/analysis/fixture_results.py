@@ -16,7 +16,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from slambench.store import GENERATION_SCHEMA, GENERATIONS_DIR, GRID_FILE, RUN_SCHEMA, RUNS_DIR
+from slambench.store.schema import GENERATION_SCHEMA, GENERATIONS_DIR, GRID_FILE, RUN_SCHEMA, RUNS_DIR
 
 CELLS = (("artificial", "global"), ("real", "local"))
 # label -> (registry name, final error level, evaluations per generation, stops early)

@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 from fixture_results import FAILED_RUN
 
-from slambench.analysis import curves, load_results
+from slambench.analysis.curves import curves
+from slambench.analysis.load import load_results
 from slambench.errors import SlambenchError
 
 

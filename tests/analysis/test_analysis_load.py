@@ -6,9 +6,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from slambench.analysis import load_results, report_folder
+from slambench.analysis.load import load_results
 from slambench.errors import ResultsError
-from slambench.plots import plot_folder
+from slambench.report.plots import plot_folder
+from slambench.report.summary import report_folder
 
 
 def _assert_one_clear_line(raised: pytest.ExceptionInfo, folder, words: str) -> None:

@@ -9,19 +9,10 @@ import numpy as np
 import pytest
 from fixture_results import CELLS, write_fixture_results
 
-from slambench.analysis import load_results
+from slambench.analysis.load import load_results
 from slambench.errors import SlambenchError
-from slambench.plots import (
-    BOXPLOT_SIZE_IN,
-    CURVE_SIZE_IN,
-    DPI,
-    FALLBACK_COLORS,
-    KNOWN_COLORS,
-    algorithm_color,
-    boxplot_figure,
-    plot_folder,
-    save_figure,
-)
+from slambench.report.plots import BOXPLOT_SIZE_IN, CURVE_SIZE_IN, boxplot_figure, plot_folder
+from slambench.report.style import DPI, FALLBACK_COLORS, KNOWN_COLORS, algorithm_color, save_figure
 
 
 def _png_size(path: Path) -> tuple[int, int]:

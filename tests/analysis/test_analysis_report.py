@@ -10,8 +10,8 @@ import pytest
 from fixture_results import FAILED_RUN
 from scipy.stats import mannwhitneyu
 
-from slambench.analysis import report_folder
 from slambench.errors import SlambenchError
+from slambench.report.summary import report_folder
 
 KEYS = ["map", "problem", "algorithm"]
 
@@ -131,7 +131,8 @@ def test_header_names_the_grids_success_thresholds(results_folder):
 
 
 def test_an_algorithm_without_ok_runs_is_listed_unranked_and_untested(pristine_results):
-    from slambench.analysis import load_results, summary_table
+    from slambench.analysis.final_error import summary_table
+    from slambench.analysis.load import load_results
 
     runs = load_results(pristine_results, generations=False).runs.copy()
     all_failed = (runs["map"] == "real") & (runs["algorithm"] == "pso")

@@ -12,8 +12,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.image import imread
 
-from slambench.ioh import export_ioh
-from slambench.plots import plot_folder
+from slambench.report.ioh import export_ioh
+from slambench.report.plots import plot_folder
 
 
 def test_ioh_export_round_trips_through_iohinspector(suite_folder, tmp_path):

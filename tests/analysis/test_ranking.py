@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 from scipy.stats import fisher_exact, norm
 
-from slambench.ranking import pairwise_tests, ranking_table
-from slambench.report import build_report
-from slambench.stats import wilson_interval
+from slambench.analysis.ranking import pairwise_tests, ranking_table
+from slambench.analysis.stats import wilson_interval
+from slambench.analysis.tables import build_report
 
 
 @pytest.mark.parametrize(("k", "n"), [(0, 10), (1, 10), (5, 10), (10, 10), (3, 7), (0, 1)])
@@ -117,7 +117,7 @@ def test_suite_report_counts_outcomes_and_ranks_on_the_suite(suite_folder):
 
 
 def test_report_md_csv_html_from_the_suite(suite_folder):
-    from slambench.report import report_folder
+    from slambench.report.summary import report_folder
 
     markdown = report_folder(suite_folder, "md")
     for heading in ("### Ranking: success, then ERT", "### Pairwise tests", "### ERT per target",

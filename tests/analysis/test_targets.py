@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from slambench.stats import bootstrap_ert_interval, expected_running_time
-from slambench.targets import (
+from slambench.analysis.stats import bootstrap_ert_interval, expected_running_time
+from slambench.analysis.targets import (
     ERROR_TARGETS,
     POSE_TARGETS,
     ErrorTarget,
@@ -20,7 +20,7 @@ from slambench.targets import (
     ert_table,
     fixed_budget_table,
     hitting_times,
-)  # fmt: skip
+)
 
 DEG = math.pi / 180.0
 # Three runs of one (map, problem, algorithm); rows are (evaluations, translation m, rotation rad, best-so-far E).

@@ -86,7 +86,7 @@ def slambench(*args: str, cwd: Path | None = None, **popen) -> subprocess.Popen:
 
 def comparable(frame, keys):
     """A table without its timing columns, sorted, for equality between runs of the same grid."""
-    from slambench.store import TIMING_COLUMNS
+    from slambench.store.schema import TIMING_COLUMNS
 
     return frame.drop(columns=[c for c in TIMING_COLUMNS if c in frame]).sort_values(keys).reset_index(drop=True)
 

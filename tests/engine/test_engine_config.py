@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from engine_support import write_room
 
-from slambench.config import expand, load_grid
+from slambench.engine.config import expand, load_grid
 from slambench.errors import InputError
 
 

@@ -15,10 +15,10 @@ import pytest
 from engine_support import HERE, comparable, slambench, wait_for
 from typer.testing import CliRunner
 
-from slambench import store
 from slambench.cli import app
-from slambench.config import load_grid
-from slambench.runner import run_grid
+from slambench.engine.config import load_grid
+from slambench.engine.runner import run_grid
+from slambench.store import run_files
 
 distributed = pytest.importorskip("distributed")
 
@@ -104,10 +104,10 @@ def test_the_client_killed_mid_grid_then_a_rerun_completes_it(cluster, make_grid
     grid = str(make_grid(seeds=4, generations=10, algorithms=[SLOW_WALK, SLOWER_WALK]))
     killed, clean = room / "killed", room / "clean"
     process = slambench("run", grid, "--out", str(killed), "--scheduler", cluster[0].scheduler_address)
-    wait_for(lambda: len(store.stored_runs(killed)) >= 2 or process.poll() is not None)
+    wait_for(lambda: len(run_files.stored_runs(killed)) >= 2 or process.poll() is not None)
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
-    interrupted = len(store.stored_runs(killed))
+    interrupted = len(run_files.stored_runs(killed))
     assert 2 <= interrupted < total, "the run finished before it could be killed"
     resumed = slambench("run", grid, "--out", str(killed), "--scheduler", cluster[0].scheduler_address)
     stdout, stderr = resumed.communicate(timeout=120)
@@ -159,7 +159,7 @@ def test_bad_scheduler_options_are_one_line_exit_2(args, message, make_grid, roo
 
 def test_without_dask_installed_scheduler_says_what_to_install(make_grid, room, doubles, monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` now raises ImportError
-    monkeypatch.delitem(sys.modules, "slambench.executors.dask", raising=False)
+    monkeypatch.delitem(sys.modules, "slambench.engine.executors.dask", raising=False)
     result = CliRunner().invoke(app, ["run", str(make_grid()), "--out", str(room / "out"), "--scheduler", "local:2"])
     assert result.exit_code == 2 and result.stderr.count("\n") == 1
     assert 'pip install "slambench[dask]"' in result.stderr and "distributed" in result.stderr

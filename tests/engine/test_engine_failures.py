@@ -20,8 +20,8 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from slambench import store
 from slambench.cli import app
+from slambench.store import run_files
 
 runner = CliRunner()
 
@@ -100,7 +100,7 @@ def test_a_full_disk_is_one_line_exit_2_and_a_rerun_completes(make_grid, room, d
     assert "No space left on device (ENOSPC)" in line and f"{out / 'runs'}{os.sep}" in line
     assert ".tmp" not in line  # the final name, not the temporary one
     assert sorted(path.name for path in (out / "runs").iterdir() if path.name.startswith(".")) == []
-    assert len(store.stored_runs(out)) == 3  # what was stored before stays stored
+    assert len(run_files.stored_runs(out)) == 3  # what was stored before stays stored
     monkeypatch.setattr(os, "write", real_write)
     again = invoke("run", make_grid(), "--out", out, "--workers", "1")
     assert again.exit_code == 0 and "5 runs done, 3 skipped" in again.stdout
@@ -110,7 +110,7 @@ def test_a_run_file_vanishing_while_read_is_skipped(make_grid, room, doubles, mo
     out = room / "out"
     assert invoke("run", make_grid(), "--out", out, "--workers", "1").exit_code == 0
     victim = sorted((out / "runs").glob("*.parquet"))[0]
-    real_read = store.pq.read_table
+    real_read = run_files.pq.read_table
 
     def vanishing(source, *args, **kwargs):
         if Path(source) == out / "runs" and victim.exists():  # listed, then removed by someone else mid-read
@@ -118,16 +118,16 @@ def test_a_run_file_vanishing_while_read_is_skipped(make_grid, room, doubles, mo
             raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(victim))
         return real_read(source, *args, **kwargs)
 
-    monkeypatch.setattr(store.pq, "read_table", vanishing)
+    monkeypatch.setattr(run_files.pq, "read_table", vanishing)
     result = invoke("status", out)
     assert result.exit_code == 1 and "8 runs: 7 done, 0 failed, 1 missing" in result.stdout, result.output
     assert result.stderr == ""
 
 
 def test_an_os_error_inside_a_run_is_a_failed_row(make_grid, doubles, monkeypatch):
-    from slambench import problem
-    from slambench.config import expand, load_grid
-    from slambench.one_run import run_one
+    from slambench.engine.config import expand, load_grid
+    from slambench.engine.one_run import run_one
+    from slambench.search import problem
 
     spec = expand(load_grid(make_grid()))[0]
 
@@ -159,8 +159,8 @@ def entry_points(monkeypatch, room):
 
     monkeypatch.syspath_prepend(str(room))
     points: list[importlib.metadata.EntryPoint] = []
-    monkeypatch.setattr(algorithms, "entry_points", lambda group: [p for p in points if p.group == group])
-    monkeypatch.setattr(algorithms, "_loaded", False)
+    monkeypatch.setattr(algorithms.base, "entry_points", lambda group: [p for p in points if p.group == group])
+    monkeypatch.setattr(algorithms.base, "_loaded", False)
 
     def use(**modules: str) -> None:
         for name, source in modules.items():

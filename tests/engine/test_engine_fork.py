@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from engine_support import slambench, wait_for
 
-from slambench import store
+from slambench.store import lock, schema
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 
@@ -46,21 +46,21 @@ def test_forked_workers_never_hold_the_lock_and_it_dies_with_the_parent(make_gri
     out = room / "out"
     parent = slambench("run", str(grid), "--out", str(out), "--workers", "2")
     try:
-        wait_for(lambda: (out / store.GRID_FILE).is_file() and len(children(parent.pid)) >= 2)
+        wait_for(lambda: (out / schema.GRID_FILE).is_file() and len(children(parent.pid)) >= 2)
         workers = children(parent.pid)
         assert len(workers) >= 2
-        lock = str((out / store.LOCK_FILE).resolve())
-        assert lock in open_files(parent.pid)
+        lock_path = str((out / schema.LOCK_FILE).resolve())
+        assert lock_path in open_files(parent.pid)
         # A child is in /proc a moment before its at-fork handler has closed the inherited descriptor.
-        wait_for(lambda: all(lock not in open_files(worker) for worker in workers), timeout=10)
-        assert all(lock not in open_files(worker) for worker in workers)
-        assert store.FolderLock(out).is_held()
+        wait_for(lambda: all(lock_path not in open_files(worker) for worker in workers), timeout=10)
+        assert all(lock_path not in open_files(worker) for worker in workers)
+        assert lock.FolderLock(out).is_held()
 
         # The parent alone: the lock is released at once, whatever its workers do (they are told to stop too).
         parent.send_signal(signal.SIGKILL)
         parent.wait(timeout=30)
-        assert not store.FolderLock(out).is_held()
-        with store.FolderLock(out):  # a new run could take the folder over at once
+        assert not lock.FolderLock(out).is_held()
+        with lock.FolderLock(out):  # a new run could take the folder over at once
             pass
     finally:
         gate.touch()
@@ -76,9 +76,9 @@ def test_clean_workers_import_the_plugins_and_give_the_same_tables(make_grid, do
     import pandas as pd
     from engine_support import comparable
 
-    from slambench import runner
-    from slambench.config import load_grid
-    from slambench.executors import pool
+    from slambench.engine import runner
+    from slambench.engine.config import load_grid
+    from slambench.engine.executors import pool
 
     grid = load_grid(make_grid(problems=["local"], algorithms=["engine-walk", "engine-fail"]))
     runner.run_grid(grid, tmp_path / "one", workers=1)
@@ -94,7 +94,7 @@ def test_clean_workers_import_the_plugins_and_give_the_same_tables(make_grid, do
 
 @pytest.mark.parametrize(("count", "workers"), [(1, 2), (7, 2), (200, 2), (1000, 2), (50, 3)])
 def test_batches_cover_the_runs_in_order_and_shrink_to_single_runs(count, workers):
-    from slambench.executors.pool import MAX_BATCH, batches
+    from slambench.engine.executors.pool import MAX_BATCH, batches
 
     specs = list(range(count))
     split = batches(specs, workers)
@@ -111,14 +111,14 @@ def test_beyond_preload_keys_the_workers_prepare_the_problems_with_the_same_tabl
     import pandas as pd
     from engine_support import comparable
 
-    from slambench import runner
-    from slambench.config import load_grid
-    from slambench.executors import pool
+    from slambench.engine import runner
+    from slambench.engine.config import load_grid
+    from slambench.engine.executors import pool
 
     maps = [{"name": f"room{i}", "map": "room.txt", "scan": "room-scan.txt", "start": [3.0, 2.5 + i / 10, 0.4]}
             for i in range(3)]  # fmt: skip
     grid = load_grid(make_grid(maps=maps, seeds=1))
-    from slambench.problem import _cached_problem
+    from slambench.search.problem import _cached_problem
 
     monkeypatch.setattr(pool, "PRELOAD_KEYS", 2)  # 6 (map, problem) pairs: the parent loads one, the workers five
     # Forked even if an earlier test left an idle thread behind (distributed's offload thread does).

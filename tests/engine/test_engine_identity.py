@@ -12,7 +12,8 @@ import yaml
 from slambench import maps
 from slambench.algorithms import registered
 from slambench.algorithms.base import Algorithm
-from slambench.config import _map_contents, expand, load_grid, map_identity
+from slambench.engine.config import _map_contents, expand, load_grid, map_identity
+from slambench.maps import base as map_base
 
 HERE = Path(__file__).resolve().parent
 PROJECT = HERE.parents[1]
@@ -59,7 +60,7 @@ def test_a_map_generator_version_is_in_the_id_of_built_in_maps_only(monkeypatch,
     assert "source_version" not in _map_contents(artificial)  # the stream's view: no versions
     before = map_identity(artificial)
     source = maps._SOURCES["artificial"]
-    monkeypatch.setitem(maps._SOURCES, "artificial", maps._Source(source.build, source.description, "scene-next"))
+    monkeypatch.setitem(maps._SOURCES, "artificial", map_base._Source(source.build, source.description, "scene-next"))
     assert map_identity(artificial) != before and _map_contents(artificial) == _map_contents({"name": "artificial"})
     files = {"name": "room", "map": str(room / "room.txt"), "scan": str(room / "room-scan.txt")}
     assert "source_version" not in map_identity(files) and map_identity(files)["map"].startswith("sha256:")
@@ -82,7 +83,7 @@ def test_a_sweep_expands_into_labelled_plain_entries(make_grid, doubles, label):
 
 
 def test_a_two_parameter_sweep_is_the_product_in_order():
-    from slambench.sweeps import expand_entry
+    from slambench.engine.sweeps import expand_entry
 
     entry = {"params": {"w": 0.7}, "seeds": [3]}
     expanded = expand_entry(entry, "pso", "pso", {"vmax": [0.5, 1.0, 2.0], "c1": [1.5, 2.0]})
@@ -130,7 +131,7 @@ def test_runs_of_another_algorithm_version_are_refused_in_one_line_and_replaced_
 
 
 def test_a_sweep_runs_as_one_algorithm_per_combination(make_grid, room, doubles):
-    from slambench.runner import run_grid
+    from slambench.engine.runner import run_grid
 
     swept = {"name": "engine-walk", "label": "walk", "sweep": {"delay_s": [0.0, 0.001]}}
     grid = load_grid(make_grid(algorithms=[swept], problems=["local"]))

@@ -12,14 +12,14 @@ import pandas as pd
 import pytest
 from engine_support import comparable, slambench, wait_for
 
-from slambench import store
+from slambench.store import atomic, schema
 
 KILL_GRID = {"seeds": 4, "generations": 5, "algorithms": [{"name": "engine-walk", "params": {"delay_s": 0.02}}, "pso"]}
 TOTAL = 1 * 2 * 2 * 4
 
 
 def stored_count(folder: Path) -> int:
-    return len(list((folder / store.RUNS_DIR).glob("*.parquet")))
+    return len(list((folder / schema.RUNS_DIR).glob("*.parquet")))
 
 
 def tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -51,7 +51,7 @@ def test_sigkill_then_rerun_gives_the_uninterrupted_results(make_grid, room):
     pd.testing.assert_frame_equal(
         comparable(generations, ["run_id", "generation"]), comparable(clean_generations, ["run_id", "generation"])
     )
-    assert [path for path in killed.rglob("*") if path.name.endswith(store.TEMPORARY_SUFFIX)] == []
+    assert [path for path in killed.rglob("*") if path.name.endswith(atomic.TEMPORARY_SUFFIX)] == []
 
 
 def test_a_second_run_on_a_busy_folder_exits_2_naming_the_holder(make_grid, room):
@@ -62,7 +62,7 @@ def test_a_second_run_on_a_busy_folder_exits_2_naming_the_holder(make_grid, room
     out = room / "out"
     first = slambench("run", grid, "--out", str(out))
     try:
-        wait_for(lambda: (out / store.GRID_FILE).is_file())  # written under the lock
+        wait_for(lambda: (out / schema.GRID_FILE).is_file())  # written under the lock
         snapshot = {path: path.stat().st_mtime_ns for path in out.rglob("*")}
         second = slambench("run", grid, "--out", str(out))
         stdout, stderr = second.communicate(timeout=60)

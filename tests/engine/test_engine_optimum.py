@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from slambench.config import expand, load_grid
+from slambench.engine.config import expand, load_grid
+from slambench.engine.optimum import OUTCOMES
+from slambench.engine.runner import run_grid
 from slambench.geometry import pose_errors
-from slambench.optimum import OUTCOMES
-from slambench.runner import run_grid
 
 OPTIMUM_COLUMNS = ["optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha"]
 OPTIMUM_COLUMNS += ["optimum_translation_m", "optimum_rotation_rad", "outcome"]

@@ -7,11 +7,11 @@ import pyarrow.parquet as pq
 import pytest
 from engine_support import comparable
 
-from slambench import store
-from slambench.config import expand, load_grid
+from slambench.engine.config import expand, load_grid
+from slambench.engine.one_run import run_one
+from slambench.engine.runner import run_grid
 from slambench.errors import ResultsError
-from slambench.one_run import run_one
-from slambench.runner import run_grid
+from slambench.store import lock, run_files, schema
 
 
 def specs_of(make_grid, **overrides):
@@ -42,8 +42,8 @@ def test_run_one_is_a_pure_function_of_the_spec(make_grid, doubles):
     assert comparable(first.generations.to_pandas(), ["generation"]).equals(
         comparable(second.generations.to_pandas(), ["generation"])
     )
-    assert {k: v for k, v in first.run.items() if k not in store.TIMING_COLUMNS} == {
-        k: v for k, v in second.run.items() if k not in store.TIMING_COLUMNS
+    assert {k: v for k, v in first.run.items() if k not in schema.TIMING_COLUMNS} == {
+        k: v for k, v in second.run.items() if k not in schema.TIMING_COLUMNS
     }
 
 
@@ -75,15 +75,15 @@ def test_stored_columns_are_the_schema_and_load_in_one_call(make_grid, doubles, 
     assert outcome.ok == 4 and len(outcome.failed) == 4 and outcome.exit_code == 1
     runs = pd.read_parquet(tmp_path / "out" / "runs")
     generations = pd.read_parquet(tmp_path / "out" / "generations")
-    assert list(runs.columns) == store.RUN_SCHEMA.names
-    assert list(generations.columns) == store.GENERATION_SCHEMA.names
+    assert list(runs.columns) == schema.RUN_SCHEMA.names
+    assert list(generations.columns) == schema.GENERATION_SCHEMA.names
     assert len(runs) == 8 and len(generations) == 4 * 4  # failed runs have no generations
     assert str(runs["created_at"].dtype) == "datetime64[us, UTC]" and runs["success"].dtype == bool
     for name in ("runs", "generations"):
         files = list((tmp_path / "out" / name).glob("*.parquet"))
         assert files
         for path in files:
-            assert pq.read_schema(path).names == getattr(store, f"{name[:-1].upper()}_SCHEMA").names
+            assert pq.read_schema(path).names == getattr(schema, f"{name[:-1].upper()}_SCHEMA").names
     stored = pd.read_parquet(tmp_path / "out" / "runs").set_index("run_id")
     assert set(stored.loc[stored.status == "failed", "algorithm"]) == {"engine-fail"}
     assert load_grid(tmp_path / "out" / "grid.yaml").resolved() == grid.resolved()  # grid.yaml is a grid file
@@ -105,7 +105,7 @@ def test_a_grid_that_extends_the_folder_runs_only_the_new_runs(make_grid, double
     run_grid(load_grid(make_grid(seeds=1)), out, workers=1)
     extended = run_grid(load_grid(make_grid(seeds=2)), out, workers=1)
     assert (extended.skipped, extended.ok) == (4, 4)
-    assert store.read_grid(out)["seeds"] == [0, 1]
+    assert run_files.read_grid(out)["seeds"] == [0, 1]
 
 
 def test_another_grid_is_refused_untouched_unless_forced(make_grid, doubles, tmp_path):
@@ -124,7 +124,7 @@ def test_another_grid_is_refused_untouched_unless_forced(make_grid, doubles, tmp
 
 def test_a_second_writer_is_refused_while_the_lock_is_held(make_grid, doubles, tmp_path):
     out = tmp_path / "out"
-    with store.FolderLock(out), pytest.raises(ResultsError, match=r"in use by another slambench run \(pid \d+"):
+    with lock.FolderLock(out), pytest.raises(ResultsError, match=r"in use by another slambench run \(pid \d+"):
         run_grid(load_grid(make_grid()), out, workers=1)
-    assert not (out / store.GRID_FILE).exists()
+    assert not (out / schema.GRID_FILE).exists()
     assert run_grid(load_grid(make_grid()), out, workers=1).ok == 8  # released: usable again

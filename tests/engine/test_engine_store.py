@@ -11,17 +11,17 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from slambench import store
+from slambench.store import run_files, schema
 
 CELL = {"run_id": "r", "map": "m", "problem": "global", "algorithm": "a", "seed": 9}
 
 
 def no_generations():
-    return store.generations_table(CELL, {name: [] for name in store.GENERATION_SCHEMA.names if name not in CELL})
+    return run_files.generations_table(CELL, {name: [] for name in schema.GENERATION_SCHEMA.names if name not in CELL})
 
 
 def run_row(**overrides):
-    row = {field.name: None for field in store.RUN_SCHEMA}
+    row = {field.name: None for field in schema.RUN_SCHEMA}
     row.update(run_id="0123456789abcdef", name="grid", map="wall – ü", problem="local", algorithm="pso")
     row.update(algorithm_name="pso", seed=3, params='{"w":0.5}', objective="field", population=30, generations=130)
     row.update(generations_run=0, status="failed", message="", success=False, evaluations=0, elapsed_s=0.25)
@@ -37,19 +37,19 @@ def read(data: bytes):
 
 def test_a_run_row_with_nulls_unicode_and_a_timestamp_reads_back_equal():
     for row in (run_row(), run_row(status="ok", best_error=1.5, x=-0.0, success=True, message="é\n")):
-        encoded = store.encode_run(row, no_generations())
+        encoded = run_files.encode_run(row, no_generations())
         assert encoded.generations is None
         assert read(encoded.run) == [row]
-        assert pq.read_schema(io.BytesIO(encoded.run)) == store.RUN_SCHEMA
+        assert pq.read_schema(io.BytesIO(encoded.run)) == schema.RUN_SCHEMA
 
 
 def test_generations_repeat_the_cell_columns():
     cell = CELL
-    names = [name for name in store.GENERATION_SCHEMA.names if name not in cell]
+    names = [name for name in schema.GENERATION_SCHEMA.names if name not in cell]
     columns = {name: [index + 0.5 * generation for generation in range(3)] for index, name in enumerate(names)}
     columns["generation"], columns["evaluations"] = [1, 2, 3], [30, 60, 90]
-    table = store.generations_table(cell, columns)
-    rows = read(store.encode_run(run_row(), table).generations)
+    table = run_files.generations_table(cell, columns)
+    rows = read(run_files.encode_run(run_row(), table).generations)
     assert [row["generation"] for row in rows] == [1, 2, 3] and all(row.items() >= cell.items() for row in rows)
     assert [row["best_alpha"] for row in rows] == columns["best_alpha"]
 
@@ -58,18 +58,18 @@ def test_a_row_that_misses_a_column_is_refused():
     row = run_row()
     del row["seed"]
     with pytest.raises(ValueError, match=r"missing \['seed'\]"):
-        store.run_table(row)
+        run_files.run_table(row)
 
 
 def test_encoding_and_writing_do_not_import_pandas(tmp_path):
     code = (
         "import pathlib, sys\n"
-        "from slambench import store\n"
+        "from slambench.store import run_files\n"
         "from test_engine_store import no_generations, run_row\n"
-        f"store.write_run(pathlib.Path({str(tmp_path)!r}), store.encode_run(run_row(), no_generations()))\n"
+        f"run_files.write_run(pathlib.Path({str(tmp_path)!r}), run_files.encode_run(run_row(), no_generations()))\n"
         "assert 'pandas' not in sys.modules, 'pandas was imported'\n"
     )
     here = Path(__file__).parent
     completed = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=here)
     assert completed.returncode == 0, completed.stderr
-    assert read((tmp_path / store.RUNS_DIR / "0123456789abcdef.parquet").read_bytes()) == [run_row()]
+    assert read((tmp_path / schema.RUNS_DIR / "0123456789abcdef.parquet").read_bytes()) == [run_row()]

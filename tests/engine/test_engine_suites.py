@@ -12,9 +12,9 @@ import yaml
 from engine_support import comparable, slambench, wait_for
 from typer.testing import CliRunner
 
-from slambench import store
 from slambench.cli import app
-from slambench.config import expand, load_grid
+from slambench.engine.config import expand, load_grid
+from slambench.store import schema
 
 SUITES = [{"name": "artificial", "queries": 5, "query_seed": 0}, {"name": "real", "queries": 5, "query_seed": 0}]
 SUITE_GRID = {
@@ -28,7 +28,7 @@ TOTAL = 2 * 5 * 2 * 2 * 2  # maps x instances x problems x algorithms x seeds
 
 
 def stored_count(folder: Path) -> int:
-    return len(list((folder / store.RUNS_DIR).glob("*.parquet")))
+    return len(list((folder / schema.RUNS_DIR).glob("*.parquet")))
 
 
 def test_a_grid_expands_each_suite_into_its_instances(make_grid, doubles):

@@ -8,9 +8,9 @@ import time
 import pandas as pd
 import pytest
 
-from slambench.config import expand, load_grid
-from slambench.one_run import run_one
-from slambench.runner import run_grid
+from slambench.engine.config import expand, load_grid
+from slambench.engine.one_run import run_one
+from slambench.engine.runner import run_grid
 
 STUCK = {"name": "engine-walk", "label": "stuck", "params": {"delay_s": 30.0}}  # one step that does not return soon
 CRAWL = {"name": "engine-walk", "label": "crawl", "params": {"delay_s": 0.1}}  # steps that return, 5 s in all

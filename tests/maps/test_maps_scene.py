@@ -7,12 +7,12 @@ import pytest
 from scipy.spatial import cKDTree
 
 import slambench
-from slambench.cache import cache_dir
 from slambench.errors import InputError
 from slambench.geometry import transform_points
 from slambench.maps import load_map
 from slambench.maps import scene as scene_module
 from slambench.maps.laser import Laser, segments_within
+from slambench.store.cache import cache_dir
 
 Q_STAR = np.array([18.06, -0.84, 2.21])
 

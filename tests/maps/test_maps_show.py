@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from slambench.maps.show import draw_map
+from slambench.report.maps import draw_map
 
 
 def test_draw_map_writes_a_png(tmp_path):

@@ -1,63 +1,21 @@
 """Where a grid's runs execute: in this process, in a local process pool (the default), or on a Dask cluster.
 
-Every executor is used by run_grid the same way, and this is its whole contract:
-
-    with executor:                                    # __enter__: connect, start what does not depend on the runs
-        ...                                           #   (a bad address is a SlambenchError before anything is written)
-        executor.submit(pending)                      # the runs to do, before the progress display starts (a pool
-        for spec, executed in executor.completed():   #   forks here); then each run's result as it completes, in any
-            ...store executed...                      #   order, each spec at most once
-        executor.lost, executor.lost_reason           # the runs that could not be completed (a worker died) and why
-    # __exit__: stop whatever still runs (also after Ctrl-C or a failed write); what was stored stays
-
-`executed` is one_run.Executed: the run row and its Parquet bytes, computed where the run executed, so that
-only the `slambench run` process writes the results folder and workers need no shared disk.
+The contract every executor keeps is on executors.base.Executor; executor_for picks one from the command line.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from typing import Any
-
-from slambench.config import RunSpec
+from slambench.engine.executors.base import Executor, InProcess
 from slambench.errors import SlambenchError
-from slambench.one_run import Executed, execute
 
-
-class Executor:
-    """The base of every executor; see the module docstring for the contract. Subclasses override `completed`."""
-
-    def __init__(self) -> None:
-        self.pending: list[RunSpec] = []
-        self.lost: list[RunSpec] = []
-        self.lost_reason = ""
-
-    def __enter__(self) -> Executor:
-        return self
-
-    def __exit__(self, *exc_info: Any) -> None:
-        pass
-
-    def submit(self, pending: list[RunSpec]) -> None:
-        self.pending = list(pending)
-
-    def completed(self) -> Iterator[tuple[RunSpec, Executed]]:
-        raise NotImplementedError
-
-
-class InProcess(Executor):
-    """Each run in this process, one after the other (`--workers 1`)."""
-
-    def completed(self) -> Iterator[tuple[RunSpec, Executed]]:
-        for spec in self.pending:
-            yield spec, execute(spec)
+__all__ = ["Executor", "InProcess", "executor_for"]
 
 
 def executor_for(workers: int = 2, scheduler: str | None = None) -> Executor:
     """The executor of `slambench run --workers N` or `--scheduler ADDRESS|local:N`."""
     if scheduler is not None:
         try:
-            from slambench.executors.dask import DaskExecutor
+            from slambench.engine.executors.dask import DaskExecutor
         except ImportError as error:
             raise SlambenchError(
                 f"--scheduler needs dask and distributed ({error.name or error} is not installed):"
@@ -68,6 +26,6 @@ def executor_for(workers: int = 2, scheduler: str | None = None) -> Executor:
         raise SlambenchError(f"--workers must be at least 1, not {workers}")
     if workers == 1:
         return InProcess()
-    from slambench.executors.pool import LocalPool
+    from slambench.engine.executors.pool import LocalPool
 
     return LocalPool(workers)

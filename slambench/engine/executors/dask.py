@@ -1,4 +1,4 @@
-"""Runs on a Dask distributed cluster: `slambench run --scheduler ADDRESS|local:N` (see slambench.executors).
+"""Runs on a Dask distributed cluster: `slambench run --scheduler ADDRESS|local:N` (see slambench.engine.executors).
 
 - ADDRESS is an existing cluster's scheduler (tcp://host:8786); one that does not answer within
   CONNECT_TIMEOUT_S is a SlambenchError (one line, exit 2), before anything is written. `local:N` starts a
@@ -24,11 +24,11 @@ from typing import Any
 
 import distributed
 
-from slambench.config import RunSpec, import_plugins
+from slambench.engine.config import RunSpec, import_plugins
+from slambench.engine.executors.base import Executor
+from slambench.engine.executors.pool import batches
+from slambench.engine.one_run import Executed, execute_batch, failed_run
 from slambench.errors import SlambenchError
-from slambench.executors import Executor
-from slambench.executors.pool import batches
-from slambench.one_run import Executed, execute_batch, failed_run
 
 CONNECT_TIMEOUT_S = 5
 MAX_BATCH = 16

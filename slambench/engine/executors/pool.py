@@ -1,4 +1,4 @@
-"""The local process pool: the default executor of `slambench run` (see slambench.executors for the contract).
+"""The local process pool: the default executor of `slambench run` (see slambench.engine.executors for the contract).
 
 On Linux the workers are forked (when this process runs no other thread) after the parent has loaded the
 grid's problems and run their objectives once: they inherit the modules, the distance fields and the
@@ -26,9 +26,9 @@ from collections.abc import Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any
 
-from slambench.config import RunSpec, canonical_json, import_plugins
-from slambench.executors import Executor
-from slambench.one_run import Executed, execute, execute_batch
+from slambench.engine.config import RunSpec, canonical_json, import_plugins
+from slambench.engine.executors.base import Executor
+from slambench.engine.one_run import Executed, execute, execute_batch
 
 MAX_BATCH = 8
 # load_problem's in-memory caches keep 16 map entries and 32 problems: preloading more in the parent would
@@ -126,7 +126,7 @@ def pool_context() -> multiprocessing.context.BaseContext:
         return multiprocessing.get_context("fork")
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["slambench.one_run", "slambench.algorithms"])
+        context.set_forkserver_preload(["slambench.engine.one_run", "slambench.algorithms"])
         return context
     return multiprocessing.get_context("spawn")
 
@@ -179,8 +179,8 @@ def one_per_entry(keys: list[ProblemKey]) -> list[ProblemKey]:
 
 def prepare_optimum(key: ProblemKey) -> None:
     """Solve (or find in the disk cache) the certified optimum of a problem, for its runs to read."""
-    from slambench.optimum import certified_optimum
-    from slambench.problem import load_problem
+    from slambench.engine.optimum import certified_optimum
+    from slambench.search.problem import load_problem
 
     entry, kind, objective, base_dir = key
     with contextlib.suppress(Exception):  # the runs of this pair will then fail with the message, as data
@@ -189,7 +189,7 @@ def prepare_optimum(key: ProblemKey) -> None:
 
 def prepare(key: ProblemKey) -> None:
     """Load a problem into this process's cache and run its objectives once (numba loads its kernels)."""
-    from slambench.problem import load_problem
+    from slambench.search.problem import load_problem
 
     entry, kind, objective, base_dir = key
     with contextlib.suppress(Exception):  # the runs of this pair will then fail with the message, as data

@@ -13,11 +13,11 @@ import pytest
 from objective_maps import global_poses, local_poses, room_map, room_scan
 from scipy.optimize import minimize
 
-from slambench import field as field_module
-from slambench.field import MAX_FIELD_BYTES, DistanceField, FieldObjective, field_for
 from slambench.geometry import pose_errors
-from slambench.objective import ExactObjective, make_objective
-from slambench.problem import Problem
+from slambench.search import field as field_module
+from slambench.search.field import MAX_FIELD_BYTES, DistanceField, FieldObjective, field_for
+from slambench.search.objective import ExactObjective, make_objective
+from slambench.search.problem import Problem
 
 
 def max_relative_error(problem: Problem, poses: np.ndarray) -> float:
@@ -121,7 +121,7 @@ def test_second_construction_loads_the_field_from_the_cache(tmp_path: Path, monk
 def test_another_process_loads_the_cached_field(tmp_path: Path) -> None:
     script = (
         "import numpy as np, sys; sys.path.insert(0, sys.argv[1]); from objective_maps import room_map, room_scan; "
-        "from slambench.field import FieldObjective; "
+        "from slambench.search.field import FieldObjective; "
         "print(FieldObjective(room_map(), room_scan(seed=5)).loaded_from_cache)"
     )
     environment = {**os.environ, "SLAMBENCH_CACHE": str(tmp_path)}

@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from slambench.atomic import atomic_path, write_bytes_atomically, write_text_atomically
+from slambench.store.atomic import atomic_path, write_bytes_atomically, write_text_atomically
 
 
 def test_written_files_follow_the_umask_and_leave_no_temporary(tmp_path):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import slambench
-from slambench import optimum as optimum_module
-from slambench.objective import ExactObjective
-from slambench.optimum import Optimum, certified_optimum, classify_outcome
+from slambench.engine import optimum as optimum_module
+from slambench.engine.optimum import Optimum, certified_optimum, classify_outcome
+from slambench.search.objective import ExactObjective
 
 
 @pytest.fixture

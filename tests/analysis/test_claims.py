@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from slambench.analysis import Results
-from slambench.claims import check_claims, claims_markdown
+from slambench.analysis.claims import check_claims, claims_markdown
+from slambench.analysis.load import Results
 
 GENERATIONS = 130
 SEEDS = 4

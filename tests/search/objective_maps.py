@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slambench.problem import LOCAL_HALF_WIDTH, Problem
+from slambench.search.problem import LOCAL_HALF_WIDTH, Problem
 
 
 def global_poses(problem: Problem, count: int, seed: int) -> np.ndarray:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slambench.objective import ExactObjective, make_objective
+from slambench.search.objective import ExactObjective, make_objective
 
 
 def brute_force_error(map_points: np.ndarray, scan_points: np.ndarray, poses: np.ndarray) -> np.ndarray:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from slambench.degeneracy import degeneracy, information_matrix
 from slambench.maps.laser import Laser, polygon_segments
-from slambench.problem import load_problem
+from slambench.search.degeneracy import degeneracy, information_matrix
+from slambench.search.problem import load_problem
 
 LASER = Laser(noise_sigma=0.0)
 

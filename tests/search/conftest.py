@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 import slambench
-from slambench.problem import Problem
+from slambench.search.problem import Problem
 
 EMBEDDED_MAPS = ("artificial", "real")
 PAPER_MAPS = ("paper-artificial", "paper-real")

@@ -9,7 +9,7 @@ import pytest
 from objective_maps import room_map, room_scan
 from scipy.spatial import cKDTree
 
-from slambench.field import (
+from slambench.search.field import (
     BLOCK,
     COARSE_TOLERANCE,
     TILE,

@@ -10,10 +10,10 @@ import pytest
 from objective_maps import room_map, room_scan
 
 import slambench
-from slambench import bound_grids, objective
 from slambench.algorithms.base import create
-from slambench.loop import iterate
-from slambench.objective import ExactObjective
+from slambench.engine.loop import iterate
+from slambench.search import bound_grids, objective
+from slambench.search.objective import ExactObjective
 
 
 @pytest.fixture(scope="module", params=["room", "artificial", "real"])

@@ -1,0 +1,91 @@
+"""Every table of the benchmark report of one results folder, computed once (the ranking, pairwise tests, hitting
+times, ERTs, fixed budgets, the final-E table, per-instance outcomes); report/ renders them, plots reuse them.
+
+Per (map, problem) cell: the ranking (success rate, then ERT to the success target; analysis.ranking), the
+pairwise tests over all pairs, the ERT to every target and the values at fixed budgets (analysis.targets), then
+the paper's measure, the final E table of analysis.final_error.summary_table, and for suites a table per instance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from slambench.analysis.final_error import summary_table
+from slambench.analysis.load import GROUP, Results, load_results
+from slambench.analysis.ranking import instance_table, pairwise_tests, ranking_table
+from slambench.analysis.targets import (
+    FIXED_BUDGETS,
+    PoseTarget,
+    Target,
+    all_targets,
+    ert_table,
+    fixed_budget_table,
+    hitting_times,
+    success_target,
+)
+from slambench.errors import ResultsError
+from slambench.store.run_files import read_grid
+
+
+@dataclass(frozen=True)
+class Report:
+    """Every table of the report of one results folder."""
+
+    results: Results
+    success: PoseTarget
+    targets: tuple[Target, ...]
+    errors: pd.DataFrame  # analysis.summary_table: the paper's measure (final E)
+    ranking: pd.DataFrame  # ranking.ranking_table
+    pairwise: pd.DataFrame  # ranking.pairwise_tests
+    hits: pd.DataFrame  # targets.hitting_times
+    erts: pd.DataFrame  # targets.ert_table
+    budgets: pd.DataFrame  # targets.fixed_budget_table
+    instances: pd.DataFrame  # ranking.instance_table
+
+    @property
+    def summary(self) -> pd.DataFrame:
+        """summary.csv: the ranking's columns, then the final-E statistics (rank by E renamed error_rank)."""
+        errors = self.errors.rename(columns={"rank": "error_rank"})
+        extra = [c for c in errors.columns if c not in self.ranking.columns or c in GROUP]
+        table = self.ranking.merge(errors[extra], on=GROUP, how="left")
+        first = [*GROUP, "rank", "success_rate", "ert"]
+        return table[first + [c for c in table.columns if c not in first]]
+
+    def suites(self) -> set[str]:
+        """The maps with more than one instance."""
+        counts = self.results.runs.groupby("map")["instance"].nunique()
+        return set(counts[counts > 1].index)
+
+
+def build_report(folder: Path) -> Report:
+    results = load_results(Path(folder), require_generations=False)
+    grid = _grid(results.folder)
+    success = success_target(grid)
+    targets = all_targets(success)
+    ok = results.ok_runs
+    generations = results.generations
+    if generations.empty or "rotation_error_rad" not in generations.columns:
+        hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "hit", "spent"])
+        erts = pd.DataFrame(columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high"])
+        budgets = pd.DataFrame(columns=[*GROUP, "budget", "evaluations", "runs", "successes", "success_rate"])
+    else:
+        hits = hitting_times(generations, ok, targets)
+        erts = ert_table(hits, targets)
+        budgets = fixed_budget_table(generations, ok, success, FIXED_BUDGETS)
+    success_erts = erts[erts["target"] == success.name]
+    ranking = ranking_table(results.runs, success_erts)
+    pairwise = pairwise_tests(ranking, hits[hits["target"] == success.name])
+    return Report(
+        results=results, success=success, targets=targets, errors=summary_table(results.runs), ranking=ranking,
+        pairwise=pairwise, hits=hits, erts=erts, budgets=budgets, instances=instance_table(results.runs),
+    )  # fmt: skip
+
+
+def _grid(folder: Path) -> dict | None:
+    try:
+        return read_grid(folder)
+    except ResultsError:
+        return None  # the thresholds fall back to the defaults; the runs' `success` column is the truth

@@ -1,0 +1,31 @@
+"""`slambench report`: writes summary.md, summary.csv (one row per (map, problem, algorithm) with `rank`,
+`success_rate` and `ert`, names fixed, and the final-E statistics; `error_rank` is the cell's rank by median final
+E) and, for --format html, report.html."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from slambench.analysis.load import check_option
+from slambench.analysis.tables import build_report
+from slambench.report.markdown import to_markdown
+from slambench.store.atomic import write_text_atomically
+
+REPORT_FORMATS = ("md", "csv", "html")
+HTML_FILE = "report.html"
+
+
+def report_folder(folder: Path, fmt: str = "md") -> str:
+    """Write folder/summary.md and folder/summary.csv (and folder/report.html for fmt "html"), atomically, and
+    return the text of the requested format."""
+    check_option(fmt, REPORT_FORMATS, "--format")
+    report = build_report(Path(folder))
+    texts = {"md": to_markdown(report), "csv": report.summary.to_csv(index=False)}
+    if fmt == "html":
+        from slambench.report.html_page import to_html
+
+        texts["html"] = to_html(report)
+    for kind, text in texts.items():
+        name = HTML_FILE if kind == "html" else f"summary.{kind}"
+        write_text_atomically(report.results.folder / name, text)
+    return texts[fmt]

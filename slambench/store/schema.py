@@ -1,0 +1,85 @@
+"""The results folder's format: the Parquet schemas (every column name defined here, once) and the folder's names.
+
+results/<name>/grid.yaml                     the resolved grid, as run
+results/<name>/runs/<run_id>.parquet         one row per run, written last and atomically (presence = done)
+results/<name>/generations/<run_id>.parquet  one row per generation of that run
+"""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+GENERATION_SCHEMA = pa.schema(
+    [
+        ("run_id", pa.string()),
+        ("map", pa.string()),
+        ("instance", pa.string()),  # the instance's stable id within its map entry
+        ("problem", pa.string()),
+        ("algorithm", pa.string()),  # the entry's label (its name unless a label is given)
+        ("seed", pa.int64()),
+        ("generation", pa.int32()),  # 1-based
+        ("evaluations", pa.int64()),  # cumulative
+        ("best_error", pa.float64()),  # best of this generation (the paper's curve)
+        ("best_so_far_error", pa.float64()),
+        ("mean_error", pa.float64()),
+        ("translation_error_m", pa.float64()),  # of the best-so-far pose against the ground truth
+        ("rotation_error_rad", pa.float64()),
+        ("elapsed_s", pa.float64()),  # since the run's setup began
+        ("best_x", pa.float64()),  # the best-so-far pose
+        ("best_y", pa.float64()),
+        ("best_alpha", pa.float64()),
+    ]
+)
+
+RUN_SCHEMA = pa.schema(
+    [
+        ("run_id", pa.string()),
+        ("name", pa.string()),  # the grid's name
+        ("map", pa.string()),
+        ("instance", pa.string()),  # the instance's stable id within its map entry
+        ("problem", pa.string()),
+        ("algorithm", pa.string()),  # label
+        ("algorithm_name", pa.string()),  # registry name
+        ("seed", pa.int64()),
+        ("params", pa.string()),  # JSON of the parameters as given
+        ("objective", pa.string()),
+        ("population", pa.int64()),
+        ("generations", pa.int64()),  # as configured (or derived from the budget)
+        ("generations_run", pa.int64()),  # ICP may stop early; a budget may take more steps than generations
+        ("budget", pa.int64()),  # evaluations per run when the grid gives a budget, else null
+        ("status", pa.string()),  # ok | failed
+        ("message", pa.string()),
+        ("best_error", pa.float64()),  # best-so-far error under the run's objective
+        ("exact_best_error", pa.float64()),  # the same pose under the exact KD-tree objective
+        ("truth_error", pa.float64()),  # exact E at the ground truth, for reference
+        ("degeneracy", pa.float64()),  # the instance's degeneracy measure at the truth (small: corridor-like)
+        ("optimum_error", pa.float64()),  # E* (exact), the certified global minimum of E in the box
+        ("optimum_gap", pa.float64()),  # the certificate's gap reached by the branch and bound
+        ("optimum_x", pa.float64()),  # E*'s pose
+        ("optimum_y", pa.float64()),
+        ("optimum_alpha", pa.float64()),
+        ("optimum_translation_m", pa.float64()),  # E*'s pose against the ground truth
+        ("optimum_rotation_rad", pa.float64()),
+        ("outcome", pa.string()),  # solved | optimum-elsewhere | not-converged (null without E*)
+        ("x", pa.float64()),
+        ("y", pa.float64()),
+        ("alpha", pa.float64()),
+        ("translation_error_m", pa.float64()),
+        ("rotation_error_rad", pa.float64()),
+        ("success", pa.bool_()),
+        ("evaluations", pa.int64()),
+        ("elapsed_s", pa.float64()),
+        ("slambench_version", pa.string()),
+        ("algorithm_version", pa.string()),  # the method's behaviour version (Algorithm.version), part of run_id
+        ("python_version", pa.string()),
+        ("numpy_version", pa.string()),
+        ("created_at", pa.timestamp("us", tz="UTC")),
+    ]
+)
+
+TIMING_COLUMNS = ("elapsed_s", "created_at")  # the only columns that may differ between identical runs
+
+GRID_FILE = "grid.yaml"
+RUNS_DIR = "runs"
+GENERATIONS_DIR = "generations"
+LOCK_FILE = ".slambench.lock"  # flock-ed while a `slambench run` writes the folder; holds its owner
