@@ -70,10 +70,15 @@ class Descent:
         self.previous_error = error
         self.iterations += 1
         world = transform_points(pose[None, :], self.problem.scan_points)[0]
+        self.pose = self.moved(pose, world)
+        return error, pose
+
+    def moved(self, pose: np.ndarray, world: np.ndarray) -> np.ndarray:
+        """The next pose from `pose`, whose scan points in the world are `world`: point-to-point alignment
+        to the nearest map points (a subclass, plicp's, changes the metric)."""
         _, nearest = self.problem.exact.nearest(world)
         theta, translation = align(world, self.problem.map_points[nearest])
-        self.pose = updated_pose(pose, theta, translation, self.variant)
-        return error, pose
+        return updated_pose(pose, theta, translation, self.variant)
 
 
 def uniform_pose(problem: Problem, rng: np.random.Generator) -> np.ndarray:
@@ -94,11 +99,15 @@ class IterativeClosestPoint(Algorithm):
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
     ) -> None:
         self.problem = problem
-        self.descent = Descent(problem, uniform_pose(problem, rng), self.config.variant, self.config.tolerance)
+        self.descent = self.descent_from(uniform_pose(problem, rng))
         self.best_error = np.inf
         self.best_pose = self.descent.pose.copy()
         self.evaluations = 0
         self.finished = False
+
+    def descent_from(self, start: np.ndarray) -> Descent:
+        """The one descent this run makes, from `start` (plicp's is point-to-line)."""
+        return Descent(self.problem, start, self.config.variant, self.config.tolerance)
 
     @property
     def pose(self) -> np.ndarray:

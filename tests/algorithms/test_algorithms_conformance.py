@@ -30,12 +30,12 @@ OPTIONS = {
     "cmaes": [{"popsize_factor": 1.0}],  # restarts without growth
     "hybrid": [{"global": "de"}],  # a global stage driven from a helper thread
 }
-# Methods that may stop before their budget by design: icp's single start, hybrid out of distinct starts,
-# bnb once certified.
-FINISH_EARLY = {"icp", "hybrid", "bnb"}  # bnb: certified before the budget
+# Methods that may stop before their budget by design: icp's and plicp's single start, hybrid out of distinct
+# starts, bnb once certified, csm once its branch and bound and refinement are done.
+FINISH_EARLY = {"icp", "plicp", "hybrid", "bnb", "csm"}
 # What one step spends when it is not one population: ICP one iteration; CMA-ES grows at its restarts;
-# bnb a batch of nodes (bounds and E at their centres).
-SPEND_PER_STEP = {"icp": 2, "cmaes": None, "bnb": None}  # bnb: batches of nodes, varying
+# bnb a batch of nodes (bounds and E at their centres); csm a batch of scored poses and E at its answer.
+SPEND_PER_STEP = {"icp": 2, "plicp": 2, "cmaes": None, "bnb": None, "csm": None}  # bnb, csm: varying
 CASES = [(name, {}) for name in registered()] + [
     (name, params) for name, options in OPTIONS.items() for params in options
 ]

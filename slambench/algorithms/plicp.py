@@ -1,0 +1,119 @@
+"""Point-to-line ICP (Censi 2008, "An ICP variant using a point-to-line metric"), from a uniformly random pose.
+
+Each iteration pairs every transformed scan point w_i with the line through its two nearest map points (Censi's
+j1, j2; one KD-tree pass, counted as one evaluation as icp's nearest-neighbour pass is), then moves the pose by
+the rigid motion (R, t) minimising sum_i (n_i . (R w_i + t - m_i))^2, n_i the line's unit normal and m_i its
+first point. The minimisation is Censi's exact closed form, not the linearised least squares: with
+x = (t_x, t_y, cos theta, sin theta) the cost is a quadratic form in x under the constraint cos^2 + sin^2 = 1;
+eliminating t leaves a quadratic on the unit circle, whose stationary points are the real roots of a quartic
+(here in tan(theta / 2), plus theta = pi; Censi writes the same quartic in the Lagrange multiplier). The root
+of least cost is the global minimiser, so one iteration lands exactly on a pose that puts every scan point on
+its line.
+
+Everything else is icp's `variant: standard` (slambench.algorithms.icp): the random start, the two evaluations
+per iteration (E at the pose, the pairing pass), the composed pose update and the stopping rule (two successive
+errors of E differ by less than `tolerance`). Censi's trimming of the worst correspondences is not applied (the
+paper's ICP trims nothing either).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.polynomial import polynomial
+from pydantic import Field
+
+from slambench.algorithms.base import AlgorithmParams, register
+from slambench.algorithms.icp import Descent, IterativeClosestPoint, updated_pose
+
+DEGENERATE_M = 1e-12  # two nearest map points closer than this give no line: point-to-point for that pair
+
+
+def line_normals(world: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """Unit normals of the lines through each pair of map points (first_i, second_i).
+
+    Where the two points coincide there is no line: the normal then points from first_i to w_i, which makes
+    the pair's residual its point-to-point distance along that direction.
+    """
+    direction = second - first
+    length = np.hypot(direction[:, 0], direction[:, 1])
+    normals = np.column_stack([-direction[:, 1], direction[:, 0]])
+    degenerate = length < DEGENERATE_M
+    fallback = world - first
+    fallback_length = np.hypot(fallback[:, 0], fallback[:, 1])
+    normals[degenerate] = fallback[degenerate]
+    length = np.where(degenerate, fallback_length, length)
+    return normals / np.maximum(length, DEGENERATE_M)[:, None]
+
+
+def point_to_line_motion(world: np.ndarray, points: np.ndarray, normals: np.ndarray) -> tuple[float, np.ndarray]:
+    """The rotation theta and translation t minimising sum_i (normals_i . (R(theta) world_i + t - points_i))^2.
+
+    Exact (Censi 2008): the cost is x^T M x + g^T x + c in x = (t_x, t_y, cos, sin); t is eliminated in closed
+    form and the remaining quadratic on the unit circle is minimised over its stationary points.
+    """
+    wx, wy, nx, ny = world[:, 0], world[:, 1], normals[:, 0], normals[:, 1]
+    # n . (R w + t) = a . x with a = (nx, ny, nx wx + ny wy, ny wx - nx wy); the target is b = n . m
+    a = np.column_stack([nx, ny, nx * wx + ny * wy, ny * wx - nx * wy])
+    b = np.einsum("ij,ij->i", normals, points)
+    quadratic = a.T @ a  # M
+    linear = -2.0 * (a.T @ b)  # g
+    block_t, block_tr, block_r = quadratic[:2, :2], quadratic[:2, 2:], quadratic[2:, 2:]
+    inverse_t = np.linalg.pinv(block_t)  # singular only when every normal is parallel (a corridor)
+    # t(r) = -A^-1 (B r + g_t / 2); the cost in r = (cos, sin): r^T S r + h^T r + const
+    s = block_r - block_tr.T @ inverse_t @ block_tr
+    h = linear[2:] - block_tr.T @ inverse_t @ linear[:2]
+    theta = _circle_minimum(s, h)
+    r = np.array([math.cos(theta), math.sin(theta)])
+    translation = -inverse_t @ (block_tr @ r + 0.5 * linear[:2])
+    return theta, translation
+
+
+def _circle_minimum(s: np.ndarray, h: np.ndarray) -> float:
+    """The angle minimising f = r^T s r + h . r over r = (cos theta, sin theta).
+
+    f' = (s11 - s22) (-sin 2theta) + 2 s12 cos 2theta - h1 sin + h2 cos; with u = tan(theta / 2)
+    (cos = (1 - u^2) / (1 + u^2), sin = 2u / (1 + u^2)), (1 + u^2)^2 f' is a quartic in u. Its real roots and
+    theta = pi (u infinite) are every stationary point of f.
+    """
+    one_minus, one_plus, two_u = [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [0.0, 2.0]
+    sin_cos = polynomial.polymul(two_u, one_minus)  # (1 + u^2)^2 sin cos
+    cos2_minus_sin2 = polynomial.polysub(polynomial.polymul(one_minus, one_minus), polynomial.polymul(two_u, two_u))
+    derivative = polynomial.polyadd(
+        polynomial.polyadd(2.0 * (s[1, 1] - s[0, 0]) * sin_cos, 2.0 * s[0, 1] * cos2_minus_sin2),
+        polynomial.polymul(one_plus, polynomial.polyadd(-h[0] * np.array(two_u), h[1] * np.array(one_minus))),
+    )
+    candidates = [math.pi]
+    if np.any(derivative != 0.0):
+        roots = polynomial.polyroots(polynomial.polytrim(derivative))
+        candidates += [2.0 * math.atan(root.real) for root in roots if abs(root.imag) <= 1e-9 * (1 + abs(root))]
+    else:  # f is constant on the circle
+        return 0.0
+
+    def cost(theta: float) -> float:
+        r = np.array([math.cos(theta), math.sin(theta)])
+        return float(r @ s @ r + h @ r)
+
+    return min(candidates, key=cost)
+
+
+class LineDescent(Descent):
+    """icp's Descent with the point-to-line move: lines through the two nearest map points, Censi's step."""
+
+    def moved(self, pose: np.ndarray, world: np.ndarray) -> np.ndarray:
+        _, pair = self.problem.exact.tree.query(world, k=2, workers=1)
+        first, second = self.problem.map_points[pair[:, 0]], self.problem.map_points[pair[:, 1]]
+        theta, translation = point_to_line_motion(world, first, line_normals(world, first, second))
+        return updated_pose(pose, theta, translation, "standard")
+
+
+@register("plicp")
+class PointToLineICP(IterativeClosestPoint):
+    version = "1"  # bump when a run with the same parameters and seed could change
+
+    class Params(AlgorithmParams):
+        tolerance: float = Field(5e-4, ge=0.0, description="stop when successive errors differ by less")
+
+    def descent_from(self, start: np.ndarray) -> Descent:
+        return LineDescent(self.problem, start, "standard", self.config.tolerance)
