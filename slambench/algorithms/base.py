@@ -187,6 +187,7 @@ BUILTIN_MODULES = (
     "slambench.algorithms.hybrid",
     "slambench.algorithms.bnb",
     "slambench.algorithms.plicp",
+    "slambench.algorithms.csm",
 )
 
 _loaded = False
