@@ -111,6 +111,7 @@ class CorrelativeScanMatcher(Algorithm):
         self.roots = self._root_nodes()
         self.root_scores = np.empty(len(self.roots))
         self.roots_scored = 0
+        self.best_root = -1  # the best-scored top-level node so far
         self.stack = np.empty((len(self.roots) + 4 * config.levels + 4, 4), dtype=np.int64)
         self.stack_scores = np.empty(len(self.stack))
         self.size = 0
@@ -180,8 +181,9 @@ class CorrelativeScanMatcher(Algorithm):
         probability_grid.score_nodes(self.grid.values, self.base, self.roots[chunk], self.root_scores[chunk])
         self._spend(count)
         self.roots_scored += count
-        if self.best[1] < 0:  # no leaf yet: the answer is the corner of the best-scored node
-            best = int(np.argmax(self.root_scores[: self.roots_scored]))
+        best = chunk.start + int(np.argmax(self.root_scores[chunk]))
+        if self.best_root < 0 or self.root_scores[best] > self.root_scores[self.best_root]:
+            self.best_root = best  # no leaf yet: the answer is the corner of the best-scored node
             k, i, j, _ = self.roots[best]
             self.answer = self.pose_of(k, i, j)
         if self.roots_scored == len(self.roots):
