@@ -186,6 +186,7 @@ BUILTIN_MODULES = (
     "slambench.algorithms.multistart_icp",
     "slambench.algorithms.hybrid",
     "slambench.algorithms.bnb",
+    "slambench.algorithms.mcl",
 )
 
 _loaded = False

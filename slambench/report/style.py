@@ -14,7 +14,7 @@ from slambench.store.atomic import atomic_path
 DPI = 150  # PNG pixels = size in inches x DPI: 1200 x 720 for curves, 1500 x 720 for box plots
 
 # The paper's five algorithms and the built-in reference methods keep fixed, distinct colours (a benchmark
-# figure shows all eleven at once); other labels get one from FALLBACK_COLORS chosen by a hash of the label
+# figure shows them all at once); other labels get one from FALLBACK_COLORS chosen by a hash of the label
 # (hashlib, not Python's salted hash()), so a label has the same colour in every figure and session.
 PAPER_COLORS = {"icp": "#000000", "sga": "#1f77b4", "pso": "#2ca02c", "qiga": "#d62728", "gaqpr": "#9467bd"}
 REFERENCE_COLORS = {
@@ -25,7 +25,9 @@ REFERENCE_COLORS = {
     "de": "#bcbd22",
     "random": "#7f7f7f",
 }
-KNOWN_COLORS = {**PAPER_COLORS, **REFERENCE_COLORS}
+# The field's own localisers (issue 17), each a colour of its own, distinct from the above and the fallbacks.
+FIELD_COLORS = {"mcl": "#393b79", "open3d-ransac": "#637939", "open3d-fgr": "#8c6d31"}
+KNOWN_COLORS = {**PAPER_COLORS, **REFERENCE_COLORS, **FIELD_COLORS}
 FALLBACK_COLORS = ("#aec7e8", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#ffbb78")
 KNOWN_ORDER = tuple(PAPER_COLORS)
 

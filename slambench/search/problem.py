@@ -55,6 +55,23 @@ class Problem:
     def exact_error(self, poses: np.ndarray) -> np.ndarray:
         return self.exact(np.atleast_2d(np.asarray(poses, dtype=float)))
 
+    def map_distances(self, world_points: np.ndarray) -> np.ndarray:
+        """The distance from each (k, 2) world point to its nearest map point, as the objective sees it.
+
+        Through the objective's distance field when it has one (the default `field`: the same kernel as E,
+        so a sensor model reading these distances and E agree), else the exact KD-tree. For methods whose
+        own score is built from per-point distances (mcl's likelihood field); counts nothing: the caller
+        counts the poses it scores (`count_evaluations`).
+        """
+        points = np.ascontiguousarray(np.asarray(world_points, dtype=float).reshape(-1, 2))
+        field = getattr(self.objective, "field", None)
+        if field is not None:
+            from slambench.search.field import squared_distances  # numba: loaded only by methods that ask
+
+            return np.sqrt(squared_distances(field, points))
+        distances, _ = self.exact.tree.query(points, workers=1)
+        return distances
+
     @property
     def dimension(self) -> int:
         return 3
