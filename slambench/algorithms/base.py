@@ -20,6 +20,10 @@ An algorithm is built in three stages and closed, in the spirit of pymoo and Nev
    `de`, ends that thread). The loop calls it when a run ends, however it ends; calling it twice, or
    on a run that already finished, does nothing.
 
+`counts_evaluations` is False for a method that never evaluates E while it searches (Open3D's registration
+pipelines optimise their own correspondences): its StepReports say 0 evaluations, the rows store `evaluations`
+as null (it is compared in time only), and the E it reports at its poses is computed for the rows, uncounted.
+
 `population_method` is False for a method that searches from one pose at a time (ICP and its
 restarts) or nests other methods (hybrid): those cannot be hybrid's global stage.
 
@@ -77,6 +81,7 @@ class Algorithm(ABC):
     # for which it depends on a parameter (pso's variant) overrides it with a property.
     stays_in_box: bool = False
     deterministic: ClassVar[bool] = False  # True: the rng changes nothing, every seed gives the same run
+    counts_evaluations: ClassVar[bool] = True  # False: never evaluates E (Open3D); rows store evaluations null
 
     def __init__(self, **params: Any) -> None:
         self.params = dict(params)
@@ -187,6 +192,7 @@ BUILTIN_MODULES = (
     "slambench.algorithms.hybrid",
     "slambench.algorithms.bnb",
     "slambench.algorithms.mcl",
+    "slambench.algorithms.open3d_registration",
 )
 
 _loaded = False

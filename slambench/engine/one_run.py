@@ -56,7 +56,7 @@ class Generation(NamedTuple):
     """One generation's row, but for the run's cell columns (its fields are GENERATION_SCHEMA's names)."""
 
     generation: int
-    evaluations: int
+    evaluations: int | None  # None for a method that does not count them (Algorithm.counts_evaluations)
     best_error: float
     best_so_far_error: float
     mean_error: float
@@ -106,6 +106,7 @@ def run_one(spec: RunSpec) -> RunResult:
                 generations=spec.generations,
                 budget=spec.budget,
             )
+            counted = type(algorithm).counts_evaluations
             for generation, report in enumerate(steps, start=1):
                 pose = np.asarray(report.best_so_far_pose, dtype=float)
                 translation, rotation = pose_errors(pose, problem.truth)
@@ -113,7 +114,7 @@ def run_one(spec: RunSpec) -> RunResult:
                 rows.append(
                     Generation(
                         generation,
-                        int(report.evaluations),
+                        int(report.evaluations) if counted else None,
                         float(report.best_error),
                         float(report.best_so_far_error),
                         float(report.mean_error),

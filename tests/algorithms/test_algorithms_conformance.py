@@ -32,7 +32,7 @@ OPTIONS = {
 }
 # Methods that may stop before their budget by design: icp's single start, hybrid out of distinct starts,
 # bnb once certified.
-FINISH_EARLY = {"icp", "hybrid", "bnb"}  # bnb: certified before the budget
+FINISH_EARLY = {"icp", "hybrid", "bnb", "open3d-ransac", "open3d-fgr"}  # bnb: certified; open3d: one pass
 # What one step spends when it is not one population: ICP one iteration; CMA-ES grows at its restarts;
 # bnb a batch of nodes (bounds and E at their centres).
 SPEND_PER_STEP = {"icp": 2, "cmaes": None, "bnb": None}  # bnb: batches of nodes, varying
@@ -42,6 +42,22 @@ CASES = [(name, {}) for name in registered()] + [
 CASE_IDS = [name + "".join(f"-{value}" for value in params.values()) for name, params in CASES]
 
 over_cases = pytest.mark.parametrize(("name", "params"), CASES, ids=CASE_IDS)
+
+
+def open3d_installed() -> bool:
+    try:
+        import open3d  # noqa: F401
+    except (ImportError, OSError):
+        return False
+    return True
+
+
+@pytest.fixture(autouse=True)
+def _skip_methods_whose_extra_is_absent(request: pytest.FixtureRequest) -> None:
+    callspec = getattr(request.node, "callspec", None)
+    name = callspec.params.get("name", "") if callspec else ""
+    if name.startswith("open3d") and not open3d_installed():
+        pytest.skip(f"{name} needs the optional extra 'field' (open3d)")
 
 
 @pytest.fixture(params=["local", "global"])
@@ -77,6 +93,9 @@ def test_evaluations_are_counted_exactly(name, params, kind, small_problem):
     ):
         assert report.evaluations == problem.evaluations  # after every step, not only at the end
         reports.append(report)
+    if not registered()[name].counts_evaluations:  # never evaluates E (open3d): nothing counted
+        assert problem.evaluations == 0
+        return
     per_step = SPEND_PER_STEP.get(name, POPULATION)  # ICP: E and its nearest-neighbour pass
     if per_step is not None:
         assert [r.evaluations for r in reports] == [per_step * (k + 1) for k in range(len(reports))]
