@@ -129,12 +129,15 @@ def logrank_p(times_a: np.ndarray, hit_a: np.ndarray, times_b: np.ndarray, hit_b
     """Two-sided log-rank test of two samples of hitting times, right-censored where a run never hit.
 
     `times` are the evaluations at the hit, or the run's last evaluation count when it never hit (censored).
-    NaN when a side is empty or no run of either side hit (no event: nothing to compare).
+    NaN when a side is empty or no run of either side hit (no event: nothing to compare), and when a side's
+    times are unknown (NaN: a method that counts no evaluations, Algorithm.counts_evaluations).
     """
     hit_a, hit_b = np.asarray(hit_a, dtype=bool), np.asarray(hit_b, dtype=bool)
     if hit_a.size == 0 or hit_b.size == 0 or not (hit_a.any() or hit_b.any()):
         return float("nan")
     times_a, times_b = np.asarray(times_a, dtype=float), np.asarray(times_b, dtype=float)
+    if np.isnan(times_a).any() or np.isnan(times_b).any():
+        return float("nan")
     a = CensoredData(uncensored=times_a[hit_a], right=times_a[~hit_a])
     b = CensoredData(uncensored=times_b[hit_b], right=times_b[~hit_b])
     with np.errstate(divide="ignore", invalid="ignore"):

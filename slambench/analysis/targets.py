@@ -99,13 +99,16 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
         met = target.met(*columns)
         first = table.loc[met].groupby("run_id", sort=True)["evaluations"].min().astype(float)
         hitting = base["run_id"].map(first).to_numpy(dtype=float)
+        # A hit is a generation that met the target; its evaluations are NaN for a method that counts none
+        # (Algorithm.counts_evaluations), so that its ERT in evaluations is unknown, not infinite.
+        hit = base["run_id"].isin(table.loc[met, "run_id"]).to_numpy()
         frame = base.assign(
             target=target.name,
             kind="pose" if isinstance(target, PoseTarget) else "E",
-            hit=~np.isnan(hitting),
+            hit=hit,
             hitting_evaluations=hitting,
             end_evaluations=end.to_numpy(),
-            spent=np.where(np.isnan(hitting), end.to_numpy(), hitting),
+            spent=np.where(hit, hitting, end.to_numpy()),
         )
         frames.append(frame if isinstance(target, PoseTarget) else frame[known_optimum])
     return pd.concat(frames, ignore_index=True)

@@ -132,6 +132,8 @@ def curve_figure(
     carried = False
     for algorithm in algorithm_order(cell["algorithm"]):
         rows = cell[cell["algorithm"] == algorithm]
+        if not (rows["n_running"].to_numpy() > 0).any():
+            continue  # no point on this axis: a method that counts no evaluations, on the evaluations axis
         color = algorithm_color(algorithm)
         label = f"{algorithm} (n={rows['n_runs'].iloc[0]})"
         # Solid while some run is still going, dashed once all have stopped (ICP) and values are carried forward.
