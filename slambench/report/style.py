@@ -25,8 +25,14 @@ REFERENCE_COLORS = {
     "de": "#bcbd22",
     "random": "#7f7f7f",
 }
-# the field's own localisers (issue 17)
-FIELD_COLORS = {"csm": "#393b79", "plicp": "#637939"}
+# The field's own localisers (issue 17), each a colour of its own, distinct from the above and the fallbacks.
+FIELD_COLORS = {
+    "csm": "#393b79",
+    "plicp": "#637939",
+    "mcl": "#8c6d31",
+    "open3d-ransac": "#843c39",
+    "open3d-fgr": "#7b4173",
+}
 KNOWN_COLORS = {**PAPER_COLORS, **REFERENCE_COLORS, **FIELD_COLORS}
 FALLBACK_COLORS = ("#aec7e8", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#ffbb78")
 KNOWN_ORDER = tuple(PAPER_COLORS)
