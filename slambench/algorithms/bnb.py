@@ -23,12 +23,16 @@ poses, local refinement for the upper bound) and Cartographer's fast correlative
   bound satisfy it; nodes wholly inside the rho-ball of the incumbent need no splitting (parked; put
   back when the incumbent moves). Mode "relative": no ball; every node is pruned by its bound, so the
   returned E is within `gap` of the global minimum (far more nodes near the optimum).
-- After a run: `certified` (the queue emptied), `lower_bound` (the smallest bound of any node outside the
-  ball, or of any node in relative mode; pruned passes stop at the threshold, so once certified it is
-  about (1 - gap) E), `gap_reached` = 1 - lower_bound / E (at most `gap` once certified),
+- After a run: `exhausted` (the queue emptied), `certified` (exhausted AND gap_reached <= gap: on noise-free
+  data with an exact symmetry, nodes smaller than MIN_HALF are dropped with bounds below the threshold, the
+  queue empties and the gap is not reached; then `certified` is False and `gap_reached` says what was),
+  `lower_bound` (the smallest bound of any node outside the ball, or of any node in relative mode; pruned
+  passes stop at the threshold, so once certified it is about (1 - gap) E), `gap_reached` = 1 - lower_bound / E,
   `nodes_expanded`, and the time split `seconds` (bounds, refinement, bookkeeping).
 
-bnb works on the exact E whatever the grid's `objective`, and reports exact E values.
+bnb works on the exact E whatever the grid's `objective`, and reports exact E values, under the problem's
+kernel (slambench.search.kernels: rho is non-decreasing, so the lower bound of each point's distance over a
+node bounds its rho below).
 
 Deterministic: the rng is not used. A step expands nodes until it has spent `batch` evaluations
 (default: the population), and never more than one population beyond the budget.
@@ -70,6 +74,8 @@ class ExactEnergy:
         self.map_x = np.ascontiguousarray(grids.map_points[:, 0])
         self.map_y = np.ascontiguousarray(grids.map_points[:, 1])
         self.buckets = bound_grids.Buckets.of(grids.map_points)
+        self.kernel = problem.kernel
+        self.kernel_constants = self.kernel.constants
 
     def bounds(self, nodes: np.ndarray, threshold: float = math.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lower bounds over the nodes (a node stops summing at `threshold`), upper bounds at their centres."""
@@ -96,6 +102,8 @@ class ExactEnergy:
             self.buckets.shape[0],
             self.buckets.order,
             self.buckets.start,
+            self.kernel.code,
+            self.kernel_constants,
         )
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
@@ -122,7 +130,7 @@ class ExactEnergy:
             b.order,
             b.start,
         )
-        return np.square(distances).sum(axis=1)
+        return self.kernel.rho(distances).sum(axis=1)
 
 
 @register("bnb")
@@ -164,6 +172,7 @@ class BranchAndBound(Algorithm):
         self.mean_range = float(self.energy.scan_r.mean()) if len(self.energy.scan_r) else 1.0
         self.evaluations = 0
         self.finished = False
+        self.exhausted = False
         self.certified = False
         self.best_error = math.inf
         self.best_pose = 0.5 * (self.lower + self.upper)
@@ -195,7 +204,8 @@ class BranchAndBound(Algorithm):
     def gap_reached(self) -> float:
         """1 - lower_bound / E of the returned pose: at most `gap` once certified, 1 before any bound."""
         if not math.isfinite(self.best_error) or self.best_error <= 0.0:
-            return 0.0 if self.certified else 1.0
+            # E = 0 is certified by any bound once the queue emptied (every bound is >= 0)
+            return 0.0 if self.exhausted and math.isfinite(self.best_error) else 1.0
         return max(0.0, 1.0 - min(self.lower_bound, self.best_error) / self.best_error)
 
     def _inside_ball(self, nodes: np.ndarray) -> np.ndarray | bool:
@@ -375,7 +385,9 @@ class BranchAndBound(Algorithm):
             exact_values += self._evaluate(np.array(group))
         if not self.heap and not len(self._roots) and not self._polish():
             self.finished = True
-            self.certified = True
+            self.exhausted = True
+            # gap_reached <= gap, tested as it is defined, without the rounding of 1 - ratio
+            self.certified = self.lower_bound >= self.threshold
         elif self.budget is not None and (self.evaluations >= self.budget or self.evaluations + 3 > self.spend_cap):
             self.finished = True  # the next node's two children and a centre would overrun the budget
         if not exact_values:  # the report needs the E of at least one centre: the best open node's

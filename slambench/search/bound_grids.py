@@ -35,6 +35,7 @@ from filelock import FileLock
 from numba import njit
 from scipy.spatial import cKDTree
 
+from slambench.search.kernels import rho_at
 from slambench.store import cache
 
 BNB_GRID_VERSION = 4
@@ -385,6 +386,8 @@ def node_bounds(
     nby,
     order,
     start,
+    kernel_code,
+    kernel_constants,
 ):  # pragma: no cover - compiled
     """Per node (cx, cy, alpha, hx, hy, half_angle): a lower bound of E over the node, an upper bound of E at
     its centre, and how many points of that upper bound are not exact (coarse nodes only: a fine node's
@@ -396,9 +399,10 @@ def node_bounds(
     rectangle to the map's bounding box; at fine levels also by d(w) minus the rectangle's half-diagonal
     (d(w) exact: from the cell's list, else from the buckets), or, when the box the node can move the
     point in lies in its cell, the distance from that box to the list. The rotation's reach is
-    subtracted, the rest squared and summed. A zero-size node's bound is E at its centre. The upper bound
-    at the centre uses the exact d(w) at fine levels and the distance to the nearest map point of w's
-    cell at coarse ones.
+    subtracted, the rest put through the kernel's rho (squared by default: `kernel_code`, `kernel_constants` of
+    slambench.search.kernels; rho is non-decreasing, so a lower bound of d gives one of rho(d)) and summed. A
+    zero-size node's bound is E at its centre. The upper bound at the centre uses the exact d(w) at fine levels
+    and the distance to the nearest map point of w's cell at coarse ones.
 
     A node whose partial sum reaches `threshold` stops there (it is pruned; its bound is still a lower
     bound) and gets an upper bound of +inf.
@@ -510,11 +514,11 @@ def node_bounds(
             t = max(t, point_lower - diagonal)
             b = max(t - chord * scan_r[k], box_bound)
             if b > 0.0:
-                lb += b * b
+                lb += rho_at(b, kernel_code, kernel_constants)
                 if lb >= threshold:
                     stopped = True
                     break
-            ub += point_upper * point_upper
+            ub += rho_at(point_upper, kernel_code, kernel_constants)
         lower[n] = lb * (1.0 - 1e-12)  # against the rounding of the sums: a bound, never above
         upper[n] = np.inf if stopped else ub
         inexact[n] = missing

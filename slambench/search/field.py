@@ -35,6 +35,7 @@ from filelock import FileLock
 from numba import njit
 from scipy.spatial import cKDTree
 
+from slambench.search.kernels import SQUARED_KERNEL, Kernel, rho_at
 from slambench.search.objective import Objective
 from slambench.store import cache
 
@@ -508,6 +509,42 @@ def _energy_beyond(
     return total
 
 
+@njit(cache=True, nogil=True)
+def _kernel_energies(
+    poses, origin_x, origin_y, cell, scan_x, scan_y, site_x, site_y, blocks, tiles, pairs, boundary, code, constants
+):  # pragma: no cover - compiled
+    # E under a kernel other than `squared`: the field's distance of each point (the one `_energies` squares:
+    # the nearer candidate inside the grid, the boundary sites beyond), in metres, through rho. Point by point,
+    # not vectorised: `_energies` stays the squared kernel's, to the bit.
+    n_rows, n_cols = blocks.shape
+    words = blocks.ravel()
+    limit_x = (n_cols << (TILE_BITS + BLOCK_BITS)) - 1e-6
+    limit_y = (n_rows << (TILE_BITS + BLOCK_BITS)) - 1e-6
+    out = np.empty(poses.shape[0])
+    to_grid = 1.0 / cell
+    for p in range(poses.shape[0]):
+        x0 = (poses[p, 0] - origin_x) * to_grid
+        y0 = (poses[p, 1] - origin_y) * to_grid
+        if not (np.isfinite(x0) and np.isfinite(y0) and np.isfinite(poses[p, 2])):
+            out[p] = np.nan
+            continue
+        cos_a = math.cos(poses[p, 2])
+        sin_a = math.sin(poses[p, 2])
+        total = 0.0
+        for k in range(scan_x.shape[0]):
+            gx = cos_a * scan_x[k] - sin_a * scan_y[k] + x0
+            gy = sin_a * scan_x[k] + cos_a * scan_y[k] + y0
+            if (gx < 0.0) | (gy < 0.0) | (gx > limit_x) | (gy > limit_y):
+                nearest = np.inf
+                for s in boundary:
+                    nearest = min(nearest, (gx - site_x[s]) ** 2 + (gy - site_y[s]) ** 2)
+            else:
+                nearest = _candidate_d2(gx, gy, site_x, site_y, words, n_cols, tiles, pairs)
+            total += rho_at(math.sqrt(nearest) * cell, code, constants)
+        out[p] = total
+    return out
+
+
 def squared_distances(field: DistanceField, points: np.ndarray) -> np.ndarray:
     """The field's squared distance from each (k, 2) world point to the map, through the kernel of E.
 
@@ -536,14 +573,25 @@ def squared_distances(field: DistanceField, points: np.ndarray) -> np.ndarray:
 
 
 class FieldObjective(Objective):
-    """E through a DistanceField built (or loaded from the cache) for this map and the scan's reach."""
+    """E through a DistanceField built (or loaded from the cache) for this map and the scan's reach.
+
+    Under any kernel: the field's distance d' of a point is the distance to one of its cell's candidates, never
+    below the true d; rho(lambda d) <= lambda^2 rho(d) for lambda >= 1 (slambench.search.kernels), so each
+    term's relative error is at most the squared kernel's, and the field's promise on E holds per kernel.
+    """
 
     precomputed_over_reach = True  # make_objective passes a suite's common reach
 
-    def __init__(self, map_points: np.ndarray, scan_points: np.ndarray, reach: float | None = None) -> None:
+    def __init__(
+        self,
+        map_points: np.ndarray,
+        scan_points: np.ndarray,
+        reach: float | None = None,
+        kernel: Kernel = SQUARED_KERNEL,
+    ) -> None:
         """`reach`: build the field for scans reaching that far (at least this scan's reach), so that scans of
         one sensor on one map (a suite's instances) share one field; by default this scan's own reach."""
-        super().__init__(map_points, scan_points)
+        super().__init__(map_points, scan_points, kernel)
         started = time.perf_counter()
         own_reach = float(np.hypot(self.scan_points[:, 0], self.scan_points[:, 1]).max(initial=0.0))
         self.field, self.loaded_from_cache = field_for(self.map_points, max(own_reach, reach or 0.0))
@@ -558,6 +606,23 @@ class FieldObjective(Objective):
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         field = self.field
+        if not self.kernel.is_squared:
+            return _kernel_energies(
+                np.ascontiguousarray(np.atleast_2d(poses), dtype=float),
+                field.origin[0],
+                field.origin[1],
+                field.cell,
+                self._scan_x,
+                self._scan_y,
+                self._site_x,
+                self._site_y,
+                field.blocks,
+                field.tiles,
+                field.pairs,
+                field.boundary_sites,
+                self.kernel.code,
+                self.kernel.constants,
+            )
         return _energies(
             np.ascontiguousarray(np.atleast_2d(poses), dtype=float),
             field.origin[0],

@@ -1,4 +1,6 @@
-"""The ICP error E(q) = sum over all scan points of the squared distance to the nearest map point.
+"""The ICP error E(q) = sum over all scan points of rho(d), d the distance to the nearest map point.
+
+rho is the objective's kernel (slambench.search.kernels; `squared` by default: the paper's E).
 
 Every backend evaluates a whole population at once: poses (n, 3) -> errors (n,). Backends do not count
 evaluations; the Problem that owns them does.
@@ -17,6 +19,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from slambench.geometry import transform_points
+from slambench.search.kernels import SQUARED_KERNEL, Kernel
 
 # name -> "module:class" of its backend; the default first
 OBJECTIVES: dict[str, str] = {
@@ -28,11 +31,15 @@ GRIDS_RECHECK_S = 1.0  # ExactObjective.nearest: how often to look for the bound
 
 
 class Objective(ABC):
-    """E over a population: `objective(poses)` with poses (n, 3) -> (n,) float64, no side effects."""
+    """E over a population: `objective(poses)` with poses (n, 3) -> (n,) float64, no side effects.
 
-    def __init__(self, map_points: np.ndarray, scan_points: np.ndarray) -> None:
+    E sums `kernel.rho` of the scan points' distances (the kernel resolved for its map: `Kernel.resolved`).
+    """
+
+    def __init__(self, map_points: np.ndarray, scan_points: np.ndarray, kernel: Kernel = SQUARED_KERNEL) -> None:
         self.map_points = np.ascontiguousarray(map_points, dtype=float)
         self.scan_points = np.ascontiguousarray(scan_points, dtype=float)
+        self.kernel = kernel
 
     @abstractmethod
     def __call__(self, poses: np.ndarray) -> np.ndarray: ...
@@ -41,10 +48,10 @@ class Objective(ABC):
 class ExactObjective(Objective):
     """The reference: one batched cKDTree query for the whole population."""
 
-    def __init__(self, map_points: np.ndarray, scan_points: np.ndarray) -> None:
+    def __init__(self, map_points: np.ndarray, scan_points: np.ndarray, kernel: Kernel = SQUARED_KERNEL) -> None:
         from scipy.spatial import cKDTree
 
-        super().__init__(map_points, scan_points)
+        super().__init__(map_points, scan_points, kernel)
         self.tree = cKDTree(self.map_points)
         self.grid_nearest = None  # bound_grids.GridNearest once the map's grids are found cached
         self._grids_checked_at = -math.inf
@@ -53,7 +60,7 @@ class ExactObjective(Objective):
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         world = transform_points(poses, self.scan_points)
         distances, _ = self.tree.query(world.reshape(-1, 2), workers=1)
-        return np.square(distances).reshape(world.shape[0], -1).sum(axis=1)
+        return self.kernel.rho(distances).reshape(world.shape[0], -1).sum(axis=1)
 
     def nearest(self, world_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances and indices of the nearest map point of each (k, 2) world point (ICP's pairing).
@@ -94,9 +101,13 @@ def check_objective(kind: str) -> str:
 
 
 def make_objective(
-    kind: str, map_points: np.ndarray, scan_points: np.ndarray, field_reach: float | None = None
+    kind: str,
+    map_points: np.ndarray,
+    scan_points: np.ndarray,
+    field_reach: float | None = None,
+    kernel: Kernel = SQUARED_KERNEL,
 ) -> Objective:
-    """The backend registered as `kind` for this map and scan.
+    """The backend registered as `kind` for this map and scan, summing `kernel`.
 
     `field_reach` is for backends precomputed over a region (the field: see FieldObjective); the others
     have nothing to precompute and ignore it.
@@ -104,5 +115,5 @@ def make_objective(
     module, name = OBJECTIVES[check_objective(kind)].split(":")
     backend = getattr(importlib.import_module(module), name)
     if field_reach is not None and getattr(backend, "precomputed_over_reach", False):
-        return backend(map_points, scan_points, field_reach)
-    return backend(map_points, scan_points)
+        return backend(map_points, scan_points, field_reach, kernel=kernel)
+    return backend(map_points, scan_points, kernel=kernel)

@@ -14,6 +14,7 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.maps import MapData, load_map
 from slambench.search.degeneracy import degeneracy
+from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, ExactObjective, Objective, check_objective, make_objective
 
 PROBLEM_KINDS = ("local", "global")
@@ -26,6 +27,7 @@ class Problem:
 
     `error(poses)` is the configured objective and counts evaluations (one per pose);
     `exact_error(poses)` is the KD-tree reference and counts nothing; `truth_error` is its value at `truth`;
+    both sum the problem's `kernel` (resolved for the map: slambench.search.kernels), `squared` by default;
     `degeneracy` is the scan's constraint strength in its weakest direction at the truth (slambench.search.degeneracy).
     """
 
@@ -42,6 +44,7 @@ class Problem:
     truth_error: float  # exact E at the ground truth, computed once: every run reports it
     degeneracy: float = float("nan")  # of the map and scan, computed once with the backends
     evaluations: int = 0
+    kernel: Kernel = SQUARED_KERNEL  # what `objective` and `exact` sum, resolved for the map
 
     def error(self, poses: np.ndarray) -> np.ndarray:
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
@@ -66,38 +69,56 @@ class Problem:
 
 @dataclass(frozen=True)
 class Backends:
-    """The objectives of one map and scan, shared by its local and global problems."""
+    """The objectives of one map and scan under one kernel, shared by its local and global problems."""
 
     objective: Objective
     exact: ExactObjective
     truth_error: float  # exact E at the ground truth
     degeneracy: float  # slambench.search.degeneracy of the scan at the truth
+    kernel: Kernel = SQUARED_KERNEL  # resolved for the map
 
     @staticmethod
-    def of(data: MapData, objective: str) -> Backends:
+    def of(data: MapData, objective: str, kernel: Kernel = SQUARED_KERNEL) -> Backends:
         try:
             check_objective(objective)
         except ValueError as error:
             raise InputError(str(error), key="objective") from None
-        exact = ExactObjective(data.map_points, data.scan_points)
+        kernel = kernel.resolved(sensor_range(data))
+        exact = ExactObjective(data.map_points, data.scan_points, kernel)
         backend = (
             exact
             if objective == "exact"
-            else make_objective(objective, data.map_points, data.scan_points, data.field_reach)
+            else make_objective(objective, data.map_points, data.scan_points, data.field_reach, kernel=kernel)
         )
         truth_error = float(exact(np.asarray(data.truth, dtype=float)[None, :])[0])
         return Backends(
-            backend, exact, truth_error, degeneracy(data.map_points, data.scan_points, data.truth, exact.tree)
+            backend, exact, truth_error, degeneracy(data.map_points, data.scan_points, data.truth, exact.tree), kernel
         )
 
 
+def sensor_range(data: MapData) -> float:
+    """The laser's max range of a map entry (likelihood's max_range): its `max_range` or `query_range` option,
+    else the scan's farthest return rounded up to a metre."""
+    for key in ("max_range", "query_range"):
+        value = data.options.get(key)
+        if isinstance(value, int | float) and not isinstance(value, bool) and np.isfinite(value) and value > 0:
+            return float(value)
+    farthest = float(np.hypot(data.scan_points[:, 0], data.scan_points[:, 1]).max(initial=0.0))
+    return float(max(np.ceil(farthest), 1.0))
+
+
 def problem_from_map(
-    data: MapData, kind: str, objective: str = DEFAULT_OBJECTIVE, backends: Backends | None = None
+    data: MapData,
+    kind: str,
+    objective: str = DEFAULT_OBJECTIVE,
+    backends: Backends | None = None,
+    kernel: Kernel = SQUARED_KERNEL,
 ) -> Problem:
-    """The problem of `kind` on a map; `backends` (built from the same map) are reused when given."""
+    """The problem of `kind` on a map under `kernel`; `backends` (built from the same map and kernel) are reused
+    when given."""
     if kind not in PROBLEM_KINDS:
         raise InputError(f"unknown problem {kind!r}; known: {', '.join(PROBLEM_KINDS)}", key="problems")
-    backends = backends or Backends.of(data, objective)
+    backends = backends or Backends.of(data, objective, kernel)
     lower, upper = search_box(data, kind)
     return Problem(
         name=data.name,
@@ -112,6 +133,7 @@ def problem_from_map(
         exact=backends.exact,
         truth_error=backends.truth_error,
         degeneracy=backends.degeneracy,
+        kernel=backends.kernel,
     )
 
 
@@ -135,26 +157,32 @@ def load_problem(
     *,
     objective: str = DEFAULT_OBJECTIVE,
     base_dir: str | Path = ".",
+    kernel: Kernel | str | Mapping[str, Any] = SQUARED_KERNEL,
 ) -> Problem:
-    """The Problem of a map entry (as in a grid file) and a kind, "local" or "global".
+    """The Problem of a map entry (as in a grid file) and a kind, "local" or "global", under `kernel` (a Kernel
+    or its spec: a name or {name: truncated, c: 0.3}).
 
-    Built once per process for each (entry, kind, objective), its objectives once per (entry, objective);
-    every call returns it with a fresh evaluation counter. The caches hold whole suites: a grid of two
+    Built once per process for each (entry, kind, objective, kernel), its objectives once per (entry, objective,
+    kernel); every call returns it with a fresh evaluation counter. The caches hold whole suites: a grid of two
     maps x 100 instances x two problems stays in memory (the fields themselves are shared by map content).
     """
+    try:
+        kernel = parse_kernel(kernel)
+    except KernelError as error:
+        raise InputError(str(error), key="kernels") from None
     key = json.dumps(map_entry, sort_keys=True, default=str)
-    return _cached_problem(key, kind, objective, str(Path(base_dir).resolve())).fresh()
+    return _cached_problem(key, kind, objective, str(Path(base_dir).resolve()), kernel).fresh()
 
 
 @lru_cache(maxsize=1024)
-def _cached_problem(entry_json: str, kind: str, objective: str, base_dir: str) -> Problem:
+def _cached_problem(entry_json: str, kind: str, objective: str, base_dir: str, kernel: Kernel) -> Problem:
     data = _cached_map(entry_json, base_dir)
-    return problem_from_map(data, kind, objective, _cached_backends(entry_json, objective, base_dir))
+    return problem_from_map(data, kind, objective, _cached_backends(entry_json, objective, base_dir, kernel))
 
 
 @lru_cache(maxsize=512)
-def _cached_backends(entry_json: str, objective: str, base_dir: str) -> Backends:
-    return Backends.of(_cached_map(entry_json, base_dir), objective)
+def _cached_backends(entry_json: str, objective: str, base_dir: str, kernel: Kernel) -> Backends:
+    return Backends.of(_cached_map(entry_json, base_dir), objective, kernel)
 
 
 @lru_cache(maxsize=512)
