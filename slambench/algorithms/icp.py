@@ -7,6 +7,11 @@ reported for an iteration is the configured objective at the pose the pairs were
 iteration (DESIGN.md: the pass costs what an evaluation of E costs). It stops (`finished`) when two successive
 errors differ by less than the tolerance.
 
+Under a kernel other than `squared` (slambench.search.kernels) the pairs are found as before and weighted
+by the kernel's IRLS weight rho'(d) / (2 d) at their distance (iteratively reweighted least squares, the
+textbook robust ICP: one reweighting per iteration, the weights of the pose the pairs were found at). With
+`squared` every weight is 1 and the unweighted alignment runs, so today's numbers are kept to the bit.
+
 `variant: paper` adds the increments to the pose (alpha += theta, (x, y) += t), as the authors'
 binary does, which is exact only as theta -> 0; `variant: standard` composes them correctly.
 """
@@ -32,6 +37,23 @@ def align(scan: np.ndarray, matched: np.ndarray) -> tuple[float, np.ndarray]:
     d, m = scan - scan_mean, matched - matched_mean
     theta = float(
         np.arctan2(np.sum(d[:, 0] * m[:, 1] - d[:, 1] * m[:, 0]), np.sum(d[:, 0] * m[:, 0] + d[:, 1] * m[:, 1]))
+    )
+    return theta, matched_mean - rotation(theta) @ scan_mean
+
+
+def weighted_align(scan: np.ndarray, matched: np.ndarray, weights: np.ndarray) -> tuple[float, np.ndarray] | None:
+    """`align` with each pair weighted (weighted means and cross terms); None when every weight is 0."""
+    total = float(weights.sum())
+    if not total > 0.0:
+        return None
+    scan_mean = weights @ scan / total
+    matched_mean = weights @ matched / total
+    d, m = scan - scan_mean, matched - matched_mean
+    theta = float(
+        np.arctan2(
+            np.sum(weights * (d[:, 0] * m[:, 1] - d[:, 1] * m[:, 0])),
+            np.sum(weights * (d[:, 0] * m[:, 0] + d[:, 1] * m[:, 1])),
+        )
     )
     return theta, matched_mean - rotation(theta) @ scan_mean
 
@@ -70,8 +92,16 @@ class Descent:
         self.previous_error = error
         self.iterations += 1
         world = transform_points(pose[None, :], self.problem.scan_points)[0]
-        _, nearest = self.problem.exact.nearest(world)
-        theta, translation = align(world, self.problem.map_points[nearest])
+        distances, nearest = self.problem.exact.nearest(world)
+        kernel = self.problem.kernel
+        if kernel.is_squared:
+            theta, translation = align(world, self.problem.map_points[nearest])
+        else:
+            moved = weighted_align(world, self.problem.map_points[nearest], kernel.weight(distances))
+            if moved is None:  # no pair within the kernel's reach (truncated): nothing pulls the pose
+                self.converged = True
+                return error, pose
+            theta, translation = moved
         self.pose = updated_pose(pose, theta, translation, self.variant)
         return error, pose
 

@@ -16,7 +16,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from slambench.errors import ResultsError, SlambenchError
-from slambench.store.schema import GENERATIONS_DIR, RUNS_DIR
+from slambench.store.schema import DEFAULT_KERNEL, GENERATIONS_DIR, RUNS_DIR
 
 CELL = ["map", "problem"]
 GROUP = ["map", "problem", "algorithm"]
@@ -35,10 +35,11 @@ X_AXES = {"generation": "generation", "evaluations": "evaluations", "seconds": "
 # Columns of the second wave (DESIGN.md section 3): null until filled, absent from older folders. Missing ones are
 # added as nulls; a missing or null `instance` is the map entry itself (one instance per map, as before suites).
 OPTIONAL_RUN_COLUMNS = (
-    "instance", "budget", "degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha",
-    "optimum_translation_m", "optimum_rotation_rad", "outcome",
+    "instance", "kernel", "budget", "degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y",
+    "optimum_alpha", "optimum_translation_m", "optimum_rotation_rad", "outcome",
 )  # fmt: skip
 OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")
+_TEXT_COLUMNS = ("instance", "kernel", "outcome")
 
 
 @dataclass(frozen=True)
@@ -90,10 +91,12 @@ def with_optional_columns(runs: pd.DataFrame) -> pd.DataFrame:
     runs = runs.copy()
     for column in OPTIONAL_RUN_COLUMNS:
         if column not in runs.columns:
-            runs[column] = None if column in ("instance", "outcome") else np.nan
-        elif column not in ("instance", "outcome"):
+            runs[column] = None if column in _TEXT_COLUMNS else np.nan
+        elif column not in _TEXT_COLUMNS:
             runs[column] = runs[column].astype(float)
     runs["instance"] = runs["instance"].where(runs["instance"].notna(), runs["map"]).astype(str)
+    # folders from before kernels (issue 19) were all under the paper's E
+    runs["kernel"] = runs["kernel"].where(runs["kernel"].notna(), DEFAULT_KERNEL).astype(str)
     return runs
 
 

@@ -12,14 +12,21 @@ Identity and randomness (DESIGN.md section 1):
   instance id, the problem, the algorithm's registry name, behaviour version (`Algorithm.version`), label
   and parameters after validation with every default filled in (so `{}` and the defaults written out are
   one run), the seed, population, generations (and the budget when given), objective and success
-  thresholds. The grid's name and the folder the grid file lives in are not part of it.
+  thresholds, and the kernel when it is not `squared` (absent for squared, so that grids without `kernels:`
+  keep their ids). The grid's name and the folder the grid file lives in are not part of it.
 - The run's Generator is `default_rng(SeedSequence(entropy=seed, spawn_key=(stream_key,)))` where
   `stream_key` is derived (sha256) from the computation alone: the instance's map entry (file contents
   hashed, no versions), problem, algorithm name, the parameters that differ from their defaults, population,
   objective (and budget, which methods with restarts or stages plan with). Label, success thresholds,
   generations and versions are left out on purpose: renaming a label gives bit-identical numbers, a run with
   more generations extends the shorter run exactly, and the streams of existing grids never move (a new
-  version changes a run's id, not its random numbers).
+  version changes a run's id, not its random numbers). The kernel is left out too: the runs of one seed under
+  every kernel draw the same random numbers (the same ICP starts, the same first populations), a paired
+  comparison of the kernels.
+
+Kernels: `kernels:` (default [squared]) is an axis like `problems:`: each item a kernel name or a mapping
+{name: truncated, c: 0.3} (slambench.search.kernels), or {name: truncated, sweep: {c: [0.1, 0.3]}} for one
+kernel per value; load_grid parses and validates them and keeps their full specs (labels must be distinct).
 
 Sweeps: an algorithm entry's `sweep: {param: [values...]}` stands for one entry per combination of the
 values (slambench.engine.sweeps); load_grid expands them, so grid.yaml, the runs and the analysis see only plain
@@ -55,6 +62,7 @@ from pydantic import (
 )
 
 from slambench.errors import InputError, SlambenchError, read_text
+from slambench.search.kernels import DEFAULT_KERNEL, KernelError, parse_kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, check_objective
 
 PLUGINS_VARIABLE = "SLAMBENCH_PLUGINS"
@@ -138,6 +146,8 @@ class Grid(_Strict):
     objective: str = DEFAULT_OBJECTIVE  # a name registered in slambench.search.objective.OBJECTIVES
     maps: list[dict[str, Any]] = Field(min_length=1)
     problems: list[Literal["local", "global"]] = Field(min_length=1)
+    # kernel specs (a name or {name, params..., sweep}); load_grid makes each a full spec {name, params...}
+    kernels: list[str | dict[str, Any]] = Field(default_factory=lambda: [DEFAULT_KERNEL], min_length=1)
     algorithms: list[AlgorithmEntry] = Field(min_length=1)
     success: SuccessThresholds = Field(default_factory=SuccessThresholds)
 
@@ -193,9 +203,13 @@ class Grid(_Strict):
     def resolved(self) -> dict[str, Any]:
         """The grid as plain data (seeds listed, labels filled in, absolute file paths): grid.yaml.
 
-        With a budget, the derived `generations` is left out, so that grid.yaml loads again as a grid.
+        With a budget, the derived `generations` is left out, so that grid.yaml loads again as a grid; so are
+        the default `kernels` ([squared]), so that grid.yaml of a grid without them is today's.
         """
-        return self.model_dump(mode="json", exclude={"generations"} if self.budget is not None else None)
+        exclude = {"generations"} if self.budget is not None else set()
+        if self.kernels in ([DEFAULT_KERNEL], [{"name": DEFAULT_KERNEL}]):
+            exclude.add("kernels")
+        return self.model_dump(mode="json", exclude=exclude or None)
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.resolved(), sort_keys=False, allow_unicode=True, default_flow_style=None)
@@ -224,15 +238,22 @@ class RunSpec(_Strict):
     optimum: bool  # fill the optimum_* and outcome columns (slambench.engine.optimum)
     objective: str
     success: SuccessThresholds
+    kernel: dict[str, Any] = Field(default_factory=lambda: {"name": DEFAULT_KERNEL})  # its full spec
+
+    @property
+    def kernel_label(self) -> str:
+        """The kernel's label in rows (`squared`, `truncated-0.3`)."""
+        return parse_kernel(self.kernel).label
 
     def rng(self) -> np.random.Generator:
         return np.random.default_rng(np.random.SeedSequence(entropy=self.seed, spawn_key=(self.stream_key,)))
 
     @property
     def cell(self) -> str:
-        """A human name: map/problem/label/seed."""
+        """A human name: map/problem[/kernel]/label/seed (the kernel when it is not squared)."""
         where = self.map_label if self.instance == self.map_label else f"{self.map_label}/{self.instance}"
-        return f"{where}/{self.problem}/{self.label}/seed {self.seed}"
+        kernel = "" if self.kernel.get("name") == DEFAULT_KERNEL else f"/{self.kernel_label}"
+        return f"{where}/{self.problem}{kernel}/{self.label}/seed {self.seed}"
 
 
 # ---------------------------------------------------------------------------------------------- loading
@@ -250,6 +271,7 @@ def load_grid(path: str | Path) -> Grid:
         grid = Grid.model_validate(data)
     except ValidationError as error:
         raise _validation_error(error, path, root) from None
+    grid = grid.model_copy(update={"kernels": _parsed_kernels(grid.kernels, path, root)})
     import_plugins()
     grid, origins = _expanded_sweeps(grid, path, root)
     _check_algorithms(grid, origins, path, root)
@@ -272,6 +294,42 @@ def _check_length_keys(data: Mapping[str, Any], path: Path, root: yaml.Node | No
     if len(given) == 2:
         message = "give either 'generations' (steps per run) or 'budget' (evaluations per run), not both"
         raise InputError(message, source=path, line=_line_of(root, ("budget",)), key="budget")
+
+
+def _parsed_kernels(items: list[Any], path: Path, root: yaml.Node | None) -> list[dict[str, Any]]:
+    """The full specs of the grid's kernels, a swept item expanded; a bad one names `kernels.N[.param]`."""
+    from slambench.engine.sweeps import SweepError, combinations
+
+    specs: list[dict[str, Any]] = []
+    labels: dict[str, str] = {}
+    for index, item in enumerate(items):
+        where = ("kernels", index)
+        sweep = item.get("sweep") if isinstance(item, Mapping) else None
+        if sweep is not None and not (
+            isinstance(sweep, Mapping) and sweep and all(isinstance(v, list) and v for v in sweep.values())
+        ):
+            message = "a kernel's sweep is a mapping {parameter: [values...]}, each list non-empty"
+            raise _grid_error(message, path, root, (*where, "sweep"), f"kernels.{index}.sweep")
+        base = {k: v for k, v in item.items() if k != "sweep"} if isinstance(item, Mapping) else item
+        try:
+            values = combinations(sweep) if sweep else [{}]
+        except SweepError as error:
+            raise _grid_error(str(error), path, root, (*where, "sweep"), f"kernels.{index}.sweep") from None
+        for combination in values:
+            spec = {**base, **combination} if combination else base
+            try:
+                kernel = parse_kernel(spec)
+            except KernelError as error:
+                at_key = bool(error.key) and isinstance(item, Mapping)
+                key = f"kernels.{index}" + (f".{error.key}" if at_key else "")
+                inner = (*where, error.key) if at_key else where
+                raise _grid_error(str(error), path, root, inner, key) from None
+            if kernel.label in labels:
+                message = f"kernel {kernel.label!r} is already given by {labels[kernel.label]}; kernels must not repeat"
+                raise _grid_error(message, path, root, where, f"kernels.{index}")
+            labels[kernel.label] = f"kernels.{index}"
+            specs.append(kernel.spec())
+    return specs
 
 
 def import_plugins() -> list[str]:
@@ -508,7 +566,7 @@ def _absolute_paths(entry: dict[str, Any], base_dir: Path) -> dict[str, Any]:
 def expand(grid: Grid) -> list[RunSpec]:
     """The grid's runs, map x instance x problem x algorithm x seed, in that nesting order (a worker reuses a map).
 
-    An algorithm entry's own `seeds` replace the grid's for it.
+    An algorithm entry's own `seeds` replace the grid's for it. Kernels nest between problems and algorithms.
     """
     from slambench.algorithms.base import algorithm_version, canonical_params, explicit_params
     from slambench.maps.suites import instances
@@ -518,7 +576,8 @@ def expand(grid: Grid) -> list[RunSpec]:
         for instance in instances(map_entry, grid.base_dir):
             computed_map = _map_contents(instance.entry)
             identity = map_identity(instance.entry)
-            for problem in grid.problems:
+            for problem, kernel_item in ((p, k) for p in grid.problems for k in grid.kernels):
+                kernel = parse_kernel(kernel_item).spec()
                 for algorithm in grid.algorithms:
                     computation = {
                         "map": computed_map,  # the instance's own entry: instances of a suite differ here
@@ -546,6 +605,8 @@ def expand(grid: Grid) -> list[RunSpec]:
                         }
                         if not grid.optimum:  # absent by default, so that the ids of grids that have it keep
                             run["optimum"] = False
+                        if kernel["name"] != DEFAULT_KERNEL:  # absent for squared: today's ids are kept
+                            run["kernel"] = kernel
                         specs.append(
                             RunSpec(
                                 run_id=_digest(run).hex()[:16],
@@ -568,6 +629,7 @@ def expand(grid: Grid) -> list[RunSpec]:
                                 optimum=grid.optimum,
                                 objective=grid.objective,
                                 success=grid.success,
+                                kernel=kernel,
                             )
                         )
     return specs

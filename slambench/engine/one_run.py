@@ -93,7 +93,9 @@ def run_one(spec: RunSpec) -> RunResult:
     started = time.perf_counter()
     rows: list[Generation] = []
     try:
-        problem = load_problem(spec.map_entry, spec.problem, objective=spec.objective, base_dir=spec.base_dir)
+        problem = load_problem(
+            spec.map_entry, spec.problem, objective=spec.objective, base_dir=spec.base_dir, kernel=spec.kernel
+        )
         algorithm = create(spec.algorithm, spec.params)
         optimum = _certified_optimum(problem, _problem_key(spec)) if spec.optimum else None
         started = time.perf_counter()  # elapsed_s counts the search, not loading the (cached) problem or E*
@@ -135,16 +137,16 @@ def run_one(spec: RunSpec) -> RunResult:
         return _failed(spec, f"{type(error).__name__}: {error}", started)
 
 
-def _problem_key(spec: RunSpec) -> tuple[str, str, str, str]:
+def _problem_key(spec: RunSpec) -> tuple[str, str, str, str, str]:
     """What identifies a run's problem in this process (load_problem's cache key)."""
-    return canonical_json(spec.map_entry), spec.problem, spec.objective, spec.base_dir
+    return canonical_json(spec.map_entry), spec.problem, spec.objective, spec.base_dir, canonical_json(spec.kernel)
 
 
-_OPTIMA: dict[tuple[str, str, str, str], Any] = {}
+_OPTIMA: dict[tuple[str, str, str, str, str], Any] = {}
 
 
-def _certified_optimum(problem: Any, key: tuple[str, str, str, str]) -> Any:
-    """E* of the run's problem: solved once per (instance, problem) into the disk cache, and kept in this
+def _certified_optimum(problem: Any, key: tuple[str, str, str, str, str]) -> Any:
+    """E* of the run's problem: solved once per (instance, problem, kernel) into the disk cache, and kept in this
     process, so that a run pays neither a solve nor the content hash of the map the disk cache is keyed by."""
     if key not in _OPTIMA:
         from slambench.engine.optimum import certified_optimum
@@ -246,6 +248,7 @@ def _cell_columns(spec: RunSpec) -> dict[str, Any]:
         "map": spec.map_label,
         "instance": spec.instance,
         "problem": spec.problem,
+        "kernel": spec.kernel_label,
         "algorithm": spec.label,
         "seed": spec.seed,
     }

@@ -1,10 +1,11 @@
 """The certified global optimum E* of a problem (the answer key of a benchmark instance), and a run's outcome.
 
 `certified_optimum(problem)` runs `bnb` (slambench/algorithms/bnb.py) to completion on the exact E in
-the problem's box and returns E*, its pose and the certificate: every pose of the box farther than rho
-from that pose (rho_m in translation or rho_deg in rotation) has E >= (1 - gap) E*. The result is
-cached on disk by content (map points, scan points, box, settings, OPTIMUM_VERSION and the bound
-grids' version), so that a second call in any process costs a file read.
+the problem's box, under the problem's kernel, and returns E*, its pose and the certificate: every pose of
+the box farther than rho from that pose (rho_m in translation or rho_deg in rotation) has E >= (1 - gap) E*.
+The result is cached on disk by content (map points, scan points, box, kernel, settings, OPTIMUM_VERSION,
+bnb's own `version` and the bound grids' version: a fix to bnb that bumps its version invalidates every
+cached E*), so that a second call in any process costs a file read.
 
 `classify_outcome` names what a run achieved, given E*:
 - "solved": the run's pose is within the success thresholds of the ground truth;
@@ -30,7 +31,7 @@ from slambench.search import bound_grids
 from slambench.search.problem import Problem
 from slambench.store import cache
 
-OPTIMUM_VERSION = 1
+OPTIMUM_VERSION = 2  # 2: `certified` means gap_reached <= gap (issue 19)
 OUTCOME_TOLERANCE = 0.01  # a run within 1% of E* reached the global minimum
 DEFAULT_MAX_EVALUATIONS = 50_000_000
 CERTIFY_BATCH = 4096  # evaluations per step of the solver (no generation table to fill here)
@@ -66,7 +67,16 @@ def certified_optimum(
     settings = {"gap": gap, "rho_m": rho_m, "rho_deg": rho_deg, "max_evaluations": int(max_evaluations)}
     key = cache.content_hash(
         "certified-optimum",
-        json.dumps({**settings, "version": OPTIMUM_VERSION, "grids": bound_grids.BNB_GRID_VERSION}, sort_keys=True),
+        json.dumps(
+            {
+                **settings,
+                "version": OPTIMUM_VERSION,
+                "bnb": BranchAndBound.version,
+                "grids": bound_grids.BNB_GRID_VERSION,
+                "kernel": problem.kernel.spec(),
+            },
+            sort_keys=True,
+        ),
         np.ascontiguousarray(problem.map_points, dtype=float),
         np.ascontiguousarray(problem.scan_points, dtype=float),
         np.asarray(problem.lower, dtype=float),

@@ -15,6 +15,7 @@ GENERATION_SCHEMA = pa.schema(
         ("map", pa.string()),
         ("instance", pa.string()),  # the instance's stable id within its map entry
         ("problem", pa.string()),
+        ("kernel", pa.string()),  # the objective's kernel (slambench.search.kernels label): every E column is under it
         ("algorithm", pa.string()),  # the entry's label (its name unless a label is given)
         ("seed", pa.int64()),
         ("generation", pa.int32()),  # 1-based
@@ -38,6 +39,7 @@ RUN_SCHEMA = pa.schema(
         ("map", pa.string()),
         ("instance", pa.string()),  # the instance's stable id within its map entry
         ("problem", pa.string()),
+        ("kernel", pa.string()),  # the objective's kernel (`squared`, `truncated-0.3`): every E column is under it
         ("algorithm", pa.string()),  # label
         ("algorithm_name", pa.string()),  # registry name
         ("seed", pa.int64()),
@@ -77,6 +79,7 @@ RUN_SCHEMA = pa.schema(
     ]
 )
 
+DEFAULT_KERNEL = "squared"  # the `kernel` of rows stored before there was one (slambench.search.kernels)
 TIMING_COLUMNS = ("elapsed_s", "created_at")  # the only columns that may differ between identical runs
 
 GRID_FILE = "grid.yaml"
