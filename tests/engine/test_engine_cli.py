@@ -107,6 +107,9 @@ BAD_GRIDS = {
     ),
     "bad-success": ({"success": {"translation_m": -1}}, "success.translation_m: Input should be greater than 0"),
     "bad-name": ({"name": "a/b"}, "name: String should match pattern"),
+    "kernel-c-zero": ({"kernels": [{"name": "truncated", "c": 0}]}, "kernels.0.c: kernel 'truncated': c must be"),
+    "kernel-unknown": ({"kernels": ["squared", "gaussian"]}, "kernels.1: unknown kernel 'gaussian'; known:"),
+    "kernel-sigma-zero": ({"kernels": [{"name": "likelihood", "sigma_hit": 0}]}, "kernels.0.sigma_hit: kernel"),
 }
 
 
