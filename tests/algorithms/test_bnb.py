@@ -57,14 +57,14 @@ def certify(problem: Problem, **params) -> object:
     return algorithm
 
 
-def dense_reference(problem: Problem) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+def dense_reference(problem: Problem, refined: int = REFINED) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """The lattice, its exact E, and the best E and pose after refining the lattice's best poses."""
     axes = [np.linspace(problem.lower[i], problem.upper[i], LATTICE) for i in range(3)]
     lattice = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     values = problem.exact_error(lattice)
     best_value, best_pose = math.inf, None
     bounds = list(zip(problem.lower, problem.upper, strict=True))
-    for k in np.argsort(values)[:REFINED]:
+    for k in np.argsort(values)[:refined]:
         result = minimize(
             lambda q: float(problem.exact_error(q)[0]),
             lattice[k],
@@ -82,13 +82,13 @@ def farther_than_rho(poses: np.ndarray, centre: np.ndarray, rho_m: float = 0.05,
     return (translation > rho_m) | (rotation > math.radians(rho_deg))
 
 
-def assert_matches_the_dense_search(problem: Problem, mode: str = "ball") -> None:
+def assert_matches_the_dense_search(problem: Problem, mode: str = "ball", refined: int = REFINED) -> None:
     algorithm = certify(problem, mode=mode)
     assert algorithm.certified and algorithm.gap_reached <= 0.01
     found = float(problem.exact_error(algorithm.best_pose)[0])
     assert found == pytest.approx(algorithm.best_error, rel=1e-9)
     assert np.all(algorithm.best_pose >= problem.lower) and np.all(algorithm.best_pose <= problem.upper)
-    lattice, values, reference, _ = dense_reference(problem)
+    lattice, values, reference, _ = dense_reference(problem, refined)
     # bnb's E equals the refined dense search's within the gap, in both directions
     assert found >= (1 - 0.01) * reference - 1e-12
     assert found <= reference / (1 - 0.01) + 1e-12

@@ -19,6 +19,9 @@ from slambench.search.kernels import Kernel, parse_kernel
 from slambench.search.objective import ExactObjective
 from slambench.search.problem import Problem
 
+# The robust kernels' basins are narrower than the squared one's: the lattice's 10 best poses, refined, miss the
+# minimum on 3 of these 48 instances (measured); its 60 best find bnb's E to 1e-11 on all of them.
+REFINED_ROBUST = 60
 ROBUST_KERNELS = [
     {"name": "truncated", "c": 0.3},
     {"name": "huber", "delta": 0.1},
@@ -52,7 +55,7 @@ def embedded_problems() -> dict[str, Problem]:
 def test_bnb_equals_a_dense_search_under_every_kernel(name, index, spec, embedded_problems):
     # 2 maps x 6 boxes = 12 small instances per kernel (the squared kernel's are test_bnb.py's)
     problem = under(squared_small_instance(embedded_problems[name], index), parse_kernel(spec))
-    assert_matches_the_dense_search(problem)
+    assert_matches_the_dense_search(problem, refined=REFINED_ROBUST)
 
 
 @pytest.mark.parametrize("spec", ROBUST_KERNELS, ids=lambda spec: spec["name"])
