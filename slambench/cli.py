@@ -68,6 +68,12 @@ app = typer.Typer(
 )
 maps_app = typer.Typer(help="List the built-in maps, or draw one (`slambench maps show NAME`).", rich_markup_mode=None)
 app.add_typer(maps_app, name="maps")
+data_app = typer.Typer(
+    help="The standard datasets built in: list them (`slambench data list`), download them (`slambench data fetch`).",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
+app.add_typer(data_app, name="data")
 
 Command = TypeVar("Command", bound=Callable[..., Any])
 
@@ -344,13 +350,19 @@ def maps(context: typer.Context) -> None:
     if context.invoked_subcommand is not None:
         return
     from slambench.maps import builtin_maps
+    from slambench.maps.datasets import DATASETS, local_path
     from slambench.maps.suites import capacity
 
-    for name, description in builtin_maps().items():
-        typer.echo(f"{name:12s} {description}")
-        largest = capacity({"name": name})
-        size = "any N (seeded free-space poses)" if largest is None else f"N up to {largest} (usable query scans)"
-        typer.echo(f"{'':12s} suite {{name: {name}, queries: N, query_seed: S}}: {size}")
+    described = builtin_maps()
+    width = max(12, *map(len, described))
+    for name, description in described.items():
+        typer.echo(f"{name:{width}s} {description}")
+        if name in DATASETS and local_path(name) is None:
+            size = f"not local (`slambench data fetch {name}`, or SLAMBENCH_DATA=DIR)"
+        else:
+            largest = capacity({"name": name})
+            size = "any N (seeded free-space poses)" if largest is None else f"N up to {largest} (usable query scans)"
+        typer.echo(f"{'':{width}s} suite {{name: {name}, queries: N, query_seed: S}}: {size}")
 
 
 @maps_app.command("show")
@@ -382,6 +394,38 @@ def maps_show(
     else:
         path = draw_map(entry, out if out is not None else MAPS_FOLDER / f"{entry['name']}.png")
     typer.echo(str(path))
+
+
+# -------------------------------------------------------------------------------------------------- data
+
+
+@data_app.command("list")
+@user_errors
+def data_list() -> None:
+    """The registered datasets: name, building, size, FLASER scans, and where the file is (or that it is not local).
+
+    SLAMBENCH_DATA=DIR names a folder holding the files as distributed; it is looked in first, then the download
+    cache."""
+    from slambench.maps.datasets import DATASETS, local_path
+
+    for name, entry in DATASETS.items():
+        found = local_path(name)
+        where = f"local: {found}" if found is not None else "not local"
+        typer.echo(f"{name:18s} {entry.building:46s} {entry.size / 1e6:5.2f} MB {entry.flaser:5d} scans  {where}")
+
+
+@data_app.command("fetch")
+@user_errors
+def data_fetch(
+    name: Annotated[str, typer.Argument(help="A dataset name (`slambench data list`), or all.", show_default=False)],
+) -> None:
+    """Download a dataset (or all) into the platform cache folder, checked against its registered sha256; a
+    dataset already local (SLAMBENCH_DATA or the cache) is not downloaded again."""
+    from slambench.maps import datasets
+
+    names = list(datasets.DATASETS) if name == "all" else [datasets.dataset(name).name]
+    for each in names:
+        typer.echo(f"{each}: {datasets.path(each)}")
 
 
 def _map_entry(text: str) -> dict:

@@ -1,10 +1,12 @@
 """Map sources behind one registry: a map entry (a name, or a mapping with options) -> MapData.
 
 A map entry is what a grid file's `maps:` list and `slambench.load_problem` accept:
-- a built-in name: "artificial", "real";
+- a built-in name: "artificial", "real", or a registered dataset ("intel", "aces", ...: maps.datasets, a
+  corrected CARMEN log found in $SLAMBENCH_DATA or downloaded, with the options of `real`);
 - a mapping {name: NAME, ...options}: options of a built-in source (e.g. {name: real, scan: 1200}),
   or files ({name: LABEL, map: PATH, scan: PATH}) read by `maps.files` (a ROS map_server YAML as the map
-  is read by `maps.ros`), or a CARMEN log ({name: LABEL, log: PATH, scan: INDEX}) read by `maps.killian`;
+  is read by `maps.ros`), or a CARMEN log ({name: LABEL, log: PATH, scan: INDEX}, gzip-compressed or not) read
+  by `maps.killian`;
 - `queries: N` (a built-in map or a log) or `scans: [PATH, ...]` (a file map) make an entry a suite of
   instances (`maps.suites`), each loaded as an entry of its own;
 - common options for every source: `box` (the global search box, {x: [lo, hi], y: [lo, hi],

@@ -31,18 +31,21 @@ rangefinder, at its corrected pose.
 from __future__ import annotations
 
 import functools
+import gzip
 import importlib.resources
 import io
 import json
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from slambench.errors import InputError, read_text
+from slambench.errors import InputError
 from slambench.geometry import compose, transform_points, wrap_angle
+from slambench.maps import datasets
 from slambench.maps.base import MapData, register_source
 from slambench.maps.laser import thin_to_grid
 from slambench.maps.options import check_counts, check_numbers, with_defaults
@@ -75,6 +78,8 @@ LOG_OPTIONS: dict[str, Any] = {
     **{key: value for key, value in DEFAULT_OPTIONS.items() if key != "file"},
     "scan": None,
 }
+# A registered dataset ({name: intel, ...}, maps.datasets): real's options on the dataset's own log.
+DATASET_OPTIONS: dict[str, Any] = {key: value for key, value in LOG_OPTIONS.items() if key not in ("log", "poses")}
 # `frame: region` expresses the regional map in a frame whose origin is the region's centre rounded to
 # the metre, as a robot's own map of one building would be (the paper's real map has its scan pose 3 m
 # from the origin). Killian's log frame puts the default region 49 m from the origin, and the authors'
@@ -140,7 +145,7 @@ LASER_TAGS = ("ROBOTLASER1", "FLASER")
 def read_g2o(source: str | Path, text: str | None = None) -> PoseGraph:
     """Parse a g2o file or CARMEN log with laser lines; `text` gives the content when it is not a plain file."""
     if text is None:
-        text = read_text(Path(source))
+        text = _decode(_read_file(Path(source)), source)
     vertex_rows: list[list[str]] = []
     vertex_lines: list[int] = []
     edge_rows: list[list[str]] = []
@@ -215,6 +220,48 @@ def log_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
             "a log entry needs 'scan:' (the query scan's index) or 'queries:' (a suite)", key=f"maps.{name}"
         )
     return _regional_map_data(name, resolved, raw)
+
+
+def dataset_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
+    """The map entry {name: DATASET, scan: INDEX, ...}: the regional map of a registered dataset's log."""
+    resolved, raw = resolve_dataset_options(name, options)
+    if resolved["scan"] is None:
+        raise InputError(
+            f"the dataset {name!r} needs 'scan:' (the query scan's index) or 'queries:' (a suite)", key=f"maps.{name}"
+        )
+    return _regional_map_data(name, resolved, raw)
+
+
+def _register_datasets() -> None:
+    # One built-in source per registered dataset; its version carries the file's hash, so a run id names the data.
+    for entry in datasets.DATASETS.values():
+        register_source(
+            entry.name,
+            f"{entry.building} ({entry.filename}, {entry.flaser} FLASER scans): corrected CARMEN log",
+            version=f"{GENERATOR_VERSION}+{entry.sha256[:16]}",
+        )(functools.partial(dataset_map, entry.name))
+
+
+_register_datasets()
+
+
+def log_source(entry: dict[str, Any], base_dir: Path) -> tuple[dict[str, Any], SourceBytes] | None:
+    """The resolved options and bytes of an entry read from a log (`log:`, `real`, a dataset), else None.
+
+    What every log-backed suite needs (maps.suites): its scans (parsed from the bytes) and the options of
+    its regional maps. `scan` is resolved as given (None in a suite entry).
+    """
+    from slambench.maps.base import COMMON_OPTIONS
+
+    name = str(entry["name"])
+    options = {k: v for k, v in entry.items() if k not in COMMON_OPTIONS}
+    if "log" in entry:
+        return resolve_log_options(name, options, base_dir)
+    if name == "real":
+        return resolve_options({**options, "scan": options.get("scan", 0)}, base_dir)
+    if name in datasets.DATASETS:
+        return resolve_dataset_options(name, options)
+    return None
 
 
 def _regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) -> MapData:
@@ -411,8 +458,11 @@ def _embedded_text() -> str:
 
 
 def _decode(raw: bytes, source: str | Path) -> str:
-    """The text of a g2o file, or of the one .g2o file inside a zip archive (such as rtb-data's)."""
+    """The text of a g2o file or log, gzip-compressed or not, or of the one .g2o file inside a zip archive (such as
+    rtb-data's). Compression is told by the content (its magic bytes), never by the file's name."""
     try:
+        if raw[:2] == GZIP_MAGIC:
+            raw = gzip.decompress(raw)
         if raw[:4] == b"PK\x03\x04":
             with zipfile.ZipFile(io.BytesIO(raw)) as archive:
                 # rtb-data's archive also holds a __MACOSX/ folder of resource forks; only the .g2o file is data.
@@ -421,8 +471,20 @@ def _decode(raw: bytes, source: str | Path) -> str:
                     raise InputError(f"expected one .g2o file in the archive, found {len(names)}", source=source)
                 raw = archive.read(names[0])
         return raw.decode("utf-8")
-    except (zipfile.BadZipFile, UnicodeDecodeError) as error:
+    except (zipfile.BadZipFile, gzip.BadGzipFile, EOFError, zlib.error, UnicodeDecodeError) as error:
         raise InputError(f"cannot read the file ({error.__class__.__name__})", source=source) from None
+
+
+GZIP_MAGIC = b"\x1f\x8b"
+
+
+def _read_file(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise InputError("file not found", source=path) from None
+    except OSError as error:
+        raise InputError(f"cannot read the file ({error.__class__.__name__})", source=path) from None
 
 
 def _expect_fields(tokens: list[str], count: int, source: str | Path, number: int) -> None:
@@ -577,6 +639,16 @@ def resolve_log_options(name: str, options: dict[str, Any], base_dir: Path) -> t
         check_counts(name, resolved, ["scan"])
     _check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
     return resolved, SourceBytes(str(log), _read_bytes(log, f"maps.{name}.log"), poses_label, poses_raw)
+
+
+def resolve_dataset_options(name: str, options: dict[str, Any]) -> tuple[dict[str, Any], SourceBytes]:
+    """The options of a registered dataset's entry, checked, and the bytes of its file (local, else downloaded)."""
+    resolved = with_defaults(name, options, DATASET_OPTIONS)
+    if resolved["scan"] is not None:
+        check_counts(name, resolved, ["scan"])
+    _check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
+    path = datasets.path(name)
+    return resolved, SourceBytes(str(path), _read_bytes(path, f"maps.{name}"))
 
 
 def _check_regional_options(source: str, resolved: dict[str, Any]) -> None:

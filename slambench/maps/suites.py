@@ -145,7 +145,7 @@ def query_suite(entry: dict[str, Any], base_dir: Path) -> list[Instance]:
     name = str(entry["name"])
     queries, seed = suite_size(entry)
     base = {k: v for k, v in entry.items() if k not in SUITE_KEYS}
-    if "log" in entry or name == "real":
+    if is_log_entry(entry):
         build = _log_suite
         if "scan" in entry:
             raise InputError("give 'scan:' (one instance) or 'queries:' (a suite), not both", key=f"maps.{name}.scan")
@@ -158,7 +158,7 @@ def query_suite(entry: dict[str, Any], base_dir: Path) -> list[Instance]:
             raise InputError("give 'query:' (one instance) or 'queries:' (a suite), not both", key=f"maps.{name}.query")
     else:
         raise InputError(
-            "'queries:' makes a suite of a built-in map (real, artificial) or of a 'log:' entry; "
+            "'queries:' makes a suite of a built-in map (real, artificial, a registered dataset) or of a 'log:' entry; "
             "a file map takes 'scans: [file, ...]'",
             key=f"maps.{name}.queries",
         )
@@ -172,20 +172,22 @@ def query_suite(entry: dict[str, Any], base_dir: Path) -> list[Instance]:
     return [Instance(identifier, instance_entry) for identifier, instance_entry in cached]
 
 
+def is_log_entry(entry: Mapping[str, Any]) -> bool:
+    """Whether the entry's instances are drawn from a log's scans: a `log:` entry, `real` or a registered dataset."""
+    from slambench.maps.datasets import DATASETS
+
+    return "log" in entry or entry.get("name") == "real" or entry.get("name") in DATASETS
+
+
 def _source(base: dict[str, Any], base_dir: Path) -> tuple[str, Any]:
     """The digest of what the suite is drawn from (for its cache key) and the resolved options."""
     from slambench.maps import killian, scene
     from slambench.maps.base import COMMON_OPTIONS
 
-    options = {k: v for k, v in base.items() if k not in COMMON_OPTIONS}
-    name = str(base["name"])
-    if "log" in base:
-        resolved, raw = killian.resolve_log_options(name, options, base_dir)
+    if is_log_entry(base):
+        resolved, raw = killian.log_source(base, base_dir)
         return raw.digest, (resolved, raw)
-    if name == "real":
-        resolved, raw = killian.resolve_options({**options, "scan": 0}, base_dir)
-        return raw.digest, (resolved, raw)
-    resolved = scene._resolve_options(options)
+    resolved = scene._resolve_options({k: v for k, v in base.items() if k not in COMMON_OPTIONS})
     return scene.GENERATOR_VERSION, resolved
 
 
@@ -207,7 +209,7 @@ def capacity(entry: Mapping[str, Any], base_dir: str | Path = ".") -> int | None
     from slambench.maps import killian
 
     base = {k: v for k, v in dict(entry).items() if k not in SUITE_KEYS}
-    if "log" not in base and base.get("name") != "real":
+    if not is_log_entry(base):
         return None
     base["holdout"] = "pass"
     source_digest, (resolved, raw) = _source(base, Path(base_dir))
