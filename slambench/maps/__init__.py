@@ -6,7 +6,8 @@ A map entry is what a grid file's `maps:` list and `slambench.load_problem` acce
 - a mapping {name: NAME, ...options}: options of a built-in source (e.g. {name: real, scan: 1200}),
   or files ({name: LABEL, map: PATH, scan: PATH}) read by `maps.files` (a ROS map_server YAML as the map
   is read by `maps.ros`), or a CARMEN log ({name: LABEL, log: PATH, scan: INDEX}, gzip-compressed or not) read
-  by `maps.killian`;
+  by `maps.killian`, or a ROS bag ({name: LABEL, bag: PATH, scan_topic: ..., pose_topic: ...}) read by
+  `maps.bags`;
 - `queries: N` (a built-in map or a log) or `scans: [PATH, ...]` (a file map) make an entry a suite of
   instances (`maps.suites`), each loaded as an entry of its own;
 - common options for every source: `box` (the global search box, {x: [lo, hi], y: [lo, hi],
@@ -76,7 +77,11 @@ def load_map(entry: str | Mapping[str, Any], base_dir: str | Path = ".") -> MapD
             "an entry with 'queries:' or 'scans:' is a suite: load one of its instances (slambench.maps.suites)",
             key=f"maps.{name}",
         )
-    if "map" in options:
+    if "bag" in options:  # before `map:`, which a bag entry may give (its map_server map)
+        from slambench.maps import bags
+
+        data = bags.bag_map(name, options, Path(base_dir))
+    elif "map" in options:
         from slambench.maps import files
 
         data = files.load_file_map(name, options, Path(base_dir))

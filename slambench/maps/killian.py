@@ -137,6 +137,9 @@ class PoseGraph:
     edges: np.ndarray  # (e, 2) vertex ids
     measurements: np.ndarray  # (e, 3) relative pose of j in the frame of i
     scans: Scans
+    # A map given with the scans (a robot's map_server map or OccupancyGrid, maps.bags), world frame (m, 2): the
+    # regional maps are then cut from it instead of being built from the other passes.
+    map_points: np.ndarray | None = None
 
 
 LASER_TAGS = ("ROBOTLASER1", "FLASER")
@@ -209,7 +212,7 @@ def read_embedded() -> PoseGraph:
 )
 def real(options: dict[str, Any], base_dir: Path) -> MapData:
     resolved, raw = resolve_options(options, base_dir)
-    return _regional_map_data("real", resolved, raw)
+    return regional_map_data("real", resolved, raw)
 
 
 def log_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
@@ -219,7 +222,7 @@ def log_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
         raise InputError(
             "a log entry needs 'scan:' (the query scan's index) or 'queries:' (a suite)", key=f"maps.{name}"
         )
-    return _regional_map_data(name, resolved, raw)
+    return regional_map_data(name, resolved, raw)
 
 
 def dataset_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
@@ -229,7 +232,7 @@ def dataset_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
         raise InputError(
             f"the dataset {name!r} needs 'scan:' (the query scan's index) or 'queries:' (a suite)", key=f"maps.{name}"
         )
-    return _regional_map_data(name, resolved, raw)
+    return regional_map_data(name, resolved, raw)
 
 
 def _register_datasets() -> None:
@@ -245,8 +248,8 @@ def _register_datasets() -> None:
 _register_datasets()
 
 
-def log_source(entry: dict[str, Any], base_dir: Path) -> tuple[dict[str, Any], SourceBytes] | None:
-    """The resolved options and bytes of an entry read from a log (`log:`, `real`, a dataset), else None.
+def log_source(entry: dict[str, Any], base_dir: Path) -> tuple[dict[str, Any], Any] | None:
+    """The resolved options and source of an entry read from a log (`log:`, `real`, a dataset), else None.
 
     What every log-backed suite needs (maps.suites): its scans (parsed from the bytes) and the options of
     its regional maps. `scan` is resolved as given (None in a suite entry).
@@ -264,11 +267,11 @@ def log_source(entry: dict[str, Any], base_dir: Path) -> tuple[dict[str, Any], S
     return None
 
 
-def _regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) -> MapData:
+def regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) -> MapData:
     arrays = load_arrays(map_cache_path(resolved, raw))
     if arrays is None:
         arrays = regional_map(
-            parsed_graph(raw),
+            raw.graph(),
             resolved["scan"],
             resolved["region"],
             resolved["exclude"],
@@ -280,6 +283,7 @@ def _regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) ->
     if resolved["frame"] == "region":
         arrays = _in_region_frame(arrays)
     held_out = "its pass" if resolved["holdout"] == "pass" else f"+-{resolved['exclude']} scans"
+    mapped = f"{len(arrays['sources'])} other scans" if len(arrays["sources"]) else "the given map"
     return MapData(
         name=name,
         map_points=arrays["map_points"],
@@ -288,15 +292,15 @@ def _regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) ->
         global_box=(arrays["box_lower"], arrays["box_upper"]),
         description=(
             f"{Path(raw.label).name.replace('rtbdata:data/', '')}, scan {resolved['scan']} held out ({held_out}), "
-            f"{resolved['region']:g} m region, {len(arrays['sources'])} other scans"
+            f"{resolved['region']:g} m region, {mapped}"
         ),
         options=resolved,
     )
 
 
-def map_cache_path(resolved: dict[str, Any], raw: SourceBytes) -> Path:
+def map_cache_path(resolved: dict[str, Any], raw: Any) -> Path:
     """Where the regional map of these options is cached: keyed by the file's content and the options."""
-    options = {key: value for key, value in resolved.items() if key not in ("file", "log", "poses")}
+    options = {key: value for key, value in resolved.items() if key not in ("file", "log", "poses", "bag", "map")}
     key = content_hash(GENERATOR_VERSION, raw.digest, json.dumps(options, sort_keys=True))
     return cache_dir() / f"map-real-{key}.npz"
 
@@ -315,7 +319,7 @@ def regional_map(
     Map points come from every scan taken inside the area the query covers (the `region` square around
     its pose, grown to the extent of its points), other than scans query - exclude .. query + exclude
     (and, with holdout "pass", other than the query's pass); they are kept inside that area, so each
-    query point has its wall in the map.
+    query point has its wall in the map. A graph with a given map (graph.map_points) is cut to that area instead.
     """
     scans = graph.scans
     if query >= len(scans):
@@ -336,8 +340,11 @@ def regional_map(
     if holdout == "pass":
         first, last = query_pass(scans.pose, query, low - PASS_MARGIN, high + PASS_MARGIN)
         held_out |= (order >= first) & (order <= last)
-    sources = order[inside & ~held_out]
-    points = scans.world_points(sources, query_range)
+    if graph.map_points is None:
+        sources = order[inside & ~held_out]
+        points = scans.world_points(sources, query_range)
+    else:
+        sources, points = order[:0], graph.map_points
     points = points[np.all((points >= low) & (points <= high), axis=1)]
     if len(points) == 0:
         raise InputError(f"no other scan sees the surroundings of scan {query}", key=f"{key}.scan")
@@ -389,6 +396,10 @@ class SourceBytes:
     @property
     def digest(self) -> str:
         return _digest(self.raw) + _digest(self.poses_raw or b"")
+
+    def graph(self) -> PoseGraph:
+        """The scans and poses (the contract of every log-like source: a log's bytes here, a bag in maps.bags)."""
+        return parsed_graph(self)
 
 
 # Per process, by the identity of the bytes (which _file_bytes and _embedded_bytes keep alive): the digest
@@ -621,7 +632,7 @@ def resolve_options(options: dict[str, Any], base_dir: Path) -> tuple[dict[str, 
         path = _path(resolved["file"], base_dir, "maps.real.file")
         raw = SourceBytes(str(path), _read_bytes(path, "maps.real.file"))
         resolved["file"] = str(path)
-    _check_regional_options("real", resolved)
+    check_regional_options("real", resolved)
     return resolved, raw
 
 
@@ -637,7 +648,7 @@ def resolve_log_options(name: str, options: dict[str, Any], base_dir: Path) -> t
         poses_raw = _read_bytes(poses, f"maps.{name}.poses")
     if resolved["scan"] is not None:
         check_counts(name, resolved, ["scan"])
-    _check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
+    check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
     return resolved, SourceBytes(str(log), _read_bytes(log, f"maps.{name}.log"), poses_label, poses_raw)
 
 
@@ -646,12 +657,12 @@ def resolve_dataset_options(name: str, options: dict[str, Any]) -> tuple[dict[st
     resolved = with_defaults(name, options, DATASET_OPTIONS)
     if resolved["scan"] is not None:
         check_counts(name, resolved, ["scan"])
-    _check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
+    check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
     path = datasets.path(name)
     return resolved, SourceBytes(str(path), _read_bytes(path, f"maps.{name}"))
 
 
-def _check_regional_options(source: str, resolved: dict[str, Any]) -> None:
+def check_regional_options(source: str, resolved: dict[str, Any]) -> None:
     if resolved["frame"] not in FRAMES:
         raise InputError(
             f"'frame' must be one of {', '.join(FRAMES)}, not {resolved['frame']!r}", key=f"maps.{source}.frame"

@@ -173,10 +173,10 @@ def query_suite(entry: dict[str, Any], base_dir: Path) -> list[Instance]:
 
 
 def is_log_entry(entry: Mapping[str, Any]) -> bool:
-    """Whether the entry's instances are drawn from a log's scans: a `log:` entry, `real` or a registered dataset."""
+    """Whether the entry's instances are drawn from a log's scans: a `log:` or `bag:` entry, `real` or a dataset."""
     from slambench.maps.datasets import DATASETS
 
-    return "log" in entry or entry.get("name") == "real" or entry.get("name") in DATASETS
+    return "log" in entry or "bag" in entry or entry.get("name") == "real" or entry.get("name") in DATASETS
 
 
 def _source(base: dict[str, Any], base_dir: Path) -> tuple[str, Any]:
@@ -184,6 +184,14 @@ def _source(base: dict[str, Any], base_dir: Path) -> tuple[str, Any]:
     from slambench.maps import killian, scene
     from slambench.maps.base import COMMON_OPTIONS
 
+    if "bag" in base:  # a bag's scans are a log's (maps.bags reads them into the same PoseGraph)
+        from slambench.maps import bags
+
+        name = str(base["name"])
+        resolved, raw = bags.resolve_bag_options(
+            name, {k: v for k, v in base.items() if k not in COMMON_OPTIONS}, base_dir
+        )
+        return raw.digest, (resolved, raw)
     if is_log_entry(base):
         resolved, raw = killian.log_source(base, base_dir)
         return raw.digest, (resolved, raw)
@@ -206,7 +214,6 @@ def capacity(entry: Mapping[str, Any], base_dir: str | Path = ".") -> int | None
 
     The usable candidates of a log are counted once and cached on disk beside its suites.
     """
-    from slambench.maps import killian
 
     base = {k: v for k, v in dict(entry).items() if k not in SUITE_KEYS}
     if not is_log_entry(base):
@@ -218,7 +225,7 @@ def capacity(entry: Mapping[str, Any], base_dir: str | Path = ".") -> int | None
         return int(json.loads(path.read_text()))
     except (OSError, ValueError, TypeError):
         pass
-    graph = killian.parsed_graph(raw)
+    graph = raw.graph()
     candidates = query_candidates(graph.scans, resolved["query_range"])
     count = sum(usable_regional_map(graph, {**resolved, "scan": int(i)}) is not None for i in candidates)
     with atomic_path(path) as temporary:
@@ -236,7 +243,7 @@ def _log_suite(base: dict[str, Any], resolve: Any, queries: int, seed: int, base
 
     resolved, raw = resolve
     name = str(base["name"])
-    graph = killian.parsed_graph(raw)
+    graph = raw.graph()
     candidates = query_candidates(graph.scans, resolved["query_range"])
     chosen: dict[int, dict[str, np.ndarray]] = {}
     for index in _seeded(seed).permutation(candidates):
