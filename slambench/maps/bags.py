@@ -151,13 +151,17 @@ def _file_digest(path: str, mtime_ns: int, size: int) -> str:
 @functools.lru_cache(maxsize=4)
 def _read_graph(path: str, topics_json: str, bag_digest: str) -> Any:
     """The bag's scans at their poses (and its map) as a killian.PoseGraph, read once per process."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
     from slambench.maps.killian import PoseGraph, Scans
 
     topics = json.loads(topics_json)
     name = topics["name"]
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise InputError(
+            "reading ROS bags needs rosbags: pip install 'slambench[bags]'", key=f"maps.{name}.bag"
+        ) from None
     bag = Path(path)
     folder = bag.parent if bag.suffix.lower() in (".db3", ".mcap") else bag
     try:
