@@ -31,18 +31,21 @@ rangefinder, at its corrected pose.
 from __future__ import annotations
 
 import functools
+import gzip
 import importlib.resources
 import io
 import json
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from slambench.errors import InputError, read_text
+from slambench.errors import InputError
 from slambench.geometry import compose, transform_points, wrap_angle
+from slambench.maps import datasets
 from slambench.maps.base import MapData, register_source
 from slambench.maps.laser import thin_to_grid
 from slambench.maps.options import check_counts, check_numbers, with_defaults
@@ -75,6 +78,8 @@ LOG_OPTIONS: dict[str, Any] = {
     **{key: value for key, value in DEFAULT_OPTIONS.items() if key != "file"},
     "scan": None,
 }
+# A registered dataset ({name: intel, ...}, maps.datasets): real's options on the dataset's own log.
+DATASET_OPTIONS: dict[str, Any] = {key: value for key, value in LOG_OPTIONS.items() if key not in ("log", "poses")}
 # `frame: region` expresses the regional map in a frame whose origin is the region's centre rounded to
 # the metre, as a robot's own map of one building would be (the paper's real map has its scan pose 3 m
 # from the origin). Killian's log frame puts the default region 49 m from the origin, and the authors'
@@ -132,6 +137,9 @@ class PoseGraph:
     edges: np.ndarray  # (e, 2) vertex ids
     measurements: np.ndarray  # (e, 3) relative pose of j in the frame of i
     scans: Scans
+    # A map given with the scans (a robot's map_server map or OccupancyGrid, maps.bags), world frame (m, 2): the
+    # regional maps are then cut from it instead of being built from the other passes.
+    map_points: np.ndarray | None = None
 
 
 LASER_TAGS = ("ROBOTLASER1", "FLASER")
@@ -140,7 +148,7 @@ LASER_TAGS = ("ROBOTLASER1", "FLASER")
 def read_g2o(source: str | Path, text: str | None = None) -> PoseGraph:
     """Parse a g2o file or CARMEN log with laser lines; `text` gives the content when it is not a plain file."""
     if text is None:
-        text = read_text(Path(source))
+        text = _decode(_read_file(Path(source)), source)
     vertex_rows: list[list[str]] = []
     vertex_lines: list[int] = []
     edge_rows: list[list[str]] = []
@@ -204,7 +212,7 @@ def read_embedded() -> PoseGraph:
 )
 def real(options: dict[str, Any], base_dir: Path) -> MapData:
     resolved, raw = resolve_options(options, base_dir)
-    return _regional_map_data("real", resolved, raw)
+    return regional_map_data("real", resolved, raw)
 
 
 def log_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
@@ -214,14 +222,56 @@ def log_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
         raise InputError(
             "a log entry needs 'scan:' (the query scan's index) or 'queries:' (a suite)", key=f"maps.{name}"
         )
-    return _regional_map_data(name, resolved, raw)
+    return regional_map_data(name, resolved, raw)
 
 
-def _regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) -> MapData:
+def dataset_map(name: str, options: dict[str, Any], base_dir: Path) -> MapData:
+    """The map entry {name: DATASET, scan: INDEX, ...}: the regional map of a registered dataset's log."""
+    resolved, raw = resolve_dataset_options(name, options)
+    if resolved["scan"] is None:
+        raise InputError(
+            f"the dataset {name!r} needs 'scan:' (the query scan's index) or 'queries:' (a suite)", key=f"maps.{name}"
+        )
+    return regional_map_data(name, resolved, raw)
+
+
+def _register_datasets() -> None:
+    # One built-in source per registered dataset; its version carries the file's hash, so a run id names the data.
+    for entry in datasets.DATASETS.values():
+        register_source(
+            entry.name,
+            f"{entry.building} ({entry.filename}, {entry.flaser} FLASER scans): corrected CARMEN log",
+            version=f"{GENERATOR_VERSION}+{entry.sha256[:16]}",
+        )(functools.partial(dataset_map, entry.name))
+
+
+_register_datasets()
+
+
+def log_source(entry: dict[str, Any], base_dir: Path) -> tuple[dict[str, Any], Any] | None:
+    """The resolved options and source of an entry read from a log (`log:`, `real`, a dataset), else None.
+
+    What every log-backed suite needs (maps.suites): its scans (parsed from the bytes) and the options of
+    its regional maps. `scan` is resolved as given (None in a suite entry).
+    """
+    from slambench.maps.base import COMMON_OPTIONS
+
+    name = str(entry["name"])
+    options = {k: v for k, v in entry.items() if k not in COMMON_OPTIONS}
+    if "log" in entry:
+        return resolve_log_options(name, options, base_dir)
+    if name == "real":
+        return resolve_options({**options, "scan": options.get("scan", 0)}, base_dir)
+    if name in datasets.DATASETS:
+        return resolve_dataset_options(name, options)
+    return None
+
+
+def regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) -> MapData:
     arrays = load_arrays(map_cache_path(resolved, raw))
     if arrays is None:
         arrays = regional_map(
-            parsed_graph(raw),
+            raw.graph(),
             resolved["scan"],
             resolved["region"],
             resolved["exclude"],
@@ -233,6 +283,7 @@ def _regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) ->
     if resolved["frame"] == "region":
         arrays = _in_region_frame(arrays)
     held_out = "its pass" if resolved["holdout"] == "pass" else f"+-{resolved['exclude']} scans"
+    mapped = f"{len(arrays['sources'])} other scans" if len(arrays["sources"]) else "the given map"
     return MapData(
         name=name,
         map_points=arrays["map_points"],
@@ -241,15 +292,15 @@ def _regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) ->
         global_box=(arrays["box_lower"], arrays["box_upper"]),
         description=(
             f"{Path(raw.label).name.replace('rtbdata:data/', '')}, scan {resolved['scan']} held out ({held_out}), "
-            f"{resolved['region']:g} m region, {len(arrays['sources'])} other scans"
+            f"{resolved['region']:g} m region, {mapped}"
         ),
         options=resolved,
     )
 
 
-def map_cache_path(resolved: dict[str, Any], raw: SourceBytes) -> Path:
+def map_cache_path(resolved: dict[str, Any], raw: Any) -> Path:
     """Where the regional map of these options is cached: keyed by the file's content and the options."""
-    options = {key: value for key, value in resolved.items() if key not in ("file", "log", "poses")}
+    options = {key: value for key, value in resolved.items() if key not in ("file", "log", "poses", "bag", "map")}
     key = content_hash(GENERATOR_VERSION, raw.digest, json.dumps(options, sort_keys=True))
     return cache_dir() / f"map-real-{key}.npz"
 
@@ -268,7 +319,7 @@ def regional_map(
     Map points come from every scan taken inside the area the query covers (the `region` square around
     its pose, grown to the extent of its points), other than scans query - exclude .. query + exclude
     (and, with holdout "pass", other than the query's pass); they are kept inside that area, so each
-    query point has its wall in the map.
+    query point has its wall in the map. A graph with a given map (graph.map_points) is cut to that area instead.
     """
     scans = graph.scans
     if query >= len(scans):
@@ -289,8 +340,11 @@ def regional_map(
     if holdout == "pass":
         first, last = query_pass(scans.pose, query, low - PASS_MARGIN, high + PASS_MARGIN)
         held_out |= (order >= first) & (order <= last)
-    sources = order[inside & ~held_out]
-    points = scans.world_points(sources, query_range)
+    if graph.map_points is None:
+        sources = order[inside & ~held_out]
+        points = scans.world_points(sources, query_range)
+    else:
+        sources, points = order[:0], graph.map_points
     points = points[np.all((points >= low) & (points <= high), axis=1)]
     if len(points) == 0:
         raise InputError(f"no other scan sees the surroundings of scan {query}", key=f"{key}.scan")
@@ -342,6 +396,10 @@ class SourceBytes:
     @property
     def digest(self) -> str:
         return _digest(self.raw) + _digest(self.poses_raw or b"")
+
+    def graph(self) -> PoseGraph:
+        """The scans and poses (the contract of every log-like source: a log's bytes here, a bag in maps.bags)."""
+        return parsed_graph(self)
 
 
 # Per process, by the identity of the bytes (which _file_bytes and _embedded_bytes keep alive): the digest
@@ -411,8 +469,11 @@ def _embedded_text() -> str:
 
 
 def _decode(raw: bytes, source: str | Path) -> str:
-    """The text of a g2o file, or of the one .g2o file inside a zip archive (such as rtb-data's)."""
+    """The text of a g2o file or log, gzip-compressed or not, or of the one .g2o file inside a zip archive (such as
+    rtb-data's). Compression is told by the content (its magic bytes), never by the file's name."""
     try:
+        if raw[:2] == GZIP_MAGIC:
+            raw = gzip.decompress(raw)
         if raw[:4] == b"PK\x03\x04":
             with zipfile.ZipFile(io.BytesIO(raw)) as archive:
                 # rtb-data's archive also holds a __MACOSX/ folder of resource forks; only the .g2o file is data.
@@ -421,8 +482,20 @@ def _decode(raw: bytes, source: str | Path) -> str:
                     raise InputError(f"expected one .g2o file in the archive, found {len(names)}", source=source)
                 raw = archive.read(names[0])
         return raw.decode("utf-8")
-    except (zipfile.BadZipFile, UnicodeDecodeError) as error:
+    except (zipfile.BadZipFile, gzip.BadGzipFile, EOFError, zlib.error, UnicodeDecodeError) as error:
         raise InputError(f"cannot read the file ({error.__class__.__name__})", source=source) from None
+
+
+GZIP_MAGIC = b"\x1f\x8b"
+
+
+def _read_file(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise InputError("file not found", source=path) from None
+    except OSError as error:
+        raise InputError(f"cannot read the file ({error.__class__.__name__})", source=path) from None
 
 
 def _expect_fields(tokens: list[str], count: int, source: str | Path, number: int) -> None:
@@ -559,7 +632,7 @@ def resolve_options(options: dict[str, Any], base_dir: Path) -> tuple[dict[str, 
         path = _path(resolved["file"], base_dir, "maps.real.file")
         raw = SourceBytes(str(path), _read_bytes(path, "maps.real.file"))
         resolved["file"] = str(path)
-    _check_regional_options("real", resolved)
+    check_regional_options("real", resolved)
     return resolved, raw
 
 
@@ -575,11 +648,21 @@ def resolve_log_options(name: str, options: dict[str, Any], base_dir: Path) -> t
         poses_raw = _read_bytes(poses, f"maps.{name}.poses")
     if resolved["scan"] is not None:
         check_counts(name, resolved, ["scan"])
-    _check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
+    check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
     return resolved, SourceBytes(str(log), _read_bytes(log, f"maps.{name}.log"), poses_label, poses_raw)
 
 
-def _check_regional_options(source: str, resolved: dict[str, Any]) -> None:
+def resolve_dataset_options(name: str, options: dict[str, Any]) -> tuple[dict[str, Any], SourceBytes]:
+    """The options of a registered dataset's entry, checked, and the bytes of its file (local, else downloaded)."""
+    resolved = with_defaults(name, options, DATASET_OPTIONS)
+    if resolved["scan"] is not None:
+        check_counts(name, resolved, ["scan"])
+    check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
+    path = datasets.path(name)
+    return resolved, SourceBytes(str(path), _read_bytes(path, f"maps.{name}"))
+
+
+def check_regional_options(source: str, resolved: dict[str, Any]) -> None:
     if resolved["frame"] not in FRAMES:
         raise InputError(
             f"'frame' must be one of {', '.join(FRAMES)}, not {resolved['frame']!r}", key=f"maps.{source}.frame"
