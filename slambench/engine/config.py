@@ -544,15 +544,25 @@ def _entry_key(key: str, name: str, index: int) -> str:
     return key
 
 
+def _path_keys(entry: Mapping[str, Any]) -> tuple[str, ...]:
+    """The keys of a map entry whose values are paths: a file map's or a log's FILE_KEYS; a bag and, when it is a
+    map_server file rather than an OccupancyGrid topic, its `map` (maps.bags' rule: a .yaml or .yml name)."""
+    if "bag" in entry:
+        is_file = isinstance(entry.get("map"), str) and entry["map"].endswith((".yaml", ".yml"))
+        return ("bag", "map") if is_file else ("bag",)
+    return FILE_KEYS if "map" in entry or "log" in entry else ()
+
+
 def _absolute_paths(entry: dict[str, Any], base_dir: Path) -> dict[str, Any]:
-    if "map" not in entry and "log" not in entry:
+    keys = _path_keys(entry)
+    if not keys:
         return dict(entry)
     entry = dict(entry)
 
     def absolute(value: str) -> str:
         return str((base_dir / Path(value).expanduser()).resolve())
 
-    for key in FILE_KEYS:
+    for key in keys:
         if isinstance(entry.get(key), str):
             entry[key] = absolute(entry[key])
     if isinstance(entry.get("scans"), list):
@@ -651,11 +661,21 @@ def map_identity(entry: Mapping[str, Any]) -> dict[str, Any]:
 def _map_contents(entry: Mapping[str, Any]) -> dict[str, Any]:
     """The map entry with each file path replaced by the sha256 of the file's bytes (the random stream's view)."""
     identity = dict(entry)
-    if "map" in entry or "log" in entry:
-        for key in FILE_KEYS:
-            if isinstance(entry.get(key), str):
-                identity[key] = "sha256:" + hashlib.sha256(Path(entry[key]).read_bytes()).hexdigest()
+    for key in _path_keys(entry):
+        if isinstance(entry.get(key), str):
+            identity[key] = "sha256:" + _content_sha256(Path(entry[key]))
     return identity
+
+
+def _content_sha256(path: Path) -> str:
+    """A file's sha256; a folder's (a ROS 2 bag) over its files' relative names and bytes, in name order."""
+    digest = hashlib.sha256()
+    if not path.is_dir():
+        digest.update(path.read_bytes())
+        return digest.hexdigest()
+    for member in sorted(p for p in path.rglob("*") if p.is_file()):
+        digest.update(member.relative_to(path).as_posix().encode() + b"\0" + member.read_bytes())
+    return digest.hexdigest()
 
 
 def canonical_json(value: Any) -> str:

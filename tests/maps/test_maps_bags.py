@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import yaml
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
@@ -302,3 +303,23 @@ def test_a_file_that_is_no_bag_is_one_line_exit_2(tmp_path, small_bag):
         app, ["maps", "show", f"{{name: mybot, bag: {fake}, scan_topic: /s, pose_topic: /p, scan: 1}}"]
     )
     assert result.exit_code == 2 and result.stderr.count("\n") == 1 and "not a readable ROS bag" in result.stderr
+
+
+def test_a_bag_in_a_grid_is_a_path_and_its_stream_follows_its_content_not_its_place(small_bag, tmp_path):
+    import shutil
+
+    from slambench.engine.config import expand, load_grid
+
+    def specs(bag: Path, map_value: str | None):
+        entry = {**bag_entry(bag), "scan": 3} | ({"map": map_value} if map_value else {})
+        grid = tmp_path / "grid.yaml"
+        grid.write_text(yaml.safe_dump({"name": "g", "seeds": 1, "maps": [entry], "problems": ["local"],
+                                        "algorithms": ["random"], "generations": 2, "population": 4, "optimum": False}))  # fmt: skip
+        return expand(load_grid(grid))
+
+    elsewhere = tmp_path / "copy" / small_bag.name
+    elsewhere.parent.mkdir()
+    (shutil.copytree if small_bag.is_dir() else shutil.copy)(small_bag, elsewhere)
+    here, there = specs(small_bag, None)[0], specs(elsewhere, None)[0]
+    assert here.map_entry["bag"] == str(small_bag.resolve())
+    assert here.stream_key == there.stream_key  # the same bytes give the same random stream
