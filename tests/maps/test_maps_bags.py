@@ -313,8 +313,8 @@ def test_a_bag_in_a_grid_is_a_path_and_its_stream_follows_its_content_not_its_pl
     def specs(bag: Path, map_value: str | None):
         entry = {**bag_entry(bag), "scan": 3} | ({"map": map_value} if map_value else {})
         grid = tmp_path / "grid.yaml"
-        grid.write_text(yaml.safe_dump({"name": "g", "seeds": 1, "maps": [entry], "problems": ["local"],
-                                        "algorithms": ["random"], "generations": 2, "population": 4, "optimum": False}))  # fmt: skip
+        keys = {"name": "g", "seeds": 1, "maps": [entry], "problems": ["local"], "algorithms": ["random"]}
+        grid.write_text(yaml.safe_dump(keys | {"generations": 2, "population": 4, "optimum": False}))
         return expand(load_grid(grid))
 
     elsewhere = tmp_path / "copy" / small_bag.name
