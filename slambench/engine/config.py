@@ -251,6 +251,7 @@ def load_grid(path: str | Path) -> Grid:
     except ValidationError as error:
         raise _validation_error(error, path, root) from None
     import_plugins()
+    _check_budget_multiple(grid, path, root)
     grid, origins = _expanded_sweeps(grid, path, root)
     _check_algorithms(grid, origins, path, root)
     base_dir = path.resolve().parent
@@ -271,6 +272,20 @@ def _check_length_keys(data: Mapping[str, Any], path: Path, root: yaml.Node | No
         )
     if len(given) == 2:
         message = "give either 'generations' (steps per run) or 'budget' (evaluations per run), not both"
+        raise InputError(message, source=path, line=_line_of(root, ("budget",)), key="budget")
+
+
+def _check_budget_multiple(grid: Grid, path: Path, root: yaml.Node | None) -> None:
+    """A budget is whole populations: a population method spends one population per step, so with any other
+    budget it would spend more than the budget (the last step is not cut) and the report's full budget would
+    not be what the runs spent."""
+    if grid.budget is not None and grid.budget % grid.population:
+        lower = grid.budget // grid.population * grid.population
+        choices = f"{lower} or {lower + grid.population}" if lower else str(grid.population)
+        message = (
+            f"budget {grid.budget} is not a multiple of the population {grid.population} "
+            f"(population methods would spend {lower + grid.population}); give {choices}"
+        )
         raise InputError(message, source=path, line=_line_of(root, ("budget",)), key="budget")
 
 

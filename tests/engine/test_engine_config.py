@@ -12,6 +12,8 @@ from engine_support import write_room
 from slambench.engine.config import expand, load_grid
 from slambench.errors import InputError
 
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
 
 def test_expansion_is_map_problem_algorithm_seed(make_grid, doubles):
     grid = load_grid(make_grid(seeds=[5, 7]))
@@ -100,13 +102,13 @@ def test_the_shipped_grids_load(config, runs, problems):
 
 
 def test_a_budget_sets_the_generations_and_its_grid_file_loads_again(make_grid, doubles, room):
-    grid = load_grid(make_grid(generations=None, budget=95, population=10, seeds=1))
-    assert grid.generations == 10  # ceil(95 / 10)
-    assert all(spec.budget == 95 and spec.generations == 10 for spec in expand(grid))
+    grid = load_grid(make_grid(generations=None, budget=90, population=10, seeds=1))
+    assert grid.generations == 9  # 90 / 10
+    assert all(spec.budget == 90 and spec.generations == 9 for spec in expand(grid))
     stored = room / "stored.yaml"
     stored.write_text(grid.to_yaml())
     again = load_grid(stored)
-    assert (again.budget, again.generations) == (95, 10)
+    assert (again.budget, again.generations) == (90, 9)
     assert [s.run_id for s in expand(again)] == [s.run_id for s in expand(grid)]
 
 
@@ -115,6 +117,19 @@ def test_a_budget_changes_the_run_ids_and_streams_and_generations_alone_keep_the
     by_budget = expand(load_grid(make_grid(generations=None, budget=100, population=10, seeds=1)))
     assert {s.run_id for s in by_generations}.isdisjoint(s.run_id for s in by_budget)
     assert {s.stream_key for s in by_generations}.isdisjoint(s.stream_key for s in by_budget)
+
+
+def test_a_budget_that_is_not_whole_populations_is_refused_in_one_line(make_grid, doubles):
+    with pytest.raises(InputError) as caught:
+        load_grid(make_grid(generations=None, budget=100, population=30, seeds=1))
+    message = str(caught.value)
+    assert caught.value.key == "budget" and "\n" not in message
+    assert "budget 100 is not a multiple of the population 30" in message and "give 90 or 120" in message
+
+
+@pytest.mark.parametrize("config", sorted(p.name for p in CONFIGS.glob("*.yaml")))
+def test_every_shipped_grid_has_a_budget_of_whole_populations(config, doubles):
+    load_grid(CONFIGS / config)  # the refusal above never fires on a shipped grid
 
 
 @pytest.mark.parametrize(
