@@ -1,11 +1,16 @@
 """The benchmark ranking of a (map, problem) cell: success first, then the ERT to the success target, with
 pairwise tests over all pairs of the cell.
 
-rank: by success rate (highest first), then by ERT to the success target (lowest first, inf last), then by
-label; algorithms without an ok run are listed last, unranked. The success rate carries a Wilson 95% interval.
-Pairwise, for every pair of ranked algorithms of the cell: Fisher's exact test of the success counts, and the
-log-rank test of the hitting times of the success target (right-censored at the run's end where a run never
-hit it), each Holm-corrected over all pairs of the cell.
+Every stored run counts: a failed run (status failed, a timeout included) is an unsuccessful run, in the
+success rate's denominator, in the ERT (targets.hitting_times) and in both tests; the table shows how many
+failed.
+
+rank: by success rate (highest first), then by ERT to the success target (lowest first, inf last), with
+competition ranking (1 2 2 4) for algorithms whose success rate and ERT are both equal (the label only orders
+the listing within a tie). The success rate carries a Wilson 95% interval. Pairwise, for every pair of
+algorithms of the cell: Fisher's exact test of the success counts, and the log-rank test of the hitting times
+of the success target (right-censored at the cell's budget where a run never hit it), each Holm-corrected over
+all pairs of the cell, with the direction: the ratio of the two ERTs and which of the pair is faster.
 """
 
 from __future__ import annotations
@@ -21,23 +26,33 @@ from slambench.analysis.stats import fisher_p, holm, logrank_p, wilson_interval
 OUTCOME_COLUMNS = {outcome: "outcome_" + outcome.replace("-", "_") for outcome in OUTCOMES}
 
 
-def ranking_table(runs: pd.DataFrame, success_ert: pd.DataFrame) -> pd.DataFrame:
+def ranking_table(
+    runs: pd.DataFrame, success_ert: pd.DataFrame, success_hits: pd.DataFrame | None = None
+) -> pd.DataFrame:
     """One row per (map, problem, algorithm) of `runs` (all stored runs, optional columns filled), sorted by cell
-    and rank. `success_ert`: the targets.ert_table rows of the success target."""
+    and rank. `success_ert`: the targets.ert_table rows of the success target; `success_hits`: the
+    targets.hitting_times rows of the success target (for hit_then_left: ok runs that met the success target
+    at some generation but whose final pose does not; None where no hitting times are known)."""
+    left = pd.Series(dtype=float)
+    if success_hits is not None and len(success_hits):
+        leaver = success_hits["hit"].astype(bool) & ~success_hits["success"].astype(bool)
+        left = success_hits.assign(_left=leaver).groupby(GROUP)["_left"].sum()
     rows = []
     for key, group in runs.groupby(GROUP, sort=True):
         done = group[group["status"] == "ok"]
         successful = done[done["success"].astype(bool)]
-        successes, trials = len(successful), len(done)
+        successes, trials = len(successful), len(group)
         low, high = wilson_interval(successes, trials)
         known = done["outcome"].dropna()
         row = dict(zip(GROUP, key, strict=True)) | {
-            "runs_ok": trials,
-            "runs_failed": len(group) - trials,
+            "runs": trials,
+            "runs_ok": len(done),
+            "runs_failed": trials - len(done),
             "successes": successes,
-            "success_rate": successes / trials if trials else np.nan,
+            "success_rate": successes / trials,
             "success_low": low,
             "success_high": high,
+            "hit_then_left": int(left.get(key, 0)) if len(left) else pd.NA,
             "outcome_known": len(known),
             **{column: int((known == outcome).sum()) for outcome, column in OUTCOME_COLUMNS.items()},
             "success_translation_median_m": successful["translation_error_m"].median(),
@@ -47,30 +62,32 @@ def ranking_table(runs: pd.DataFrame, success_ert: pd.DataFrame) -> pd.DataFrame
         }
         rows.append(row)
     table = pd.DataFrame(rows)
-    ert = success_ert.set_index(GROUP)[["ert", "ert_low", "ert_high"]]
+    table["hit_then_left"] = table["hit_then_left"].astype("Int64")
+    ert = success_ert.set_index(GROUP)[["runs", "ert", "ert_low", "ert_high"]].rename(columns={"runs": "ert_runs"})
     table = table.join(ert, on=GROUP)
-    table["ert"] = table["ert"].where(table["runs_ok"] > 0)
     cells = [_rank(cell) for _, cell in table.groupby(CELL, sort=True)]
     return pd.concat(cells, ignore_index=True)
 
 
 def _rank(cell: pd.DataFrame) -> pd.DataFrame:
-    ranked = cell["runs_ok"] > 0
-    order = cell.assign(
-        _rate=-cell["success_rate"].fillna(-1.0), _ert=cell["ert"].fillna(np.inf), _unranked=~ranked
-    ).sort_values(["_unranked", "_rate", "_ert", "algorithm"], kind="stable")
-    cell = cell.loc[order.index]
-    rank = pd.Series(np.arange(1, len(cell) + 1), index=cell.index)
-    return cell.assign(rank=rank.where(cell["runs_ok"] > 0).astype("Int64"))
+    """Competition ranking on (success rate, ERT): 1 + the number of algorithms strictly better."""
+    rate, ert = cell["success_rate"].to_numpy(dtype=float), cell["ert"].fillna(np.inf).to_numpy(dtype=float)
+    order = cell.assign(_rate=-rate, _ert=ert).sort_values(["_rate", "_ert", "algorithm"], kind="stable").index
+    better = (rate[None, :] > rate[:, None]) | ((rate[None, :] == rate[:, None]) & (ert[None, :] < ert[:, None]))
+    rank = pd.Series(1 + better.sum(axis=1), index=cell.index).astype("Int64")
+    tied = pd.Series(rank.duplicated(keep=False), index=cell.index)
+    return cell.assign(rank=rank, rank_tied=tied).loc[order]
 
 
 def pairwise_tests(ranking: pd.DataFrame, success_hits: pd.DataFrame) -> pd.DataFrame:
-    """Every pair (a, b) of ranked algorithms within each cell, a ranked above b: successes, Fisher's exact
+    """Every pair (a, b) of algorithms within each cell, a listed above b: successes (of all runs), Fisher's exact
     p-value and its Holm adjustment over the cell's pairs, log-rank p-value of the success target's hitting
-    times and its Holm adjustment (a family of its own)."""
+    times (each run without a hit censored at logrank_evaluations: the budget) and its Holm adjustment (a family
+    of its own), and the direction: ert_a, ert_b, ert_ratio (ert_a / ert_b) and faster (the label of the pair
+    with the lower ERT; "equal", or "neither" where neither hit)."""
     rows = []
     for (map_name, problem), cell in ranking.groupby(CELL, sort=False):
-        cell = cell[cell["rank"].notna()].sort_values("rank")
+        cell = cell[cell["rank"].notna()]
         hits = success_hits[(success_hits["map"] == map_name) & (success_hits["problem"] == problem)]
         by_algorithm = {algorithm: group for algorithm, group in hits.groupby("algorithm")}
         empty = hits.iloc[:0]
@@ -80,11 +97,13 @@ def pairwise_tests(ranking: pd.DataFrame, success_hits: pd.DataFrame) -> pd.Data
             pairs.append(
                 {
                     "map": map_name, "problem": problem, "algorithm_a": a["algorithm"], "algorithm_b": b["algorithm"],
-                    "success_a": f"{a['successes']}/{a['runs_ok']}", "success_b": f"{b['successes']}/{b['runs_ok']}",
-                    "p_success": fisher_p(a["successes"], a["runs_ok"], b["successes"], b["runs_ok"]),
+                    "success_a": f"{a['successes']}/{a['runs']}", "success_b": f"{b['successes']}/{b['runs']}",
+                    "p_success": fisher_p(a["successes"], a["runs"], b["successes"], b["runs"]),
                     "p_hitting": logrank_p(
-                        ha["spent"].to_numpy(), ha["hit"].to_numpy(), hb["spent"].to_numpy(), hb["hit"].to_numpy()
+                        ha["logrank_evaluations"].to_numpy(), ha["hit"].to_numpy(),
+                        hb["logrank_evaluations"].to_numpy(), hb["hit"].to_numpy(),
                     ),
+                    **direction(a["algorithm"], a["ert"], b["algorithm"], b["ert"]),
                 }
             )  # fmt: skip
         if pairs:
@@ -94,9 +113,24 @@ def pairwise_tests(ranking: pd.DataFrame, success_hits: pd.DataFrame) -> pd.Data
             rows.append(frame)
     columns = [
         "map", "problem", "algorithm_a", "algorithm_b", "success_a", "success_b", "p_success", "p_success_holm",
-        "p_hitting", "p_hitting_holm",
+        "p_hitting", "p_hitting_holm", "ert_a", "ert_b", "ert_ratio", "faster",
     ]  # fmt: skip
     return pd.concat(rows, ignore_index=True)[columns] if rows else pd.DataFrame(columns=columns)
+
+
+def direction(label_a: str, ert_a: float, label_b: str, ert_b: float) -> dict:
+    """Which of a pair reaches the success target faster: ert_ratio = ert_a / ert_b (inf when only b hit, 0 when
+    only a did, NaN when neither did or an ERT is unknown) and `faster`: the label with the lower ERT, "equal"
+    or "neither" (no run of either hit)."""
+    ert_a, ert_b = float(ert_a), float(ert_b)
+    if np.isnan(ert_a) or np.isnan(ert_b):
+        ratio, faster = np.nan, ""
+    elif np.isinf(ert_a) and np.isinf(ert_b):
+        ratio, faster = np.nan, "neither"
+    else:
+        ratio = np.inf if np.isinf(ert_a) else ert_a / ert_b
+        faster = "equal" if ert_a == ert_b else (label_a if ert_a < ert_b else label_b)
+    return {"ert_a": ert_a, "ert_b": ert_b, "ert_ratio": ratio, "faster": faster}
 
 
 def instance_table(runs: pd.DataFrame) -> pd.DataFrame:

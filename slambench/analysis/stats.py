@@ -128,8 +128,11 @@ def fisher_p(successes_a: int, trials_a: int, successes_b: int, trials_b: int) -
 def logrank_p(times_a: np.ndarray, hit_a: np.ndarray, times_b: np.ndarray, hit_b: np.ndarray) -> float:
     """Two-sided log-rank test of two samples of hitting times, right-censored where a run never hit.
 
-    `times` are the evaluations at the hit, or the run's last evaluation count when it never hit (censored).
-    NaN when a side is empty or no run of either side hit (no event: nothing to compare).
+    `times` are the evaluations at the hit, or the censoring time where the run never hit (the report passes
+    the budget: a run that ended without a hit has not hit within it). NaN when a side is empty or no run of
+    either side hit (no event: nothing to compare). 1 when the statistic is 0/0, which happens only where every
+    event time leaves no variance (all runs still at risk hit at once, or only one side is at risk): there the
+    observed events equal the expected ones, so the samples do not differ.
     """
     hit_a, hit_b = np.asarray(hit_a, dtype=bool), np.asarray(hit_b, dtype=bool)
     if hit_a.size == 0 or hit_b.size == 0 or not (hit_a.any() or hit_b.any()):
@@ -138,8 +141,8 @@ def logrank_p(times_a: np.ndarray, hit_a: np.ndarray, times_b: np.ndarray, hit_b
     a = CensoredData(uncensored=times_a[hit_a], right=times_a[~hit_a])
     b = CensoredData(uncensored=times_b[hit_b], right=times_b[~hit_b])
     with np.errstate(divide="ignore", invalid="ignore"):
-        # NaN also when no event falls where both sides still have runs at risk (zero variance).
-        return float(logrank(a, b, alternative="two-sided").pvalue)
+        p_value = float(logrank(a, b, alternative="two-sided").pvalue)
+    return 1.0 if np.isnan(p_value) else p_value
 
 
 def expected_running_time(spent: np.ndarray, hit: np.ndarray) -> float:
@@ -152,7 +155,7 @@ def expected_running_time(spent: np.ndarray, hit: np.ndarray) -> float:
     return float(spent.sum() / hits) if hits else float("inf")
 
 
-def bootstrap_ert_interval(
+def ert_interval(
     spent: np.ndarray,
     hit: np.ndarray,
     *,
@@ -160,15 +163,23 @@ def bootstrap_ert_interval(
     resamples: int = BOOTSTRAP_RESAMPLES,
     seed: int = BOOTSTRAP_SEED,
 ) -> tuple[float, float]:
-    """Percentile-bootstrap interval of the ERT over runs (scipy.stats.bootstrap, runs resampled as pairs of
-    (evaluations spent, hit)). A resample without a hit has an infinite ERT, so the upper end is inf when
-    such resamples exceed the upper tail; the percentile method (not BCa) is used because it allows that.
-    (NaN, NaN) with fewer than two runs; (inf, inf) without any hit."""
+    """A 95% interval of the ERT over runs: (NaN, NaN) with fewer than two runs.
+
+    With at least one hit, the percentile bootstrap over runs (scipy.stats.bootstrap, runs resampled as pairs
+    of (spent, hit)); a resample without a hit has an infinite ERT, so the upper end is inf when such resamples
+    exceed the upper tail (the percentile method, not BCa, allows that).
+
+    Without a hit the bootstrap has nothing to resample, yet the data allow a hit probability up to the Wilson
+    upper bound p_u of 0 hits in n runs. The ERT of a hit probability p is (1 - p) / p times the spend of an
+    unsuccessful run plus the spend of a successful one (>= 0), so the interval is [mean(spent) (1 - p_u) /
+    p_u, inf]: finite below, as the success interval is above 0.
+    """
     spent, hit = np.asarray(spent, dtype=float), np.asarray(hit, dtype=float)
     if spent.size < 2:
         return float("nan"), float("nan")
     if not hit.any():
-        return float("inf"), float("inf")
+        upper = wilson_interval(0, spent.size, level=level)[1]
+        return float(spent.mean() * (1.0 - upper) / upper), float("inf")
     if np.all(spent == spent[0]) and np.all(hit == hit[0]):
         value = expected_running_time(spent, hit.astype(bool))
         return value, value  # every resample is the sample itself

@@ -47,8 +47,10 @@ class Report:
 
     @property
     def summary(self) -> pd.DataFrame:
-        """summary.csv: the ranking's columns, then the final-E statistics (rank by E renamed error_rank)."""
-        errors = self.errors.rename(columns={"rank": "error_rank"})
+        """summary.csv: the ranking's columns (over all runs, failed ones included), then the final-E statistics
+        (over the ok runs; rank by E renamed error_rank)."""
+        # The final-E table's own "success" text is of its ok runs only; the ranking's counts are of all runs.
+        errors = self.errors.rename(columns={"rank": "error_rank"}).drop(columns="success")
         extra = [c for c in errors.columns if c not in self.ranking.columns or c in GROUP]
         table = self.ranking.merge(errors[extra], on=GROUP, how="left")
         first = [*GROUP, "rank", "success_rate", "ert"]
@@ -61,27 +63,44 @@ class Report:
 
 
 def build_report(folder: Path) -> Report:
+    """Every table of the folder's report. ResultsError (one line) for a damaged store: an ok run without
+    generation rows while others have them (a finished ok run always has at least one), which the success rate
+    would count and the hitting times could not."""
     results = load_results(Path(folder), require_generations=False)
     grid = _grid(results.folder)
     success = success_target(grid)
     targets = all_targets(success)
-    ok = results.ok_runs
+    runs = results.runs
     generations = results.generations
     if generations.empty or "rotation_error_rad" not in generations.columns:
-        hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "hit", "spent"])
+        hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "failed", "success",
+                                     "hit", "spent", "logrank_evaluations"])  # fmt: skip
         erts = pd.DataFrame(columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high"])
         budgets = pd.DataFrame(columns=[*GROUP, "budget", "evaluations", "runs", "successes", "success_rate"])
+        success_hits = None
     else:
-        hits = hitting_times(generations, ok, targets)
+        _refuse_ok_runs_without_generations(results)
+        hits = hitting_times(generations, runs, targets)
         erts = ert_table(hits, targets)
-        budgets = fixed_budget_table(generations, ok, success, FIXED_BUDGETS)
+        budgets = fixed_budget_table(generations, runs, success, FIXED_BUDGETS)
+        success_hits = hits[hits["target"] == success.name]
     success_erts = erts[erts["target"] == success.name]
-    ranking = ranking_table(results.runs, success_erts)
+    ranking = ranking_table(runs, success_erts, success_hits)
     pairwise = pairwise_tests(ranking, hits[hits["target"] == success.name])
     return Report(
         results=results, success=success, targets=targets, errors=summary_table(results.runs), ranking=ranking,
         pairwise=pairwise, hits=hits, erts=erts, budgets=budgets, instances=instance_table(results.runs),
     )  # fmt: skip
+
+
+def _refuse_ok_runs_without_generations(results: Results) -> None:
+    missing = results.ok_runs.loc[~results.ok_runs["run_id"].isin(results.generations["run_id"]), "run_id"]
+    if len(missing):
+        raise ResultsError(
+            f"damaged store: {len(missing)} ok run(s) have no generation rows in generations/ "
+            f"(e.g. {missing.iloc[0]}); remove their files in runs/ and run the grid again to redo them",
+            source=results.folder,
+        )
 
 
 def _grid(folder: Path) -> dict | None:

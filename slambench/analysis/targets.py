@@ -5,7 +5,8 @@ truth) or an E target (best-so-far E <= E* (1 + eps), only for runs whose instan
 optimum E*). A run's hitting time for a target is the cumulative evaluation count of the first generation whose
 best-so-far meets it (from the generations table), or none. ERT follows COCO: the evaluations of all runs of a
 group, each counted up to its hit or its end, divided by the number of hits (inf without one), pooled over the
-instances and seeds of a (map, problem, algorithm).
+instances and seeds of a (map, problem, algorithm). A failed run (a timeout included) is one of those runs: an
+unsuccessful one, never a hit, which spent the cell's full budget unless it says otherwise.
 
 E targets compare the stored best-so-far E, which is under the run's `objective`, with E*, which is the exact
 (KD-tree) E. For objective "exact" the comparison is exact; for "field" (the default) the distance field
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from slambench.analysis.stats import bootstrap_ert_interval, expected_running_time
+from slambench.analysis.stats import ert_interval, expected_running_time
 
 GROUP = ["map", "problem", "algorithm"]
 
@@ -75,16 +76,24 @@ def all_targets(success: PoseTarget) -> tuple[Target, ...]:
 
 
 def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[Target, ...]) -> pd.DataFrame:
-    """One row per (ok run, target): map, problem, algorithm, instance, seed, run_id, target (its name), kind
-    ("pose" or "E"), hit, hitting_evaluations (NaN without a hit), end_evaluations (the run's last cumulative
-    count) and spent (evaluations up to the hit or the end). E targets only for runs whose E* is known.
+    """One row per (stored run, target): map, problem, algorithm, instance, seed, run_id, target (its name), kind
+    ("pose" or "E"), failed, success (the run's final success), hit, hitting_evaluations (NaN without a hit),
+    end_evaluations (the run's last cumulative count), spent (evaluations up to the hit or the end: ERT's) and
+    logrank_evaluations (the hitting time, or where a run without a hit is censored: the cell's full budget, or
+    the run's end if it ran past it; a run that stopped early has not hit within the budget, and never will).
+    E targets only for runs whose instance has a known E*.
 
-    `runs` are the ok runs with the optional columns filled (analysis.with_optional_columns); `generations`
-    their generation rows.
+    A failed run (status failed, a timeout included) is an unsuccessful run: never a hit, its spend the
+    evaluations it reports, or the cell's full budget where it reports none (a failed row stores 0: what it
+    spent before failing is not kept).
+
+    `runs` are every stored run with the optional columns filled (analysis.with_optional_columns), each ok one
+    with its generation rows in `generations`.
     """
     keys = ["run_id", "map", "problem", "algorithm", "instance", "seed"]
-    table = generations.sort_values(["run_id", "evaluations"], kind="stable")
-    optimum = table["run_id"].map(runs.set_index("run_id")["optimum_error"]).to_numpy(dtype=float)
+    ok = runs[runs["status"] == "ok"]
+    table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(["run_id", "evaluations"], kind="stable")
+    optimum = table["run_id"].map(ok.set_index("run_id")["optimum_error"]).to_numpy(dtype=float)
     end = table.groupby("run_id", sort=True)["evaluations"].max().astype(float)
     columns = (
         table["translation_error_m"].to_numpy(dtype=float),
@@ -92,38 +101,61 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
         table["best_so_far_error"].to_numpy(dtype=float),
         optimum,
     )
-    base = runs[keys].set_index("run_id").loc[end.index].reset_index()
-    known_optimum = base["run_id"].map(runs.set_index("run_id")["optimum_error"]).notna().to_numpy()
+    budget = full_budgets(runs, generations)
+    base = ok[keys].set_index("run_id").loc[end.index].reset_index()
+    base_budget = _cell_values(base, budget)
+    base = base.assign(failed=False, success=base["run_id"].map(ok.set_index("run_id")["success"]).astype(bool))
+    known_optimum = base["run_id"].map(ok.set_index("run_id")["optimum_error"]).notna().to_numpy()
+    failed = runs.loc[runs["status"] != "ok", keys].reset_index(drop=True)
+    failed_budget = _cell_values(failed, budget)
+    reported = runs.loc[runs["status"] != "ok", "evaluations"].to_numpy(dtype=float)
+    failed_spent = np.where(reported > 0, reported, failed_budget)
+    failed = failed.assign(
+        failed=True, success=False, hit=False, hitting_evaluations=np.nan, end_evaluations=failed_spent,
+        spent=failed_spent, logrank_evaluations=np.fmax(failed_budget, failed_spent),
+    )  # fmt: skip
+    instance_optimum = runs.groupby(["map", "instance", "problem"])["optimum_error"].max()
+    failed_known = failed.set_index(["map", "instance", "problem"]).index.map(instance_optimum).notna()
     frames = []
     for target in targets:
         met = target.met(*columns)
         first = table.loc[met].groupby("run_id", sort=True)["evaluations"].min().astype(float)
         hitting = base["run_id"].map(first).to_numpy(dtype=float)
+        spent = np.where(np.isnan(hitting), end.to_numpy(), hitting)
         frame = base.assign(
-            target=target.name,
-            kind="pose" if isinstance(target, PoseTarget) else "E",
             hit=~np.isnan(hitting),
             hitting_evaluations=hitting,
             end_evaluations=end.to_numpy(),
-            spent=np.where(np.isnan(hitting), end.to_numpy(), hitting),
+            spent=spent,
+            logrank_evaluations=np.where(np.isnan(hitting), np.fmax(base_budget, spent), hitting),
         )
-        frames.append(frame if isinstance(target, PoseTarget) else frame[known_optimum])
-    return pd.concat(frames, ignore_index=True)
+        pose = isinstance(target, PoseTarget)
+        both = pd.concat([frame if pose else frame[known_optimum], failed if pose else failed[failed_known]])
+        frames.append(both.assign(target=target.name, kind="pose" if pose else "E"))
+    order = [*keys, "target", "kind", "failed", "success", "hit", "hitting_evaluations", "end_evaluations", "spent",
+             "logrank_evaluations"]  # fmt: skip
+    return pd.concat(frames, ignore_index=True)[order]
 
 
-def ert_table(hits: pd.DataFrame, targets: tuple[Target, ...]) -> pd.DataFrame:
-    """Per (map, problem, algorithm, target): runs, hits, ert and its 95% bootstrap interval (ert_low,
-    ert_high). Targets in the given order within each group."""
+def _cell_values(rows: pd.DataFrame, per_cell: pd.Series) -> np.ndarray:
+    """per_cell's value (indexed by (map, problem)) at each row's cell; NaN for a cell it lacks."""
+    return per_cell.reindex(pd.MultiIndex.from_frame(rows[["map", "problem"]])).to_numpy(dtype=float)
+
+
+def ert_table(hits: pd.DataFrame, targets: tuple[Target, ...], *, spent: str = "spent") -> pd.DataFrame:
+    """Per (map, problem, algorithm, target): runs, hits, ert and its 95% interval (ert_low, ert_high;
+    stats.ert_interval), with what each run spent read from the column `spent` (evaluations by default; any
+    other measure of spend, such as seconds, gives that ERT). Targets in the given order within each group."""
     rows = []
     order = {target.name: index for index, target in enumerate(targets)}
     for (map_name, problem, algorithm, target), group in hits.groupby([*GROUP, "target"], sort=True):
-        spent, hit = group["spent"].to_numpy(dtype=float), group["hit"].to_numpy(dtype=bool)
-        low, high = bootstrap_ert_interval(spent, hit)
+        used, hit = group[spent].to_numpy(dtype=float), group["hit"].to_numpy(dtype=bool)
+        low, high = ert_interval(used, hit)
         rows.append(
             {
                 "map": map_name, "problem": problem, "algorithm": algorithm, "target": target,
                 "target_order": order.get(target, len(order)), "runs": len(group), "hits": int(hit.sum()),
-                "ert": expected_running_time(spent, hit), "ert_low": low, "ert_high": high,
+                "ert": expected_running_time(used, hit), "ert_low": low, "ert_high": high,
             }
         )  # fmt: skip
     columns = [*GROUP, "target", "target_order", "runs", "hits", "ert", "ert_low", "ert_high"]
@@ -136,24 +168,31 @@ def full_budgets(runs: pd.DataFrame, generations: pd.DataFrame) -> pd.Series:
     evaluations any run of the cell spent."""
     spent = generations.groupby(["map", "problem"])["evaluations"].max().astype(float)
     budget = runs.groupby(["map", "problem"])["budget"].max().astype(float)
-    return budget.reindex(spent.index).fillna(spent)
+    return budget.fillna(spent.reindex(budget.index))
 
 
 def fixed_budget_table(
     generations: pd.DataFrame, runs: pd.DataFrame, success: PoseTarget, budgets: tuple[int, ...] = FIXED_BUDGETS
 ) -> pd.DataFrame:
-    """Per (map, problem, algorithm, budget): runs, the success rate at that budget (the best-so-far pose of
-    the last generation within the budget meets the success target; a run with no generation within it has no
-    pose yet and counts as a failure) and the median translation error there (over the runs with a pose). A run
-    that ended before the budget keeps its final pose. `budget` is "full" for the cell's full budget."""
-    table = generations.sort_values(["run_id", "evaluations"], kind="stable")
-    full = full_budgets(runs, generations)
+    """Per (map, problem, algorithm, budget): runs (every stored run: a failed one has no pose and counts as
+    unsuccessful), the success rate at that budget (the best-so-far pose of the last generation within the
+    budget meets the success target; a run with no generation within it has no pose yet and counts as a
+    failure) and the median translation error there (over the runs with a pose). A run that ended before the
+    budget keeps its final pose. `budget` is "full" for the most evaluations a run of the cell actually spent,
+    so that the full column is every run's final pose, as the ranking's success."""
+    ok = runs[runs["status"] == "ok"]
+    table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(["run_id", "evaluations"], kind="stable")
+    spent = table.groupby(["map", "problem"])["evaluations"].max().astype(float)
     rows = []
-    for (map_name, problem), cell in table.groupby(["map", "problem"], sort=True):
-        cell_budgets = [(str(b), float(b)) for b in budgets if b < full[(map_name, problem)]]
-        cell_budgets.append(("full", float(full[(map_name, problem)])))
-        for algorithm, group in cell.groupby("algorithm", sort=True):
-            run_ids = group["run_id"].unique()
+    for (map_name, problem), cell in runs.groupby(["map", "problem"], sort=True):
+        if (map_name, problem) not in spent.index:
+            continue  # no generation rows in the cell: nothing to measure
+        full = float(spent[(map_name, problem)])
+        cell_budgets = [(str(b), float(b)) for b in budgets if b < full]
+        cell_budgets.append(("full", full))
+        cell_rows = table[(table["map"] == map_name) & (table["problem"] == problem)]
+        for algorithm, group_runs in cell.groupby("algorithm", sort=True):
+            group = cell_rows[cell_rows["algorithm"] == algorithm]
             for label, budget in cell_budgets:
                 within = group[group["evaluations"] <= budget]
                 last = within.groupby("run_id", sort=True).tail(1)
@@ -164,8 +203,8 @@ def fixed_budget_table(
                 rows.append(
                     {
                         "map": map_name, "problem": problem, "algorithm": algorithm, "budget": label,
-                        "evaluations": budget, "runs": len(run_ids), "successes": int(met.sum()),
-                        "success_rate": met.sum() / len(run_ids),
+                        "evaluations": budget, "runs": len(group_runs), "successes": int(met.sum()),
+                        "success_rate": met.sum() / len(group_runs),
                         "translation_error_median_m": float(last["translation_error_m"].median())
                         if len(last) else float("nan"),
                     }

@@ -73,7 +73,7 @@ def to_html(report: Report) -> str:
         for caption, figure in figures.get((map_name, problem), []):
             parts.append(f"<h3>{_e(caption)}</h3>{_img(figure, caption)}")
         errors = report.errors[(report.errors["map"] == map_name) & (report.errors["problem"] == problem)]
-        parts.append("<h3>Final E (the paper's measure)</h3>")
+        parts.append("<h3>Final E (the paper's measure, over the ok runs)</h3>")
         parts.append(_table(headers, error_rows(errors, headers), left=headers.index("algorithm")))
         if map_name in suites:
             parts.append("<h3>Success per instance (successes/ok runs)</h3>")

@@ -76,39 +76,51 @@ def _format(value: object, spec: str) -> str:
 # ------------------------------------------------------------------------------------------------ Markdown
 
 BENCHMARK_NOTES = """\
-How to read the tables (statistics over the ok runs; failed runs are counted, never averaged):
+How to read the tables (every stored run counts: a failed run, a timeout included, is an unsuccessful run in
+the ranking, the ERT and the pairwise tests; only the final E tables are over the ok runs):
 - **rank**: within the (map, problem) cell, by success rate (highest first), then by ERT to the success
-  target (lowest first), then by label. **success**: runs whose final pose is within {success} of the ground
-  truth, out of the ok runs, with a Wilson 95% interval.
+  target (lowest first). Algorithms with the same success rate and the same ERT share a rank (competition
+  ranking: 1 2 2 4) and are listed by label. **success**: runs whose final pose is within {success} of the
+  ground truth, out of all runs (ok and **failed**), with a Wilson 95% interval.
 - **ERT**: expected running time to the success target, COCO's definition with simulated restarts: the
-  evaluations of all runs, each counted up to its first hit or its end, divided by the number of hits
-  (inf: no run hit it), pooled over instances and seeds, with a percentile-bootstrap 95% interval over runs. A
-  run hits a target at the cumulative evaluations of the first generation whose best-so-far pose meets it,
-  so a run that met the target and later moved away counts as a hit here but not as a final success.
+  evaluations of all runs, each counted up to its first hit or its end (a failed run: the evaluations it
+  reports, else the cell's budget), divided by the number of hits (inf: no run hit it), pooled over instances
+  and seeds. Its 95% interval: with hits, the percentile bootstrap over runs; without a hit, from the Wilson
+  upper bound p_u of the hit rate (0 of n): [mean evaluations spent x (1 - p_u) / p_u, inf]; "one run" where
+  a single run gives no interval. A run hits a target at the cumulative evaluations of the first generation
+  whose best-so-far pose meets it, so a run that met the target and later moved away counts as a hit here but
+  not as a final success: **hit, then left** counts those runs.
+- The intervals and tests treat the runs of a cell (instances x seeds) as independent samples: they describe
+  the seed-to-seed variation on these instances, not how a method would do on other instances (the
+  per-instance tables show how much the instances differ).
 - **outcomes**: where the certified optimum E* of the instance is known, solved / optimum-elsewhere (reached E*
   within 1%, but E*'s pose is not at the truth: the objective is ambiguous there) / not-converged, out of the
-  runs with a known outcome.
+  ok runs with a known outcome.
 - **transl.**, **rot.** of the successful runs: their median final translation (m) and rotation (deg) errors.
-  **evals**, **time**: median evaluations of E and median wall time (s) per run.
+  **evals**, **time**: median evaluations of E and median wall time (s) per ok run.
 - **Pairwise tests**, over all pairs of the cell: Fisher's exact test of the success counts, and the log-rank
-  test (scipy.stats.logrank) of the hitting times of the success target, right-censored at the run's end where
-  it never hit; each family Holm-corrected over the cell's pairs. A blank log-rank p: no run of either hit
-  the target while runs of both were still going (for example one method's runs all ended before the other's
-  first hit), so the test has nothing to compare.
+  test (scipy.stats.logrank) of the hitting times of the success target, where a run without a hit (stopped
+  early, failed or out of budget) is censored at the cell's budget: it has not hit within it. Each family is
+  Holm-corrected over the cell's pairs. p = 1 where the hits leave nothing to tell apart (for example every
+  run of both hit at the same evaluation count); a blank log-rank p: no run of either hit the target. The
+  direction: **ERT ratio** (ERT of the first over the second) and which of the two is **faster** to the target.
 - **ERT per target**: pose targets (translation, rotation) and, where E* is known, E targets
   E <= E* (1 + eps). The stored best-so-far E is under the run's objective ({objective}); E* is the exact E,
   so under the field objective the comparison is as good as the field's approximation of E.
-- **Fixed budgets**: success rate and median translation error of the best-so-far pose after that many
-  evaluations (a run that ended earlier keeps its final pose).
+- **Fixed budgets**: success rate (out of all runs) and median translation error of the best-so-far pose after
+  that many evaluations (a run that ended earlier keeps its final pose); **full** is the most evaluations a run
+  of the cell spent, that is every run's final pose.
 """
 
 RANKING_COLUMNS = (  # header, column, format
     ("rank", "rank", "d"),
     ("algorithm", "algorithm", "s"),
     ("success", "success_text", "s"),
+    ("failed", "runs_failed", "d"),
     ("95% CI", "success_ci", "s"),
     ("ERT (evals)", "ert", ".0f"),
     ("ERT 95% CI", "ert_ci", "s"),
+    ("hit, then left", "hit_then_left", "d"),
     ("outcomes: solved / elsewhere / not conv.", "outcomes", "s"),
     ("transl. of successes (m)", "success_translation_median_m", ".3g"),
     ("rot. of successes (deg)", "success_rotation_median_deg", ".3g"),
@@ -122,9 +134,9 @@ def ranking_rows(cell: pd.DataFrame) -> list[list[str]]:
     rows = []
     for _, row in cell.iterrows():
         values = row.to_dict() | {
-            "success_text": f"{row['successes']}/{row['runs_ok']}",
+            "success_text": f"{row['successes']}/{row['runs']}",
             "success_ci": _interval(row["success_low"], row["success_high"], ".2f"),
-            "ert_ci": _interval(row["ert_low"], row["ert_high"], ".0f"),
+            "ert_ci": "one run" if row["ert_runs"] == 1 else _interval(row["ert_low"], row["ert_high"], ".0f"),
             "outcomes": (
                 " / ".join(str(row[column]) for column in OUTCOME_COLUMNS.values()) + f" of {row['outcome_known']}"
                 if row["outcome_known"] else "unknown"
@@ -141,12 +153,16 @@ def pairwise_rows(cell: pd.DataFrame) -> list[list[str]]:
             f"{row['success_a']} vs {row['success_b']}",
             _format(row["p_success_holm"], ".2g"),
             _format(row["p_hitting_holm"], ".2g"),
+            _format(row["ert_ratio"], ".3g"),
+            row["faster"],
         ]  # fmt: skip
         for _, row in cell.iterrows()
     ]
 
 
-PAIRWISE_HEADERS = ("pair", "successes", "p success (Fisher, Holm)", "p hitting time (log-rank, Holm)")
+PAIRWISE_HEADERS = (
+    "pair", "successes", "p success (Fisher, Holm)", "p hitting time (log-rank, Holm)", "ERT ratio", "faster",
+)  # fmt: skip
 
 
 def ert_matrix(report: Report, map_name: str, problem: str, order: list[str]) -> tuple[list[str], list[list[str]]]:
@@ -257,7 +273,7 @@ def to_markdown(report: Report) -> str:
             lines += ["### Fixed budgets: successes/runs, median translation error", ""]
             lines += _markdown_table(*budget_matrix(report, map_name, problem, order), first_left=0)
         errors = report.errors[(report.errors["map"] == map_name) & (report.errors["problem"] == problem)]
-        lines += ["### Final E (the paper's measure)", ""]
+        lines += ["### Final E (the paper's measure, over the ok runs)", ""]
         lines += _markdown_table(headers, error_rows(errors, headers), first_left=headers.index("algorithm"))
         if map_name in suites:
             lines += ["### Success per instance (successes/ok runs)", ""]

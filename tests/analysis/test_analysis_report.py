@@ -75,6 +75,10 @@ def test_report_numbers_equal_an_independent_computation(results_folder):
     actual = pd.read_csv(results_folder / "summary.csv").sort_values(KEYS, ignore_index=True)
     expected = _expected_summary(results_folder).rename(columns={"rank": "error_rank"})
     expected = expected.sort_values(KEYS, ignore_index=True)
+    # The csv's success columns are the ranking's, over every run (a failed run is an unsuccessful one); the final-E
+    # table's own "k/ok" text is not in it.
+    expected["success_rate"] = expected["successes"] / (expected["runs_ok"] + expected["runs_failed"])
+    expected = expected.drop(columns="success")
     assert list(actual[KEYS].itertuples(index=False)) == list(expected[KEYS].itertuples(index=False))
     for column in expected.columns:
         if column in KEYS:
@@ -96,7 +100,11 @@ def test_failed_run_is_counted_and_excluded(results_folder):
     assert (row["runs_ok"].item(), row["runs_failed"].item()) == (len(cell) - 1, 1)
     assert cell["best_error"].isna().sum() == 1  # the failed run's numbers are NaN, and they are skipped:
     assert row["best_error_mean"].item() == pytest.approx(cell.loc[cell["status"] == "ok", "best_error"].mean())
-    assert row["success"].item().endswith(f"/{len(cell) - 1}")
+    successes = int(cell["success"].fillna(False).astype(bool).sum())
+    assert row["success_rate"].item() == successes / len(cell)  # the failed run is an unsuccessful one
+    markdown = report_folder(results_folder)
+    assert f"| {successes}/{len(cell) - 1} |" in markdown  # the final-E table: over the ok runs
+    assert f"| {algorithm} | {successes}/{len(cell)} | 1 |" in markdown  # the ranking: all runs, 1 failed
 
 
 def test_report_writes_both_files_and_returns_the_requested_format(results_folder):

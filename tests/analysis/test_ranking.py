@@ -52,8 +52,8 @@ def _runs(spec):
 
 
 def _erts(algorithms, ert):
-    return pd.DataFrame([{"map": "m", "problem": "p", "algorithm": a, "ert": ert.get(a, np.inf), "ert_low": np.nan,
-                          "ert_high": np.nan} for a in algorithms])  # fmt: skip
+    return pd.DataFrame([{"map": "m", "problem": "p", "algorithm": a, "runs": 10, "ert": ert.get(a, np.inf),
+                          "ert_low": np.nan, "ert_high": np.nan} for a in algorithms])  # fmt: skip
 
 
 def test_five_in_ten_ranks_above_one_in_ten_whatever_its_error():
@@ -63,7 +63,7 @@ def test_five_in_ten_ranks_above_one_in_ten_whatever_its_error():
     assert table["success_rate"].tolist() == [0.5, 0.1]
 
 
-def test_equal_success_is_broken_by_ert_and_no_ok_run_is_unranked():
+def test_equal_success_is_broken_by_ert_and_an_algorithm_whose_runs_all_failed_ranks_as_unsuccessful():
     runs = _runs({"slow": (5, 10, 1.0), "fast": (5, 10, 2.0), "never-ran": (0, 0, 0.0)})
     failed = pd.DataFrame([{"run_id": "x", "map": "m", "problem": "p", "algorithm": "never-ran", "seed": 0,
                             "instance": "m", "status": "failed", "success": None, "best_error": np.nan,
@@ -71,13 +71,14 @@ def test_equal_success_is_broken_by_ert_and_no_ok_run_is_unranked():
                             "elapsed_s": np.nan, "outcome": None}])  # fmt: skip
     table = ranking_table(pd.concat([runs, failed]), _erts(["slow", "fast", "never-ran"], {"slow": 300, "fast": 30}))
     assert list(table["algorithm"]) == ["fast", "slow", "never-ran"]
-    assert table["rank"].tolist()[:2] == [1, 2] and pd.isna(table["rank"].iloc[2])
+    assert table["rank"].tolist() == [1, 2, 3] and table["runs_failed"].tolist() == [0, 0, 1]
+    assert table["success_rate"].tolist() == [0.5, 0.5, 0.0]
 
 
 def test_pairwise_p_values_are_holm_adjusted_over_all_pairs():
     runs = _runs({"a": (9, 10, 1.0), "b": (5, 10, 1.0), "c": (1, 10, 1.0), "d": (0, 10, 1.0)})
     ranking = ranking_table(runs, _erts("abcd", {}))
-    hits = pd.DataFrame(columns=["map", "problem", "algorithm", "spent", "hit"])
+    hits = pd.DataFrame(columns=["map", "problem", "algorithm", "logrank_evaluations", "hit"])
     pairs = pairwise_tests(ranking, hits)
     assert len(pairs) == 6  # every pair, not only against the best
     counts = {"a": 9, "b": 5, "c": 1, "d": 0}
@@ -111,7 +112,7 @@ def test_suite_report_counts_outcomes_and_ranks_on_the_suite(suite_folder):
     # E targets exist only for runs on instances with a known E*, pose targets for every ok run.
     e_rows = report.hits[report.hits["kind"] == "E"]
     assert set(e_rows["instance"]) == {"q0", "q1"}
-    assert len(report.hits[report.hits["target"] == report.success.name]) == len(ok)
+    assert len(report.hits[report.hits["target"] == report.success.name]) == len(runs)  # failed runs too
     assert report.suites() == {"artificial", "real"}
     assert set(report.instances["instance"]) == {"q0", "q1", "q2"}
 
@@ -120,8 +121,8 @@ def test_report_md_csv_html_from_the_suite(suite_folder):
     from slambench.report.summary import report_folder
 
     markdown = report_folder(suite_folder, "md")
-    for heading in ("### Ranking: success, then ERT", "### Pairwise tests", "### ERT per target",
-                    "### Fixed budgets", "### Final E (the paper's measure)", "### Success per instance"):  # fmt: skip
+    for heading in ("### Ranking: success, then ERT", "### Pairwise tests", "### ERT per target", "### Fixed budgets",
+                    "### Final E (the paper's measure, over the ok runs)", "### Success per instance"):  # fmt: skip
         assert heading in markdown
     assert markdown.index("### Ranking") < markdown.index("### Final E")  # the paper's measure below
     summary = pd.read_csv(suite_folder / "summary.csv")

@@ -9,8 +9,9 @@ import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.stats import norm
 
-from slambench.analysis.stats import bootstrap_ert_interval, expected_running_time
+from slambench.analysis.stats import ert_interval, expected_running_time
 from slambench.analysis.targets import (
     ERROR_TARGETS,
     POSE_TARGETS,
@@ -60,7 +61,8 @@ def _tables(spec=RUNS, algorithm="alg"):
     runs, generations = [], []
     for seed, (run_id, (instance, optimum, rows)) in enumerate(spec.items()):
         runs.append({"run_id": run_id, "map": "m", "problem": "p", "algorithm": algorithm, "instance": instance,
-                     "seed": seed, "optimum_error": np.nan if optimum is None else optimum})  # fmt: skip
+                     "seed": seed, "optimum_error": np.nan if optimum is None else optimum, "status": "ok",
+                     "success": False, "budget": np.nan, "evaluations": rows[-1][0]})  # fmt: skip
         for evaluations, translation, rotation_deg, error in rows:
             generations.append({"run_id": run_id, "map": "m", "problem": "p", "algorithm": algorithm,
                                 "evaluations": evaluations, "translation_error_m": translation,
@@ -135,12 +137,17 @@ def test_ert_equals_a_brute_force_count(run_specs, target):
 def test_ert_and_its_interval_edge_cases():
     assert expected_running_time(np.array([5.0]), np.array([False])) == math.inf
     assert np.isnan(expected_running_time(np.array([]), np.array([], dtype=bool)))
-    assert bootstrap_ert_interval(np.array([10.0, 20.0]), np.array([False, False])) == (math.inf, math.inf)
-    assert bootstrap_ert_interval(np.array([10.0, 10.0]), np.array([True, True])) == (10.0, 10.0)
+    # No hit in 2 runs: the Wilson upper bound of 0/2 is z^2 / (2 + z^2) (its closed form at k = 0), and the lower
+    # end is the mean spend (15) times (1 - p_u) / p_u = 15 * 2 / z^2.
+    z = norm.ppf(0.975)
+    low, high = ert_interval(np.array([10.0, 20.0]), np.array([False, False]))
+    assert low == pytest.approx(15.0 * 2.0 / z**2, rel=1e-12) and high == math.inf
+    assert all(np.isnan(ert_interval(np.array([10.0]), np.array([False]))))  # one run: no interval
+    assert ert_interval(np.array([10.0, 10.0]), np.array([True, True])) == (10.0, 10.0)
     spent, hit = np.array([10.0, 40.0, 40.0, 25.0]), np.array([True, False, False, True])
-    low, high = bootstrap_ert_interval(spent, hit)
+    low, high = ert_interval(spent, hit)
     assert low <= expected_running_time(spent, hit) <= high and high == math.inf  # resamples without a hit
-    assert bootstrap_ert_interval(spent, hit) == (low, high)  # fixed seed: deterministic
+    assert ert_interval(spent, hit) == (low, high)  # fixed seed: deterministic
 
 
 @pytest.mark.parametrize("eps", [1.0, 0.1, 0.01])
