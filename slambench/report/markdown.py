@@ -76,8 +76,9 @@ def _format(value: object, spec: str) -> str:
 # ------------------------------------------------------------------------------------------------ Markdown
 
 BENCHMARK_NOTES = """\
-How to read the tables (every stored run counts: a failed run, a timeout included, is an unsuccessful run in
-the ranking, the ERT and the pairwise tests; only the final E tables are over the ok runs):
+How to read the tables:
+- Every stored run counts: a failed run (a timeout included) is an unsuccessful run in the ranking, the ERT,
+  the fixed budgets and the pairwise tests; only the final E tables are over the ok runs.
 - **rank**: within the (map, problem) cell, by success rate (highest first), then by ERT to the success
   target (lowest first). Algorithms with the same success rate and the same ERT share a rank (competition
   ranking: 1 2 2 4) and are listed by label. **success**: runs whose final pose is within {success} of the
