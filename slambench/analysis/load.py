@@ -2,7 +2,8 @@
 
 A results folder (DESIGN.md section 3) holds one Parquet file per finished run in runs/ and one per run in
 generations/. Only runs whose row exists are finished; generation rows of runs without one (interrupted) are
-ignored, and failed runs (status "failed", NaN numbers) are counted but excluded from every statistic.
+ignored. Failed runs (status "failed", NaN numbers) are kept: the report counts them as unsuccessful runs and
+keeps them out of every average (analysis.tables).
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ from slambench.errors import ResultsError
 from slambench.store.run_files import read_grid
 
 MARKDOWN_NOTES = """\
-Columns (statistics over the ok runs; failed runs are counted, never averaged):
+Columns of the final E tables (statistics over the ok runs; failed runs are counted, never averaged):
 - **E**: the run's final best error, the sum of squared distances between the scan points (at the pose found)
   and their nearest map points, in m^2, under the run's objective; lower is better. The paper's curves plot
   the best E of each generation; the final E is the best found in the whole run. *exact E* is that pose under
