@@ -1,6 +1,7 @@
 """`slambench report`: writes summary.md, summary.csv (one row per (map, problem, algorithm) with `rank`,
-`success_rate` and `ert`, names fixed, and the final-E statistics; `error_rank` is the cell's rank by median final
-E) and, for --format html, report.html."""
+`success_rate` and `ert`, names fixed, over every run: `runs`, `runs_ok`, `runs_failed`, `hit_then_left`, `rank_tied`,
+...; then the final-E statistics over the ok runs; `error_rank` is the cell's rank by median final E) and, for
+--format html, report.html."""
 
 from __future__ import annotations
 

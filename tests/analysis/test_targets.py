@@ -87,6 +87,41 @@ def test_hitting_times_and_ert_equal_the_hand_computed_table():
     assert table.loc["E <= E* (1 + 0.1)", "runs"] == 2 and table.loc["0.2 m, 2 deg", "hits"] == 1
 
 
+def test_a_failed_run_is_an_unsuccessful_run_that_spent_the_budget_and_misses_are_censored_at_it():
+    # The table above with a grid budget of 40 and a fourth run F that failed (on i1, whose E* is known through
+    # A and B; a failed row stores 0 evaluations and no E*). ERT to (0.2 m, 2 deg): (30 + 20 + 20 + 40) / 1 = 110;
+    # to 1 m, 10 deg: (20 + 20 + 5 + 40) / 2 = 42.5; to E <= 2 E*: (20 + 20 + 40) / 1 = 80.
+    runs, generations = _tables()
+    runs["budget"] = 40.0
+    failed = {
+        "run_id": "F",
+        "map": "m",
+        "problem": "p",
+        "algorithm": "alg",
+        "instance": "i1",
+        "seed": 3,
+        "optimum_error": np.nan,
+        "status": "failed",
+        "success": False,
+        "budget": 40.0,
+        "evaluations": 0,
+    }
+    runs = pd.concat([runs, pd.DataFrame([failed])], ignore_index=True)  # fmt: skip
+    targets = (*POSE_TARGETS, *ERROR_TARGETS)
+    hits = hitting_times(generations, runs, targets)
+    rows = hits[hits["run_id"] == "F"]
+    assert len(rows) == len(targets)  # every pose target, and the E targets: its instance's E* is known
+    assert rows["failed"].all() and not rows["hit"].any() and set(rows["spent"]) == {40.0}
+    assert set(rows["logrank_evaluations"]) == {40.0}
+    success = hits[hits["target"] == "0.2 m, 2 deg"].set_index("run_id")["logrank_evaluations"]
+    assert success.to_dict() == {"A": 30.0, "B": 40.0, "C": 40.0, "F": 40.0}  # a miss is censored at the budget
+    table = ert_table(hits, targets).set_index("target")
+    assert table.loc["0.2 m, 2 deg", "ert"] == 110.0 and table.loc["0.2 m, 2 deg", "runs"] == 4
+    assert table.loc["1 m, 10 deg", "ert"] == 42.5 and table.loc["E <= E* (1 + 1)", "ert"] == 80.0
+    budgets = fixed_budget_table(generations, runs, PoseTarget(0.5, 5.0), budgets=())
+    assert budgets[["runs", "successes", "evaluations"]].values.tolist() == [[4, 2, 30.0]]  # at what was spent
+
+
 def test_fixed_budget_values_equal_the_hand_computed_table():
     # Target (0.5 m, 5 deg). At 12 evaluations each run's last generation within it is the one at 10: A 2.0 m,
     # B 3.0 m, C 0.3 m and 4 deg (the one success); median 2.0 m. At 4: no run has a pose yet. Full budget (30,
