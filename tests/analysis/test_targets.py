@@ -9,8 +9,9 @@ import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.stats import norm
 
-from slambench.analysis.stats import bootstrap_ert_interval, expected_running_time
+from slambench.analysis.stats import ert_interval, expected_running_time
 from slambench.analysis.targets import (
     ERROR_TARGETS,
     POSE_TARGETS,
@@ -60,7 +61,8 @@ def _tables(spec=RUNS, algorithm="alg"):
     runs, generations = [], []
     for seed, (run_id, (instance, optimum, rows)) in enumerate(spec.items()):
         runs.append({"run_id": run_id, "map": "m", "problem": "p", "algorithm": algorithm, "instance": instance,
-                     "seed": seed, "optimum_error": np.nan if optimum is None else optimum})  # fmt: skip
+                     "seed": seed, "optimum_error": np.nan if optimum is None else optimum, "status": "ok",
+                     "success": False, "budget": np.nan, "evaluations": rows[-1][0]})  # fmt: skip
         for evaluations, translation, rotation_deg, error in rows:
             generations.append({"run_id": run_id, "map": "m", "problem": "p", "algorithm": algorithm,
                                 "evaluations": evaluations, "translation_error_m": translation,
@@ -83,6 +85,41 @@ def test_hitting_times_and_ert_equal_the_hand_computed_table():
     for target, ert in EXPECTED_ERT.items():
         assert table.loc[target, "ert"] == ert, target
     assert table.loc["E <= E* (1 + 0.1)", "runs"] == 2 and table.loc["0.2 m, 2 deg", "hits"] == 1
+
+
+def test_a_failed_run_is_an_unsuccessful_run_that_spent_the_budget_and_misses_are_censored_at_it():
+    # The table above with a grid budget of 40 and a fourth run F that failed (on i1, whose E* is known through
+    # A and B; a failed row stores 0 evaluations and no E*). ERT to (0.2 m, 2 deg): (30 + 20 + 20 + 40) / 1 = 110;
+    # to 1 m, 10 deg: (20 + 20 + 5 + 40) / 2 = 42.5; to E <= 2 E*: (20 + 20 + 40) / 1 = 80.
+    runs, generations = _tables()
+    runs["budget"] = 40.0
+    failed = {
+        "run_id": "F",
+        "map": "m",
+        "problem": "p",
+        "algorithm": "alg",
+        "instance": "i1",
+        "seed": 3,
+        "optimum_error": np.nan,
+        "status": "failed",
+        "success": False,
+        "budget": 40.0,
+        "evaluations": 0,
+    }
+    runs = pd.concat([runs, pd.DataFrame([failed])], ignore_index=True)  # fmt: skip
+    targets = (*POSE_TARGETS, *ERROR_TARGETS)
+    hits = hitting_times(generations, runs, targets)
+    rows = hits[hits["run_id"] == "F"]
+    assert len(rows) == len(targets)  # every pose target, and the E targets: its instance's E* is known
+    assert rows["failed"].all() and not rows["hit"].any() and set(rows["spent"]) == {40.0}
+    assert set(rows["logrank_evaluations"]) == {40.0}
+    success = hits[hits["target"] == "0.2 m, 2 deg"].set_index("run_id")["logrank_evaluations"]
+    assert success.to_dict() == {"A": 30.0, "B": 40.0, "C": 40.0, "F": 40.0}  # a miss is censored at the budget
+    table = ert_table(hits, targets).set_index("target")
+    assert table.loc["0.2 m, 2 deg", "ert"] == 110.0 and table.loc["0.2 m, 2 deg", "runs"] == 4
+    assert table.loc["1 m, 10 deg", "ert"] == 42.5 and table.loc["E <= E* (1 + 1)", "ert"] == 80.0
+    budgets = fixed_budget_table(generations, runs, PoseTarget(0.5, 5.0), budgets=())
+    assert budgets[["runs", "successes", "evaluations"]].values.tolist() == [[4, 2, 30.0]]  # at what was spent
 
 
 def test_fixed_budget_values_equal_the_hand_computed_table():
@@ -135,12 +172,17 @@ def test_ert_equals_a_brute_force_count(run_specs, target):
 def test_ert_and_its_interval_edge_cases():
     assert expected_running_time(np.array([5.0]), np.array([False])) == math.inf
     assert np.isnan(expected_running_time(np.array([]), np.array([], dtype=bool)))
-    assert bootstrap_ert_interval(np.array([10.0, 20.0]), np.array([False, False])) == (math.inf, math.inf)
-    assert bootstrap_ert_interval(np.array([10.0, 10.0]), np.array([True, True])) == (10.0, 10.0)
+    # No hit in 2 runs: the Wilson upper bound of 0/2 is z^2 / (2 + z^2) (its closed form at k = 0), and the lower
+    # end is the mean spend (15) times (1 - p_u) / p_u = 15 * 2 / z^2.
+    z = norm.ppf(0.975)
+    low, high = ert_interval(np.array([10.0, 20.0]), np.array([False, False]))
+    assert low == pytest.approx(15.0 * 2.0 / z**2, rel=1e-12) and high == math.inf
+    assert all(np.isnan(ert_interval(np.array([10.0]), np.array([False]))))  # one run: no interval
+    assert ert_interval(np.array([10.0, 10.0]), np.array([True, True])) == (10.0, 10.0)
     spent, hit = np.array([10.0, 40.0, 40.0, 25.0]), np.array([True, False, False, True])
-    low, high = bootstrap_ert_interval(spent, hit)
+    low, high = ert_interval(spent, hit)
     assert low <= expected_running_time(spent, hit) <= high and high == math.inf  # resamples without a hit
-    assert bootstrap_ert_interval(spent, hit) == (low, high)  # fixed seed: deterministic
+    assert ert_interval(spent, hit) == (low, high)  # fixed seed: deterministic
 
 
 @pytest.mark.parametrize("eps", [1.0, 0.1, 0.01])
