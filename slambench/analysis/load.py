@@ -1,8 +1,9 @@
 """Loading a results folder: every stored run (ok and failed) and the generation rows of the ok runs.
 
-A results folder (DESIGN.md section 3) holds one Parquet file per finished run in runs/ and one per run in
-generations/. Only runs whose row exists are finished; generation rows of runs without one (interrupted) are
-ignored, and failed runs (status "failed", NaN numbers) are counted but excluded from every statistic.
+A results folder (DESIGN.md section 3) holds the runs table in runs/ and the generations table in generations/, as
+segment files of many runs each (store.segments; folders of older versions: one file per run). Only runs whose row
+exists are finished; generation rows of runs without one (interrupted) are ignored, and failed runs (status
+"failed", NaN numbers) are counted but excluded from every statistic.
 """
 
 from __future__ import annotations
@@ -12,10 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from slambench.errors import ResultsError, SlambenchError
+from slambench.store import segments
 from slambench.store.schema import GENERATIONS_DIR, RUNS_DIR
 
 CELL = ["map", "problem"]
@@ -98,25 +98,25 @@ def with_optional_columns(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def _read_table(folder: Path, subfolder: str, required: tuple[str, ...]) -> pd.DataFrame | None:
-    # One file per run; names starting with "." or "_" are temporary files of atomic writes (as for pyarrow).
-    files = sorted(p for p in (folder / subfolder).glob("*.parquet") if not p.name.startswith((".", "_")))
-    if not files:
+    """One of the folder's tables, read from its segments (and per-run files) in one pass; None when empty.
+
+    A file that is not readable run rows fails the load (one line naming it); generation rows of runs without a
+    row are left out here (as are those of failed runs, by the caller)."""
+    if subfolder == RUNS_DIR:
+        problems = segments.unreadable_files(folder)
+        for path, problem in problems.items():
+            if problem.startswith("not a slambench run row"):
+                raise ResultsError(
+                    f"not a slambench results folder ({subfolder}/ lacks columns {', '.join(required[:2])}: "
+                    f"{path.name})",
+                    source=folder,
+                )
+            raise ResultsError(problem.replace(" (", f" {path.name} (", 1), source=folder / subfolder)
+        table = segments.read_runs(folder)
+    else:
+        table = segments.read_generations(folder)
+    if not table.num_rows:
         return None
-    tables = []
-    for path in files:
-        try:
-            tables.append(pq.read_table(path))
-        except (pa.ArrowException, OSError) as error:
-            raise ResultsError(f"unreadable Parquet file {path.name}: {error}", source=folder / subfolder) from None
-    try:
-        table = pa.concat_tables(tables, promote_options="default")
-    except pa.ArrowException as error:
-        raise ResultsError(f"files with incompatible columns: {error}", source=folder / subfolder) from None
-    missing = [column for column in required if column not in table.column_names]
-    if missing:
-        raise ResultsError(
-            f"not a slambench results folder ({subfolder}/ lacks columns {', '.join(missing)})", source=folder
-        )
     return table.to_pandas()
 
 

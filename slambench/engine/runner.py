@@ -14,7 +14,9 @@ run_grid's rules, in the order it applies them:
 - Runs whose row says ok are skipped; failed runs are retried (a failure may have been fixed since);
   `force` reruns everything. Rows of runs about to be rerun are removed first, so a kill at any moment
   leaves each run either complete or absent, never stale.
-- This process alone writes: each result as it arrives, generations then the run row, atomically.
+- This process alone writes: each result as it arrives, generations then the run row, atomically, into the
+  folder's .pending/; gathered into segment files every 1000 runs or 10 minutes and at the end of the grid
+  (store.segments, whose docstring says why a kill at any moment is safe).
 """
 
 from __future__ import annotations
@@ -27,7 +29,10 @@ from slambench.engine.executors import Executor, executor_for
 from slambench.engine.one_run import RunResult, run_one
 from slambench.engine.progress import Progress, SilentProgress
 from slambench.errors import ResultsError
-from slambench.store import lock, run_files, schema
+from slambench.store import lock, run_files, schema, segments
+
+SEGMENT_EVERY_RUNS = 1000  # a segment per 1000 runs, or per 10 minutes of a slow grid: at most a few thousand
+SEGMENT_EVERY_S = 600.0  # segments in a week of a cluster, and pandas sees the runs a few minutes after they end
 
 __all__ = ["GridOutcome", "RunResult", "check_folder", "run_grid", "run_one"]
 
@@ -96,28 +101,27 @@ def _run_pending(
     progress: Progress,
 ) -> None:
     foreign = check_folder(grid, specs, folder, force=force)  # again, now that nobody else writes
-    outcome.notes.extend(run_files.tidy(folder))  # temporary files removed, unreadable run rows set aside
-    for run_id in foreign:
-        run_files.remove_run(folder, run_id)
+    outcome.notes.extend(run_files.tidy(folder))  # the clean state after a kill: everything stored is in segments
+    segments.remove_runs(folder, foreign)
     if foreign:
         outcome.notes.append(f"removed {len(foreign)} runs of the previous grid (--force)")
     run_files.write_grid(folder, grid.to_yaml())
     stored = run_files.stored_runs(folder)
     pending = [spec for spec in specs if force or stored.get(spec.run_id) != "ok"]
     outcome.skipped = len(specs) - len(pending)
-    for spec in pending:
-        if spec.run_id in stored:
-            run_files.remove_run(folder, spec.run_id)
+    segments.remove_runs(folder, {spec.run_id for spec in pending} & stored.keys())
+    writer = segments.SegmentWriter(folder, every_runs=SEGMENT_EVERY_RUNS, every_s=SEGMENT_EVERY_S)
     executor.submit(pending)  # before the progress bar starts its refresh thread: a pool forks here
     progress.start(len(pending), outcome.skipped)
     try:
         for spec, (run, encoded) in executor.completed():
-            run_files.write_run(folder, encoded)
+            writer.add(lambda encoded=encoded: run_files.write_run(folder, encoded))
             if run["status"] == "ok":
                 outcome.ok += 1
             else:
                 outcome.failed.append(spec)
             progress.advance(spec, run)
+        writer.flush()  # not after an error: the next run's tidy compacts what is pending
     finally:
         progress.stop()
     outcome.lost, outcome.lost_reason = executor.lost, executor.lost_reason

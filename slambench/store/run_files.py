@@ -1,12 +1,11 @@
-"""The results folder's run files: the grid file, encoding a run into Parquet, atomic writes, reading back.
+"""The results folder's run files: the grid file, encoding a run into Parquet, storing one run, reading back.
 
-The layout and the schemas are in slambench.store.schema.
+The layout and the schemas are in slambench.store.schema; how runs are gathered into segments, and read from
+them, in slambench.store.segments (whose functions the readers here wrap).
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
@@ -19,7 +18,8 @@ import pyarrow.parquet as pq
 import yaml
 
 from slambench.errors import ResultsError
-from slambench.store.atomic import TEMPORARY_SUFFIX, write_bytes_atomically
+from slambench.store import segments
+from slambench.store.atomic import write_bytes_atomically
 from slambench.store.schema import GENERATION_SCHEMA, GENERATIONS_DIR, GRID_FILE, RUN_SCHEMA, RUNS_DIR
 
 try:
@@ -81,16 +81,17 @@ def encode_run(run_row: Mapping[str, Any], generations: pa.Table) -> EncodedRun:
 
 
 def write_run(folder: Path, encoded: EncodedRun) -> None:
-    """Store one finished run: its generations first, then its run row (whose presence means done).
+    """Store one finished run in .pending/: its generations first, then its run row (whose presence means done).
 
     A failed run has no generations; a generations file left by an earlier attempt is removed first.
+    The writer's segments.SegmentWriter compacts the pending runs into segments.
     """
-    generations_path = folder / GENERATIONS_DIR / f"{encoded.run_id}.parquet"
+    generations_path = segments.pending_folder(folder, GENERATIONS_DIR) / f"{encoded.run_id}.parquet"
     if encoded.generations is not None:
         _write_creating_folder(generations_path, encoded.generations)
     else:
         generations_path.unlink(missing_ok=True)
-    _write_creating_folder(folder / RUNS_DIR / f"{encoded.run_id}.parquet", encoded.run)
+    _write_creating_folder(segments.pending_folder(folder, RUNS_DIR) / f"{encoded.run_id}.parquet", encoded.run)
 
 
 def _write_creating_folder(path: Path, data: bytes) -> None:
@@ -151,19 +152,8 @@ def _parquet_bytes(table: pa.Table) -> bytes:
 
 
 def remove_run(folder: Path, run_id: str) -> None:
-    """Forget a run: its row first (so it is no longer done), then its generations."""
-    (folder / RUNS_DIR / f"{run_id}.parquet").unlink(missing_ok=True)
-    (folder / GENERATIONS_DIR / f"{run_id}.parquet").unlink(missing_ok=True)
-
-
-def remove_temporary_files(folder: Path) -> int:
-    """Delete what a killed writer left behind; call only while holding the folder's lock."""
-    count = 0
-    for sub in (folder, folder / RUNS_DIR, folder / GENERATIONS_DIR):
-        for path in sub.glob(f".*{TEMPORARY_SUFFIX}"):
-            path.unlink(missing_ok=True)
-            count += 1
-    return count
+    """Forget a run (see segments.remove_runs, which forgets many at the cost of one pass)."""
+    segments.remove_runs(folder, {run_id})
 
 
 # ------------------------------------------------------------------------------------------------ reading
@@ -173,86 +163,28 @@ def stored_runs(folder: Path) -> dict[str, str]:
     """run_id -> status ("ok" or "failed") of every readable run row in the folder.
 
     An unreadable file (zero bytes, not Parquet, not a run row, vanished while read) is skipped here:
-    `unreadable_run_files` names them, `set_aside_unreadable` moves them out of the way.
+    `unreadable_run_files` names them, `tidy` sets them aside.
     """
     table = read_run_columns(folder, ["run_id", "status"])
     return dict(zip(table.column("run_id").to_pylist(), table.column("status").to_pylist(), strict=True))
 
 
 def read_run_columns(folder: Path, columns: list[str]) -> pa.Table:
-    """The `columns` of every readable run row in the folder (null where an older file lacks a column)."""
-    runs = folder / RUNS_DIR
-    paths = _run_files(runs)
-    if not paths:
-        return RUN_SCHEMA.empty_table().select(columns)
-    with contextlib.suppress(pa.ArrowException, OSError):  # the fast path: the whole folder in one read
-        table = pq.read_table(runs, columns=columns, schema=RUN_SCHEMA)
-        if "run_id" not in columns or table.column("run_id").null_count == 0:  # else: a file is no run row
-            return table
-    # Some file is unreadable or vanished while the folder was read: one by one, skipping those.
-    tables = [table for path in paths if (table := _read_run_file(path, columns)) is not None]
-    return pa.concat_tables(tables) if tables else RUN_SCHEMA.empty_table().select(columns)
-
-
-def _run_files(runs: Path) -> list[Path]:
-    """The run row files of a runs/ folder: not the hidden ones (temporary, set aside), which readers skip too."""
-    return sorted(path for path in runs.glob("*.parquet") if not path.name.startswith(".")) if runs.is_dir() else []
-
-
-def _read_run_file(path: Path, columns: list[str]) -> pa.Table | None:
-    if _run_file_problem(path) is not None:
-        return None
-    try:
-        return pq.read_table(path, columns=columns, schema=RUN_SCHEMA)
-    except (pa.ArrowException, OSError):
-        return None
-
-
-def _run_file_problem(path: Path) -> str | None:
-    """Why `path` is not a readable run row (None when it is one)."""
-    try:
-        if path.stat().st_size == 0:
-            return "empty file (zero bytes)"
-        names = pq.read_schema(path).names
-    except FileNotFoundError:
-        return None  # gone: nothing to read, nothing to set aside
-    except (pa.ArrowException, OSError) as error:
-        return f"unreadable Parquet file ({' '.join(str(error).split())})"
-    if not {"run_id", "status"} <= set(names):
-        return "not a slambench run row (no run_id or status column)"
-    return None
+    """The `columns` of every readable run row in the folder, once each (null where an older file lacks a column)."""
+    return segments.read_runs(folder, columns)
 
 
 def unreadable_run_files(folder: Path) -> dict[Path, str]:
-    """Every file of runs/ that is not a readable run row, with the reason."""
-    runs = folder / RUNS_DIR
-    if not runs.is_dir():
-        return {}
-    found = {path: _run_file_problem(path) for path in _run_files(runs)}
-    return {path: problem for path, problem in found.items() if problem is not None}
+    """Every run file or runs segment that is not readable run rows, with the reason."""
+    return segments.unreadable_files(folder)
 
 
-CORRUPT_PREFIX = ".corrupt-"  # hidden, so that readers skip it; kept for the user to look at
-
-
-def set_aside_unreadable(folder: Path) -> list[str]:
-    """Rename each unreadable run file to `.corrupt-<name>` (so its run is redone); one note per file.
-
-    Call only while holding the folder's lock.
-    """
-    notes = []
-    for path, problem in unreadable_run_files(folder).items():
-        target = path.with_name(f"{CORRUPT_PREFIX}{path.name}")
-        os.replace(path, target)
-        (folder / GENERATIONS_DIR / path.name).unlink(missing_ok=True)
-        notes.append(f"set aside {path} ({problem}) as {target.name}; its run is redone")
-    return notes
+CORRUPT_PREFIX = segments.CORRUPT_PREFIX
 
 
 def tidy(folder: Path) -> list[str]:
-    """What a resumed run does first, under the lock: remove temporary files, set aside unreadable run rows."""
-    remove_temporary_files(folder)
-    return set_aside_unreadable(folder)
+    """What a run does first, under the lock: the folder's clean state restored after a kill (segments.tidy)."""
+    return segments.tidy(folder)
 
 
 def version_changes(folder: Path, run_ids: set[str], current: Mapping[str, str]) -> str:
@@ -274,4 +206,5 @@ def version_changes(folder: Path, run_ids: set[str], current: Mapping[str, str])
 
 
 def stored_generation_ids(folder: Path) -> set[str]:
-    return {path.stem for path in (folder / GENERATIONS_DIR).glob("*.parquet")}
+    """The runs with per-run generation files (the segments hold only generations of their runs)."""
+    return set(segments.loose_paths(folder, GENERATIONS_DIR))

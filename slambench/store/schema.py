@@ -1,8 +1,12 @@
 """The results folder's format: the Parquet schemas (every column name defined here, once) and the folder's names.
 
-results/<name>/grid.yaml                     the resolved grid, as run
-results/<name>/runs/<run_id>.parquet         one row per run, written last and atomically (presence = done)
-results/<name>/generations/<run_id>.parquet  one row per generation of that run
+results/<name>/grid.yaml                          the resolved grid, as run
+results/<name>/runs/segment-<n>.parquet           one row per run, of many runs (presence of a row = done)
+results/<name>/generations/segment-<n>.parquet    one row per generation of the same runs
+results/<name>/.pending/{runs,generations}/<run_id>.parquet   a finished run not yet in a segment (hidden)
+
+How segments are written, and why a kill at any moment is safe: slambench.store.segments. Folders of older
+versions hold runs/<run_id>.parquet and generations/<run_id>.parquet instead: read, and compacted by the next run.
 """
 
 from __future__ import annotations
@@ -82,4 +86,5 @@ TIMING_COLUMNS = ("elapsed_s", "created_at")  # the only columns that may differ
 GRID_FILE = "grid.yaml"
 RUNS_DIR = "runs"
 GENERATIONS_DIR = "generations"
+PENDING_DIR = ".pending"  # hidden: pyarrow's and DuckDB's discovery skip it
 LOCK_FILE = ".slambench.lock"  # flock-ed while a `slambench run` writes the folder; holds its owner

@@ -97,3 +97,24 @@ def wait_for(condition, timeout: float = 60.0) -> None:
     while not condition():
         assert time.monotonic() < deadline, "timed out"
         time.sleep(0.01)
+
+
+def write_older_layout(folder: Path) -> None:
+    """Turn a results folder into the layout of slambench before segments: one file per run in runs/ and one per
+    ok run in generations/ (encoded as that version did), no segments, nothing pending."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    from slambench.store import schema, segments
+
+    runs, generations = segments.read_runs(folder), segments.read_generations(folder)
+    for path in [*segments.segment_paths(folder, schema.RUNS_DIR), *segments.segment_paths(folder, "generations")]:
+        path.unlink()
+    options = {"use_dictionary": False, "write_statistics": False}
+    for index in range(runs.num_rows):
+        row = runs.slice(index, 1)
+        run_id = row.column("run_id")[0].as_py()
+        pq.write_table(row, folder / schema.RUNS_DIR / f"{run_id}.parquet", **options)
+        own = generations.filter(pc.equal(generations.column("run_id"), run_id))
+        if own.num_rows:
+            pq.write_table(own, folder / schema.GENERATIONS_DIR / f"{run_id}.parquet", **options)

@@ -9,10 +9,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from engine_support import comparable, grid_data, slambench
+from engine_support import comparable, grid_data, slambench, write_older_layout
 from typer.testing import CliRunner
 
 from slambench.cli import app
+from slambench.store import run_files, segments
 
 runner = CliRunner()
 
@@ -201,8 +202,7 @@ def test_a_failing_algorithm_gives_failed_rows_the_rest_complete_exit_1(make_gri
 def test_status_counts_missing_runs(make_grid, room, doubles):
     out = room / "out"
     invoke("run", make_grid(), "--out", out, "--workers", "1")
-    for path in sorted((out / "runs").glob("*.parquet"))[:3]:
-        path.unlink()
+    segments.remove_runs(out, sorted(run_files.stored_runs(out))[:3])
     result = invoke("status", out)
     assert result.exit_code == 1 and "8 runs: 5 done, 0 failed, 3 missing" in result.stdout
     assert invoke("status", room / "nowhere").exit_code == 2
@@ -302,22 +302,39 @@ def test_out_naming_a_file_is_one_line_exit_2(make_grid, room, doubles):
 
 
 @pytest.mark.parametrize("content", [b"", b"garbage"], ids=["zero-bytes", "not-parquet"])
-def test_a_corrupt_run_file_is_set_aside_by_run_and_reported_by_status(make_grid, room, doubles, content):
+def test_a_corrupt_segment_is_set_aside_by_run_and_reported_by_status(make_grid, room, doubles, content):
     out = room / "out"
     assert invoke("run", make_grid(), "--out", out, "--workers", "1").exit_code == 0
-    victim = sorted((out / "runs").glob("*.parquet"))[0]
+    (victim,) = segments.segment_paths(out)  # 8 runs: one segment
     victim.write_bytes(content)
     status = invoke("status", out)
     assert status.exit_code == 1, status.output
-    assert f"unreadable: {victim} (" in status.stdout and "8 runs: 7 done, 0 failed, 1 missing" in status.stdout
+    assert f"unreadable: {victim} (" in status.stdout and "8 runs: 0 done, 0 failed, 8 missing" in status.stdout
     result = invoke("run", make_grid(), "--out", out, "--workers", "1")
     assert result.exit_code == 0, result.output
     notes = [line for line in result.stdout.splitlines() if line.startswith("set aside ")]
     assert len(notes) == 1 and str(victim) in notes[0] and f".corrupt-{victim.name}" in notes[0]
-    assert "1 runs done, 7 skipped" in result.stdout  # only the set-aside run is redone
+    assert "8 runs done, 0 skipped" in result.stdout  # the set-aside segment's runs are redone
     assert (out / "runs" / f".corrupt-{victim.name}").read_bytes() == content  # kept for a look
-    assert pd.read_parquet(out / "runs").run_id.nunique() == 8
+    assert (out / "generations" / f".corrupt-{victim.name}").is_file()  # its pair, out of the readers' way
+    assert pd.read_parquet(out / "runs").run_id.nunique() == 8 == len(pd.read_parquet(out / "runs"))
     assert invoke("status", out).exit_code == 0
+
+
+@pytest.mark.parametrize("content", [b"", b"garbage"], ids=["zero-bytes", "not-parquet"])
+def test_a_corrupt_run_file_of_an_older_folder_is_set_aside_alone(make_grid, room, doubles, content):
+    out = room / "out"
+    assert invoke("run", make_grid(), "--out", out, "--workers", "1").exit_code == 0
+    write_older_layout(out)
+    victim = sorted((out / "runs").glob("*.parquet"))[0]
+    victim.write_bytes(content)
+    status = invoke("status", out)
+    assert f"unreadable: {victim} (" in status.stdout and "8 runs: 7 done, 0 failed, 1 missing" in status.stdout
+    result = invoke("run", make_grid(), "--out", out, "--workers", "1")
+    assert result.exit_code == 0, result.output
+    assert "1 runs done, 7 skipped" in result.stdout  # only the set-aside run is redone
+    assert (out / "runs" / f".corrupt-{victim.name}").read_bytes() == content
+    assert pd.read_parquet(out / "runs").run_id.nunique() == 8 == len(pd.read_parquet(out / "runs"))
 
 
 def test_progress_goes_to_stderr_and_the_summary_to_stdout(make_grid, room):

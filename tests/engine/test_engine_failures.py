@@ -21,7 +21,7 @@ import pytest
 from typer.testing import CliRunner
 
 from slambench.cli import app
-from slambench.store import run_files
+from slambench.store import run_files, schema, segments
 
 runner = CliRunner()
 
@@ -84,10 +84,11 @@ def test_a_full_disk_is_one_line_exit_2_and_a_rerun_completes(make_grid, room, d
     if not Path("/proc/self/fd").is_dir():
         pytest.skip("needs /proc to tell the results' descriptors from others")
     out = room / "out"
+    pending = out / schema.PENDING_DIR / schema.RUNS_DIR
     real_write, writes = os.write, []
 
     def full_disk(descriptor, data):
-        if os.readlink(f"/proc/self/fd/{descriptor}").startswith(str(out / "runs")):
+        if os.readlink(f"/proc/self/fd/{descriptor}").startswith(str(pending)):
             writes.append(descriptor)
             if len(writes) > 3:  # three runs are stored, then the disk is full
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
@@ -97,28 +98,31 @@ def test_a_full_disk_is_one_line_exit_2_and_a_rerun_completes(make_grid, room, d
     result = invoke("run", make_grid(), "--out", out, "--workers", "1")
     assert result.exit_code == 2, result.output
     line = one_error_line(result)
-    assert "No space left on device (ENOSPC)" in line and f"{out / 'runs'}{os.sep}" in line
+    assert "No space left on device (ENOSPC)" in line and f"{pending}{os.sep}" in line
     assert ".tmp" not in line  # the final name, not the temporary one
-    assert sorted(path.name for path in (out / "runs").iterdir() if path.name.startswith(".")) == []
+    assert sorted(path.name for path in pending.iterdir() if path.name.startswith(".")) == []
     assert len(run_files.stored_runs(out)) == 3  # what was stored before stays stored
     monkeypatch.setattr(os, "write", real_write)
     again = invoke("run", make_grid(), "--out", out, "--workers", "1")
     assert again.exit_code == 0 and "5 runs done, 3 skipped" in again.stdout
+    assert len(pd.read_parquet(out / "runs")) == 8 and not any(pending.iterdir())  # all compacted into segments
 
 
 def test_a_run_file_vanishing_while_read_is_skipped(make_grid, room, doubles, monkeypatch):
+    # A reader lists the pending runs of a folder being written; the writer compacts one of them meanwhile.
     out = room / "out"
+    monkeypatch.setattr(segments.SegmentWriter, "flush", lambda self: None)  # the runs stay pending
     assert invoke("run", make_grid(), "--out", out, "--workers", "1").exit_code == 0
-    victim = sorted((out / "runs").glob("*.parquet"))[0]
-    real_read = run_files.pq.read_table
+    victim = sorted((out / schema.PENDING_DIR / schema.RUNS_DIR).glob("*.parquet"))[0]
+    real_dataset = segments._dataset
 
-    def vanishing(source, *args, **kwargs):
-        if Path(source) == out / "runs" and victim.exists():  # listed, then removed by someone else mid-read
+    def vanishing(source, **options):
+        if isinstance(source, list) and str(victim) in source and victim.exists():  # listed, then removed mid-read
             victim.unlink()
             raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(victim))
-        return real_read(source, *args, **kwargs)
+        return real_dataset(source, **options)
 
-    monkeypatch.setattr(run_files.pq, "read_table", vanishing)
+    monkeypatch.setattr(segments, "_dataset", vanishing)
     result = invoke("status", out)
     assert result.exit_code == 1 and "8 runs: 7 done, 0 failed, 1 missing" in result.stdout, result.output
     assert result.stderr == ""

@@ -12,14 +12,14 @@ import pandas as pd
 import pytest
 from engine_support import comparable, slambench, wait_for
 
-from slambench.store import atomic, schema
+from slambench.store import atomic, run_files, schema
 
 KILL_GRID = {"seeds": 4, "generations": 5, "algorithms": [{"name": "engine-walk", "params": {"delay_s": 0.02}}, "pso"]}
 TOTAL = 1 * 2 * 2 * 4
 
 
 def stored_count(folder: Path) -> int:
-    return len(list((folder / schema.RUNS_DIR).glob("*.parquet")))
+    return len(run_files.stored_runs(folder))
 
 
 def tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -72,4 +72,6 @@ def test_encoding_and_writing_do_not_import_pandas(tmp_path):
     here = Path(__file__).parent
     completed = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=here)
     assert completed.returncode == 0, completed.stderr
-    assert read((tmp_path / schema.RUNS_DIR / "0123456789abcdef.parquet").read_bytes()) == [run_row()]
+    assert read((tmp_path / schema.PENDING_DIR / schema.RUNS_DIR / "0123456789abcdef.parquet").read_bytes()) == [
+        run_row()
+    ]

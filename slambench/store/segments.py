@@ -1,0 +1,428 @@
+"""The results folder's two tables as segment files: many runs per file, so that reading costs per table, not per run.
+
+Layout (names in slambench.store.schema):
+
+    runs/segment-<n>.parquet            the rows of many finished runs
+    generations/segment-<n>.parquet     the generation rows of the same runs (same name: a pair)
+    .pending/runs/<run_id>.parquet      one finished run, the crash-safe first step (hidden)
+    .pending/generations/<run_id>.parquet
+    runs/<run_id>.parquet               the layout of slambench before segments ("loose" files): read, and moved
+    generations/<run_id>.parquet        into .pending/ then compacted by the next `slambench run`
+
+The single writer (the lock's holder) stores each finished run as its two files in .pending/ (generations first,
+then the row; each atomically), and every `every_runs` runs or `every_s` seconds, and at the end of the grid,
+compacts the pending runs into a new pair: the generations segment is published first (written under a hidden
+temporary name, fsynced, renamed: store.atomic), then the runs segment, then the pending files are removed.
+Removing runs (--force, a failed run about to be retried, another version's runs) rewrites each segment holding
+them under its own name (os.replace: the new content or the old, whole), the runs segment before its generations.
+
+The invariant, true after every instruction of the writer, which makes a kill at any moment safe:
+1. A run row is stored (in a runs segment or in .pending/runs) only once its generations are stored at the same
+   kind of place (a generations segment of the same name, or .pending/generations): a stored row means done.
+2. A run is in at most one runs segment, and the pending copy of a run is removed only after a segment holding
+   it is published: a run, once stored, stays stored, and a reader that prefers the segment sees it once.
+3. pyarrow, pandas and DuckDB see only runs/*.parquet and generations/*.parquet, each file whole (temporary names
+   and .pending/ are hidden), so `pd.read_parquet(folder / "runs")` never shows a run twice nor half a file. What
+   they may show after a kill, until the next `slambench run` tidies the folder: pending runs not yet in a
+   segment (absent, to be compacted, never lost), and generation rows of runs without a row (an orphan
+   generations segment, or rows left in a segment whose runs segment was rewritten without them), which every
+   slambench reader ignores (a generations segment counts only for the runs of its pair) as before segments.
+`tidy`, under the lock before a grid runs, restores the clean state: temporary files removed, unreadable files
+set aside, orphan generations segments removed, leftover generation rows rewritten away, loose files of the older
+layout moved to .pending/, and .pending/ compacted (runs already in a segment dropped, not stored twice).
+
+Segments are numbered downwards (the newest has the smallest number, so sorts first): pyarrow takes a dataset's
+schema from its first file, and the newest segment's columns are a superset of the older ones' (columns are only
+ever added to the schema), so `pd.read_parquet` shows the new columns, null in older segments. slambench's own
+readers fill a column missing from a file with nulls (they read with the current schema).
+
+Readers cost per segment, not per run: the row counts come from the segments' footers; the runs' columns are
+read from at most (runs / every_runs + hours of writing x 60 / every_s x 60) segments.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from slambench.store.atomic import TEMPORARY_SUFFIX, atomic_path, fsync_folder
+from slambench.store.schema import GENERATION_SCHEMA, GENERATIONS_DIR, PENDING_DIR, RUN_SCHEMA, RUNS_DIR
+
+SEGMENT_PREFIX = "segment-"
+GENERATION_ROWS_KEY = b"slambench.generation_rows"  # in a runs segment's footer: its pair's number of rows
+CORRUPT_PREFIX = ".corrupt-"  # hidden, so that readers skip it; kept for the user to look at
+_FIRST_NUMBER = 10**12 - 1
+_READ_ERRORS = (pa.ArrowException, OSError)
+
+
+# ------------------------------------------------------------------------------------------------ where things are
+
+
+def pending_folder(folder: Path, table: str) -> Path:
+    return folder / PENDING_DIR / table
+
+
+def segment_paths(folder: Path, table: str = RUNS_DIR) -> list[Path]:
+    """The published segments of `table` (runs or generations), newest first."""
+    where = folder / table
+    if not where.is_dir():
+        return []
+    return sorted(where / name for name in os.listdir(where) if _is_segment_name(name))
+
+
+def _is_segment_name(name: str) -> bool:
+    return name.startswith(SEGMENT_PREFIX) and name.endswith(".parquet")
+
+
+def _is_visible_parquet(name: str) -> bool:
+    return name.endswith(".parquet") and not name.startswith((".", "_"))
+
+
+def loose_paths(folder: Path, table: str) -> dict[str, Path]:
+    """run_id -> the per-run file of `table`: pending ones, and those of the older layout (which win: they are
+    moved onto the pending name by tidy, so both cannot be live at once)."""
+    found = {}
+    for where in (pending_folder(folder, table), folder / table):
+        if where.is_dir():
+            for name in os.listdir(where):
+                if _is_visible_parquet(name) and not _is_segment_name(name):
+                    found[name[: -len(".parquet")]] = where / name
+    return found
+
+
+def _schema_of(table: str) -> pa.Schema:
+    return RUN_SCHEMA if table == RUNS_DIR else GENERATION_SCHEMA
+
+
+# ------------------------------------------------------------------------------------------------ reading
+
+
+def _dataset(source, **options):
+    import pyarrow.dataset  # here: it imports pandas (0.3 s), which storing a run does not need
+
+    return pyarrow.dataset.dataset(source, **options)
+
+
+def read_runs(folder: Path, columns: list[str] | None = None) -> pa.Table:
+    """The `columns` (default: all of RUN_SCHEMA) of every stored run, once each; null where a file lacks a column.
+
+    Unreadable files are skipped here (`unreadable_files` names them). Pending files are read before the
+    segments are listed, so that a run compacted by a writer meanwhile is found in its new segment.
+    """
+    columns = list(columns or RUN_SCHEMA.names)
+    wanted = columns if "run_id" in columns else ["run_id", *columns]
+    loose = _read_files(sorted(loose_paths(folder, RUNS_DIR).values()), wanted, RUN_SCHEMA, row_check=True)
+    segments = _read_files(segment_paths(folder, RUNS_DIR), wanted, RUN_SCHEMA)
+    if loose.num_rows and segments.num_rows:
+        loose = loose.filter(pc.invert(pc.is_in(loose.column("run_id"), value_set=segments.column("run_id"))))
+    table = pa.concat_tables([segments, loose]) if loose.num_rows else segments
+    return table.select(columns)
+
+
+def read_generations(folder: Path, columns: list[str] | None = None) -> pa.Table:
+    """The `columns` of the generation rows of every stored run that has a row (each run's rows once)."""
+    columns = list(columns or GENERATION_SCHEMA.names)
+    wanted = columns if "run_id" in columns else ["run_id", *columns]
+    loose_rows = loose_paths(folder, RUNS_DIR)
+    loose_generations = loose_paths(folder, GENERATIONS_DIR)
+    loose = _read_files([loose_generations[run] for run in sorted(loose_rows.keys() & loose_generations.keys())],
+                        wanted, GENERATION_SCHEMA)  # fmt: skip
+    parts, segment_ids = [], []
+    for runs_path in segment_paths(folder, RUNS_DIR):
+        generations_path = folder / GENERATIONS_DIR / runs_path.name
+        with contextlib.suppress(*_READ_ERRORS):
+            ids, expected = _segment_run_ids(runs_path), _generation_rows(runs_path)
+            segment_ids.append(ids)
+            if expected == 0:
+                continue
+            part = _read_files([generations_path], wanted, GENERATION_SCHEMA)
+            if part.num_rows != expected:  # rows left by an interrupted rewrite: only this pair's runs count
+                part = part.filter(pc.is_in(part.column("run_id"), value_set=ids))
+            parts.append(part)
+    if loose.num_rows and segment_ids:
+        in_segments = pa.concat_arrays(segment_ids)
+        loose = loose.filter(pc.invert(pc.is_in(loose.column("run_id"), value_set=in_segments)))
+    parts.append(loose)
+    return pa.concat_tables(parts).select(columns)
+
+
+def _read_files(paths: list[Path], columns: list[str], schema: pa.Schema, *, row_check: bool = False) -> pa.Table:
+    """The `columns` of `paths` as one table (in one read when all are readable, else one by one, skipping)."""
+    empty = schema.empty_table().select(columns)
+    if not paths:
+        return empty
+    with contextlib.suppress(*_READ_ERRORS):
+        table = _dataset([str(path) for path in paths], schema=schema, format="parquet").to_table(columns=columns)
+        if not row_check or table.column("run_id").null_count == 0:  # else: some file is no run row
+            return table
+    tables = []
+    for path in paths:
+        if row_check and file_problem(path) is not None:
+            continue
+        with contextlib.suppress(*_READ_ERRORS):
+            tables.append(_dataset(str(path), schema=schema, format="parquet").to_table(columns=columns))
+    return pa.concat_tables(tables) if tables else empty
+
+
+def _segment_run_ids(runs_path: Path) -> pa.Array:
+    return pq.read_table(runs_path, columns=["run_id"]).column("run_id").combine_chunks()
+
+
+def _generation_rows(runs_path: Path) -> int:
+    metadata = pq.read_metadata(runs_path).metadata or {}
+    return int(metadata.get(GENERATION_ROWS_KEY, b"0"))
+
+
+def segment_run_ids(folder: Path) -> set[str]:
+    ids = set()
+    for path in segment_paths(folder, RUNS_DIR):
+        with contextlib.suppress(*_READ_ERRORS):
+            ids.update(_segment_run_ids(path).to_pylist())
+    return ids
+
+
+def stored_run_count(folder: Path) -> int:
+    """How many runs are stored, from the segments' footers (and the names of the pending files)."""
+    count = 0
+    for path in segment_paths(folder, RUNS_DIR):
+        with contextlib.suppress(*_READ_ERRORS):
+            count += pq.read_metadata(path).num_rows
+    return count + len(loose_paths(folder, RUNS_DIR))
+
+
+def file_problem(path: Path) -> str | None:
+    """Why `path` (a segment or a per-run file of runs/) is not readable run rows (None when it is, or is gone)."""
+    try:
+        if path.stat().st_size == 0:
+            return "empty file (zero bytes)"
+        names = pq.read_schema(path).names
+    except FileNotFoundError:
+        return None  # gone: nothing to read, nothing to set aside
+    except _READ_ERRORS as error:
+        return f"unreadable Parquet file ({' '.join(str(error).split())})"
+    if not {"run_id", "status"} <= set(names):
+        return "not a slambench run row (no run_id or status column)"
+    return None
+
+
+def unreadable_files(folder: Path) -> dict[Path, str]:
+    """Every run file or runs segment that is not readable run rows, with the reason (one footer read each)."""
+    paths = [*segment_paths(folder, RUNS_DIR), *sorted(loose_paths(folder, RUNS_DIR).values())]
+    found = {path: file_problem(path) for path in paths}
+    return {path: problem for path, problem in found.items() if problem is not None}
+
+
+# ------------------------------------------------------------------------------------------------ writing
+
+
+def write_segment(folder: Path, runs: pa.Table, generations: pa.Table, name: str | None = None) -> str:
+    """Publish `runs` and their `generations` as a segment pair (generations first); returns its name.
+
+    `name` given: the pair replaces the segment of that name (each file atomically, runs first: see `remove_runs`).
+    """
+    runs = conform(runs, RUN_SCHEMA)
+    generations = conform(generations, GENERATION_SCHEMA)
+    metadata = {**(runs.schema.metadata or {}), GENERATION_ROWS_KEY: str(generations.num_rows).encode()}
+    runs = runs.replace_schema_metadata(metadata)
+    for table in (RUNS_DIR, GENERATIONS_DIR):
+        (folder / table).mkdir(parents=True, exist_ok=True)
+    if name is None:
+        name = _next_name(folder)
+        order = [(GENERATIONS_DIR, generations), (RUNS_DIR, runs)]
+    else:
+        order = [(RUNS_DIR, runs), (GENERATIONS_DIR, generations)]
+    for table, content in order:
+        path = folder / table / name
+        if table == GENERATIONS_DIR and content.num_rows == 0:
+            path.unlink(missing_ok=True)  # a pair of failed runs only: no generations file
+            continue
+        with atomic_path(path) as temporary:
+            pq.write_table(content, temporary)
+    return name
+
+
+def _next_name(folder: Path) -> str:
+    numbers = [int(path.stem[len(SEGMENT_PREFIX) :]) for table in (RUNS_DIR, GENERATIONS_DIR)
+               for path in segment_paths(folder, table) if path.stem[len(SEGMENT_PREFIX) :].isdigit()]  # fmt: skip
+    return f"{SEGMENT_PREFIX}{min(numbers, default=_FIRST_NUMBER + 1) - 1:012d}.parquet"
+
+
+def conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
+    """`table` with the columns of `schema`, in its order and types (null columns where `table` lacks one)."""
+    columns = [
+        table.column(field.name).cast(field.type) if field.name in table.column_names
+        else pa.nulls(table.num_rows, field.type)
+        for field in schema
+    ]  # fmt: skip
+    return pa.Table.from_arrays(columns, schema=schema)
+
+
+def compact_pending(folder: Path, in_segments: set[str]) -> list[str]:
+    """Move the pending runs (and loose runs of the older layout) into a new segment pair; their run ids.
+
+    `in_segments`: the run ids already in a segment, whose pending copies are dropped rather than stored twice
+    (a kill between a segment's publication and its pending files' removal leaves such copies).
+    """
+    rows = loose_paths(folder, RUNS_DIR)
+    generations = loose_paths(folder, GENERATIONS_DIR)
+    fresh = sorted(set(rows) - in_segments)
+    if fresh:
+        runs_table = _read_files([rows[run] for run in fresh], RUN_SCHEMA.names, RUN_SCHEMA, row_check=True)
+        stored = set(runs_table.column("run_id").to_pylist())
+        ok = [run for run in fresh if run in stored and run in generations]
+        generations_table = _read_files([generations[run] for run in ok], GENERATION_SCHEMA.names, GENERATION_SCHEMA)
+        if runs_table.num_rows:
+            write_segment(folder, runs_table, generations_table)
+        fresh = sorted(stored)
+    for run in rows:
+        if run in in_segments or run in fresh:
+            rows[run].unlink(missing_ok=True)  # the row first: a pending row means its generations are pending
+            if run in generations:
+                generations[run].unlink(missing_ok=True)
+    return fresh
+
+
+def remove_runs(folder: Path, run_ids: Iterable[str]) -> None:
+    """Forget the runs `run_ids` wherever they are stored: per-run files (row first), and segments (rewritten)."""
+    run_ids = set(run_ids)
+    if not run_ids:
+        return
+    rows, generations = loose_paths(folder, RUNS_DIR), loose_paths(folder, GENERATIONS_DIR)
+    for run in run_ids & rows.keys():
+        rows[run].unlink(missing_ok=True)
+    for run in run_ids & generations.keys():
+        generations[run].unlink(missing_ok=True)
+    value_set = pa.array(sorted(run_ids), pa.string())
+    for runs_path in segment_paths(folder, RUNS_DIR):
+        ids = _segment_run_ids(runs_path)
+        hit = pc.is_in(ids, value_set=value_set)
+        if not pc.any(hit).as_py():
+            continue
+        generations_path = folder / GENERATIONS_DIR / runs_path.name
+        if pc.all(hit).as_py():
+            runs_path.unlink()  # the row first: its generations without it are ignored, then removed
+            generations_path.unlink(missing_ok=True)
+            fsync_folder(runs_path.parent)
+            continue
+        runs = pq.read_table(runs_path)
+        runs = runs.filter(pc.invert(pc.is_in(runs.column("run_id"), value_set=value_set)))
+        kept = GENERATION_SCHEMA.empty_table()
+        if generations_path.is_file():
+            kept = read_generations_of(generations_path, runs.column("run_id").combine_chunks())
+        write_segment(folder, runs, kept, name=runs_path.name)
+
+
+# ------------------------------------------------------------------------------------------------ tidying
+
+
+def remove_temporary_files(folder: Path) -> int:
+    """Delete what a killed writer left behind; call only while holding the folder's lock."""
+    count = 0
+    for sub in (folder, folder / RUNS_DIR, folder / GENERATIONS_DIR, *(pending_folder(folder, t) for t in _TABLES)):
+        for path in sub.glob(f".*{TEMPORARY_SUFFIX}"):
+            path.unlink(missing_ok=True)
+            count += 1
+    return count
+
+
+_TABLES = (RUNS_DIR, GENERATIONS_DIR)
+
+
+def set_aside_unreadable(folder: Path) -> list[str]:
+    """Rename each unreadable run file or runs segment to `.corrupt-<name>` (its runs are redone); one note each.
+
+    Call only while holding the folder's lock.
+    """
+    notes = []
+    for path, problem in unreadable_files(folder).items():
+        target = path.with_name(f"{CORRUPT_PREFIX}{path.name}")
+        os.replace(path, target)
+        generations = path.parent.parent / GENERATIONS_DIR / path.name
+        if _is_segment_name(path.name) and generations.is_file():
+            os.replace(generations, generations.with_name(f"{CORRUPT_PREFIX}{path.name}"))
+        else:
+            generations.unlink(missing_ok=True)
+        notes.append(f"set aside {path} ({problem}) as {target.name}; its runs are redone")
+    return notes
+
+
+def repair_segments(folder: Path) -> None:
+    """Remove generations segments without their runs segment, and rows of runs not in their pair (kill leftovers)."""
+    rows = {path.name for path in segment_paths(folder, RUNS_DIR)}
+    for path in segment_paths(folder, GENERATIONS_DIR):
+        if path.name not in rows:
+            path.unlink()
+    for runs_path in segment_paths(folder, RUNS_DIR):
+        generations_path = folder / GENERATIONS_DIR / runs_path.name
+        expected = _generation_rows(runs_path)
+        found = pq.read_metadata(generations_path).num_rows if generations_path.is_file() else 0
+        if found != expected:
+            kept = read_generations_of(generations_path, _segment_run_ids(runs_path))
+            write_segment(folder, pq.read_table(runs_path), kept, name=runs_path.name)
+
+
+def read_generations_of(generations_path: Path, run_ids: pa.Array) -> pa.Table:
+    table = _dataset(str(generations_path), schema=GENERATION_SCHEMA, format="parquet").to_table()
+    return table.filter(pc.is_in(table.column("run_id"), value_set=run_ids))
+
+
+def migrate_loose_files(folder: Path) -> int:
+    """Move the per-run files of the older layout into .pending/ (generations first), to be compacted."""
+    moved = 0
+    for table in (GENERATIONS_DIR, RUNS_DIR):
+        target = pending_folder(folder, table)
+        for path in loose_paths(folder, table).values():
+            if path.parent == folder / table:
+                target.mkdir(parents=True, exist_ok=True)
+                os.replace(path, target / path.name)
+                moved += 1
+        if moved:
+            fsync_folder(target)
+    return moved
+
+
+def tidy(folder: Path) -> list[str]:
+    """Restore the clean state after a kill (see the module docstring); notes for the user. Under the lock only."""
+    remove_temporary_files(folder)
+    notes = set_aside_unreadable(folder)
+    repair_segments(folder)
+    migrated = migrate_loose_files(folder)
+    compact_pending(folder, segment_run_ids(folder))
+    for path in loose_paths(folder, GENERATIONS_DIR).values():  # of runs killed before their row was stored
+        path.unlink(missing_ok=True)
+    if migrated:
+        notes.append(f"compacted the per-run files of an older slambench into segments ({migrated} files)")
+    return notes
+
+
+class SegmentWriter:
+    """The single writer's store: each finished run to .pending/ at once, compacted into segments as it goes.
+
+    Compacts every `every_runs` runs or `every_s` seconds (whichever comes first) and at `flush()`.
+    """
+
+    def __init__(self, folder: Path, *, every_runs: int = 1000, every_s: float = 600.0) -> None:
+        self.folder = Path(folder)
+        self.every_runs, self.every_s = every_runs, every_s
+        self._pending = 0
+        self._since = time.monotonic()
+
+    def add(self, write_pending) -> None:
+        """`write_pending()` stores one run's per-run files (run_files.write_run); then compacts when due."""
+        write_pending()
+        self._pending += 1
+        if self._pending >= self.every_runs or time.monotonic() - self._since >= self.every_s:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._pending:
+            compact_pending(self.folder, set())  # this writer's pending runs: tidy compacted everything older
+        self._pending = 0
+        self._since = time.monotonic()
