@@ -205,6 +205,26 @@ def status(
     raise typer.Exit(state.exit_code)
 
 
+# -------------------------------------------------------------------------------------------------- merge
+
+
+@app.command()
+@user_errors
+def merge(
+    folders: Annotated[list[Path], typer.Argument(help="Results folders: parts of one grid.", show_default=False)],
+    out: Annotated[Path, typer.Option("--out", help="The merged results folder (new).", show_default=False)],
+) -> None:
+    """Merge the runs of several results folders (parts of one grid run in different places) into one.
+
+    Refuses, in one line with exit code 2, runs of the same id whose rows differ (but in timing), and grids that
+    differ in anything but their seeds, maps, problems and algorithms (the merged grid holds the union of each).
+    """
+    from slambench.store.merge import merge_folders
+
+    stored = merge_folders(folders, out)
+    typer.echo(f"{out}: {stored} runs merged from {len(folders)} folders")
+
+
 # -------------------------------------------------------------------------------------------------- plot, report
 
 

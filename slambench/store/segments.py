@@ -368,8 +368,13 @@ def repair_segments(folder: Path) -> None:
             write_segment(folder, pq.read_table(runs_path), kept, name=runs_path.name)
 
 
+def read_segment(path: Path, schema: pa.Schema) -> pa.Table:
+    """A whole segment (or per-run file) with the columns of `schema` (null where the file lacks one)."""
+    return _dataset(str(path), schema=schema, format="parquet").to_table()
+
+
 def read_generations_of(generations_path: Path, run_ids: pa.Array) -> pa.Table:
-    table = _dataset(str(generations_path), schema=GENERATION_SCHEMA, format="parquet").to_table()
+    table = read_segment(generations_path, GENERATION_SCHEMA)
     return table.filter(pc.is_in(table.column("run_id"), value_set=run_ids))
 
 
