@@ -1,0 +1,148 @@
+"""The results store at scale: folders of many runs written by the real writer, and the time of reading them.
+
+    .venv/bin/python bench/store.py [--runs 10000 100000 1000000] [--generations 5] [--folder DIR] [--keep]
+
+For each size, a grid of that many runs (the artificial map, both problems, 5 algorithms, as many seeds as it
+takes) is expanded with the real `expand`, and a synthetic run row (engine.one_run's own row builder: every
+column of the real schema) and `--generations` generation rows per run are encoded in the worker's encoding
+(run_files.encode_run) and stored by the real writer: run_files.write_run into .pending/ (one fsync'd file per
+table per run), compacted by segments.SegmentWriter every runner.SEGMENT_EVERY_RUNS runs, as `slambench run`
+does (with --direct N, folders of N runs or more skip the per-run files: each batch of 1000 runs is written as
+the segment the compaction would write; the folder is the same, built in a fraction of the time).
+Then it times, each as its own process as a user would run it: `slambench status`, `slambench report`,
+`slambench plot --kind ecdf`, and `pd.read_parquet(folder / "runs")` (in this process). Every figure is
+printed; nothing is asserted (the issue's targets, on 2 cores: at 20,000 runs status <= 2 s, report <= 20 s,
+reading the runs table <= 2 s; at 1,000,000 runs status <= 10 s, report <= 5 min).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+ROOT = Path(__file__).resolve().parents[1]
+ALGORITHMS = ["pso", "de", "sga", "cmaes", "random"]
+
+
+def build(folder: Path, runs: int, generations: int, direct: bool = False) -> float:
+    """A results folder of `runs` synthetic runs through the real writer; the seconds it took."""
+    from slambench.engine import runner
+    from slambench.engine.config import Grid, expand
+    from slambench.engine.one_run import Generation, _generations, _run_row
+    from slambench.store import lock, run_files, schema, segments
+
+    seeds = math.ceil(runs / (2 * len(ALGORITHMS)))
+    grid = Grid.model_validate(
+        {"name": "store-bench", "seeds": seeds, "generations": generations, "population": 10, "optimum": False,
+         "maps": [{"name": "artificial"}], "problems": ["local", "global"], "algorithms": ALGORITHMS}
+    )  # fmt: skip
+    specs = expand(grid)[:runs]
+    rng = np.random.default_rng(0)
+    batch: list = []
+
+    def publish(batch: list) -> None:  # --direct: what the compaction writes, without the per-run files first
+        if batch:
+            table = pa.Table.from_pylist([row for row, _ in batch], schema=schema.RUN_SCHEMA)
+            segments.write_segment(folder, table, pa.concat_tables([generations for _, generations in batch]))
+            batch.clear()
+
+    started = time.perf_counter()
+    with lock.FolderLock(folder):
+        run_files.write_grid(folder, grid.to_yaml())
+        writer = segments.SegmentWriter(folder, every_runs=runner.SEGMENT_EVERY_RUNS, every_s=runner.SEGMENT_EVERY_S)
+        for spec in specs:
+            errors = np.sort(rng.exponential(0.05, generations))[::-1]
+            rows = [
+                Generation(g + 1, 10 * (g + 1), e, e, 2 * e, e, e / 10, 0.01 * (g + 1), 1.0, 2.0, 0.1)
+                for g, e in enumerate(errors.tolist())
+            ]
+            best = float(errors[-1])
+            outcome = {"status": "ok", "message": "", "generations_run": generations, "best_error": best,
+                       "exact_best_error": best, "truth_error": 0.0, "x": 1.0, "y": 2.0, "alpha": 0.1,
+                       "translation_error_m": best, "rotation_error_rad": best / 10, "success": best < 0.05,
+                       "evaluations": 10 * generations, "elapsed_s": 0.01 * generations}  # fmt: skip
+            if direct:
+                batch.append((_run_row(spec, outcome), _generations(spec, rows)))
+                if len(batch) == runner.SEGMENT_EVERY_RUNS:
+                    publish(batch)
+                continue
+            encoded = run_files.encode_run(_run_row(spec, outcome), _generations(spec, rows))
+            writer.add(lambda encoded=encoded: run_files.write_run(folder, encoded))
+        writer.flush()
+        publish(batch)
+    return time.perf_counter() - started
+
+
+def timed_command(*args: str) -> tuple[float, int]:
+    started = time.perf_counter()
+    completed = subprocess.run(
+        [sys.executable, "-m", "slambench.cli", *args], capture_output=True, text=True, cwd=ROOT, env=os.environ
+    )
+    elapsed = time.perf_counter() - started
+    if completed.returncode not in (0, 1):
+        print(f"    {' '.join(args[:1])} failed ({completed.returncode}): {completed.stderr.strip()[-300:]}")
+    return elapsed, completed.returncode
+
+
+def read_runs_table(folder: Path) -> tuple[float, int]:
+    import pandas as pd
+
+    started = time.perf_counter()
+    table = pd.read_parquet(folder / "runs")
+    return time.perf_counter() - started, len(table)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
+    parser.add_argument("--generations", type=int, default=5)
+    parser.add_argument("--folder", type=Path, default=None, help="where the folders go [a temporary folder]")
+    parser.add_argument("--keep", action="store_true", help="keep the folders")
+    parser.add_argument(
+        "--direct",
+        type=int,
+        default=None,
+        metavar="N",
+        help="from N runs on, write each batch of runs as a segment directly (no per-run files)",
+    )
+    parser.add_argument("--skip", nargs="*", default=[], choices=["status", "report", "ecdf", "read"])
+    options = parser.parse_args()
+    base = options.folder or Path(tempfile.mkdtemp(prefix="slambench-store-bench-"))
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; folders under {base}")
+    print("| runs | generation rows | write | segments | status | report | plot --kind ecdf | read runs table |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for runs in options.runs:
+        folder = base / f"runs-{runs}"
+        shutil.rmtree(folder, ignore_errors=True)
+        direct = options.direct is not None and runs >= options.direct
+        write_s = build(folder, runs, options.generations, direct)
+        from slambench.store import segments
+
+        count = len(segments.segment_paths(folder))
+        status = timed_command("status", str(folder))[0] if "status" not in options.skip else math.nan
+        report = timed_command("report", str(folder))[0] if "report" not in options.skip else math.nan
+        ecdf = timed_command("plot", str(folder), "--kind", "ecdf")[0] if "ecdf" not in options.skip else math.nan
+        read, rows = read_runs_table(folder) if "read" not in options.skip else (math.nan, 0)
+        print(
+            f"| {runs:,} | {runs * options.generations:,} | {write_s:.0f} s{' (direct)' * direct} | {count} |"
+            f" {status:.1f} s | "
+            f"{report:.1f} s | {ecdf:.1f} s | {read:.2f} s ({rows:,} rows) |",
+            flush=True,
+        )
+        if not options.keep:
+            shutil.rmtree(folder, ignore_errors=True)
+    print(f"load average {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
