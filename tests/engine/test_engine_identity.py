@@ -14,6 +14,7 @@ from slambench.algorithms import registered
 from slambench.algorithms.base import Algorithm
 from slambench.engine.config import _map_contents, expand, load_grid, map_identity
 from slambench.maps import base as map_base
+from slambench.store import run_files
 
 HERE = Path(__file__).resolve().parent
 PROJECT = HERE.parents[1]
@@ -109,12 +110,12 @@ def test_runs_of_another_algorithm_version_are_refused_in_one_line_and_replaced_
 
     out, grid = room / "out", make_grid()
     assert invoke("run", grid, "--out", out, "--workers", "1").exit_code == 0
-    old_ids = {path.stem for path in (out / "runs").glob("*.parquet")}
+    old_ids = set(run_files.stored_runs(out))
     monkeypatch.setattr(RandomWalk, "version", "2")  # the method's behaviour changed since
     refused = invoke("run", grid, "--out", out, "--workers", "1")
     assert refused.exit_code == 2 and len(refused.stderr.splitlines()) == 1, refused.output
     assert "8 stored runs were made by other versions (engine-walk version 1, now 2)" in refused.stderr
-    assert {path.stem for path in (out / "runs").glob("*.parquet")} == old_ids  # nothing changed
+    assert set(run_files.stored_runs(out)) == old_ids  # nothing changed
     status = invoke("status", out, "--json")
     assert status.exit_code == 1, status.output
     state = json.loads(status.stdout)
