@@ -186,7 +186,15 @@ def test_an_ok_run_without_generation_rows_is_a_damaged_store(scripted_folder, t
     folder = Path(shutil.copytree(scripted_folder, tmp_path / "damaged"))
     runs = pd.read_parquet(folder / "runs")
     victim = runs.loc[(runs["algorithm"] == "steady") & (runs["seed"] == 0), "run_id"].item()
-    (folder / "generations" / f"{victim}.parquet").unlink()
+    # The victim's generation rows lost from the segment that holds them (or from its own file, in an older folder).
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    for path in (folder / "generations").glob("*.parquet"):
+        table = pq.read_table(path)
+        kept = table.filter(pc.not_equal(table["run_id"], victim))
+        if kept.num_rows < table.num_rows:
+            pq.write_table(kept, path) if kept.num_rows else path.unlink()
     with pytest.raises(ResultsError) as raised:
         build_report(folder)
     message = str(raised.value)
