@@ -20,6 +20,12 @@ An algorithm is built in three stages and closed, in the spirit of pymoo and Nev
    `de`, ends that thread). The loop calls it when a run ends, however it ends; calling it twice, or
    on a run that already finished, does nothing.
 
+Under a time budget (the grid's `time_budget_s`) the loop stops a run after the first step whose CPU time
+brings the search's to the budget, so a run overruns it by at most one step. A method one of whose steps
+can take far longer than a generation of the paper's methods (a whole registration in one call, a search
+that cannot yield before it ends) declares `long_steps = True`: `slambench run` names it in a note when a
+grid gives a time budget, and its `cpu_s` may exceed the budget by that step.
+
 `population_method` is False for a method that searches from one pose at a time (ICP and its
 restarts) or nests other methods (hybrid): those cannot be hybrid's global stage.
 
@@ -77,6 +83,7 @@ class Algorithm(ABC):
     # for which it depends on a parameter (pso's variant) overrides it with a property.
     stays_in_box: bool = False
     deterministic: ClassVar[bool] = False  # True: the rng changes nothing, every seed gives the same run
+    long_steps: ClassVar[bool] = False  # True: one step may overrun a time budget by far (module docstring)
 
     def __init__(self, **params: Any) -> None:
         self.params = dict(params)

@@ -36,8 +36,9 @@ X_AXES = {"generation": "generation", "evaluations": "evaluations", "seconds": "
 # added as nulls; a missing or null `instance` is the map entry itself (one instance per map, as before suites).
 OPTIONAL_RUN_COLUMNS = (
     "instance", "budget", "degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha",
-    "optimum_translation_m", "optimum_rotation_rad", "outcome",
+    "optimum_translation_m", "optimum_rotation_rad", "outcome", "time_budget_s", "cpu_s", "setup_s",
 )  # fmt: skip
+OPTIONAL_GENERATION_COLUMNS = ("cpu_s",)  # of the third wave: null in older folders
 OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")
 
 
@@ -80,6 +81,8 @@ def load_results(folder: Path, *, generations: bool = True, require_generations:
         if stored is not None:
             table = stored[stored["run_id"].isin(ok_ids)].reset_index(drop=True)
     runs = with_optional_columns(runs)
+    for column in OPTIONAL_GENERATION_COLUMNS:
+        table[column] = table[column].astype(float) if column in table.columns else np.nan
     # The run's instance is the truth for its generation rows (older folders have none there).
     table = table.assign(instance=table["run_id"].map(runs.set_index("run_id")["instance"]))
     return Results(folder=folder, runs=runs, generations=table)

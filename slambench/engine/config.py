@@ -11,13 +11,14 @@ Identity and randomness (DESIGN.md section 1):
   id is the same on any machine and changes when a file does; a built-in source's generator version) and its
   instance id, the problem, the algorithm's registry name, behaviour version (`Algorithm.version`), label
   and parameters after validation with every default filled in (so `{}` and the defaults written out are
-  one run), the seed, population, generations (and the budget when given), objective and success
-  thresholds. The grid's name and the folder the grid file lives in are not part of it.
+  one run), the seed, population, generations (and the budget, the time budget when given), objective and
+  success thresholds. The grid's name and the folder the grid file lives in are not part of it.
 - The run's Generator is `default_rng(SeedSequence(entropy=seed, spawn_key=(stream_key,)))` where
   `stream_key` is derived (sha256) from the computation alone: the instance's map entry (file contents
   hashed, no versions), problem, algorithm name, the parameters that differ from their defaults, population,
   objective (and budget, which methods with restarts or stages plan with). Label, success thresholds,
-  generations and versions are left out on purpose: renaming a label gives bit-identical numbers, a run with
+  generations, the time budget (no method plans with it: a run stopped by it is a prefix of the run without
+  it) and versions are left out on purpose: renaming a label gives bit-identical numbers, a run with
   more generations extends the shorter run exactly, and the streams of existing grids never move (a new
   version changes a run's id, not its random numbers).
 
@@ -130,6 +131,9 @@ class Grid(_Strict):
     seeds: list[StrictInt] = Field(min_length=1)
     generations: StrictInt | None = Field(None, gt=0)  # steps per run; follows from `budget` when that is given
     budget: StrictInt | None = Field(None, gt=0)  # evaluations per run, in place of `generations`
+    # CPU seconds of search per run (setup not counted), checked after each generation: alone, or with
+    # `generations` or `budget` (the run stops at whichever comes first). engine.loop.iterate.
+    time_budget_s: float | None = Field(None, gt=0, allow_inf_nan=False)
     population: StrictInt = Field(gt=0)
     timeout_s: float | None = Field(None, gt=0, allow_inf_nan=False)  # per run: a run past it is stored as failed
     # The certified optimum E* of each (instance, problem), computed once by bnb and cached: the optimum_* and
@@ -156,9 +160,11 @@ class Grid(_Strict):
 
     @model_validator(mode="after")
     def _generations_or_budget(self) -> Grid:
-        if (self.generations is None) == (self.budget is None):
+        if self.generations is not None and self.budget is not None:
             raise ValueError("give either 'generations' (steps per run) or 'budget' (evaluations per run), not both")
-        if self.generations is None:  # frozen model: the derived value is set once, here
+        if self.generations is None and self.budget is None and self.time_budget_s is None:
+            raise ValueError("give 'generations' (steps per run), 'budget' (evaluations) or 'time_budget_s'")
+        if self.generations is None and self.budget is not None:  # frozen model: the derived value is set once
             object.__setattr__(self, "generations", math.ceil(self.budget / self.population))
         return self
 
@@ -193,9 +199,15 @@ class Grid(_Strict):
     def resolved(self) -> dict[str, Any]:
         """The grid as plain data (seeds listed, labels filled in, absolute file paths): grid.yaml.
 
-        With a budget, the derived `generations` is left out, so that grid.yaml loads again as a grid.
+        With a budget, the derived `generations` is left out, so that grid.yaml loads again as a grid; so are a
+        time budget and `generations` when not given.
         """
-        return self.model_dump(mode="json", exclude={"generations"} if self.budget is not None else None)
+        exclude = set()
+        if self.budget is not None or self.generations is None:
+            exclude.add("generations")
+        if self.time_budget_s is None:  # grid.yaml of grids without it stays as it was
+            exclude.add("time_budget_s")
+        return self.model_dump(mode="json", exclude=exclude or None)
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.resolved(), sort_keys=False, allow_unicode=True, default_flow_style=None)
@@ -218,8 +230,9 @@ class RunSpec(_Strict):
     params: dict[str, Any]  # as given in the grid
     seed: int
     population: int
-    generations: int
+    generations: int | None  # None under a time budget alone
     budget: int | None  # evaluations per run when the grid gives a budget
+    time_budget_s: float | None = None  # CPU seconds of search per run when the grid gives them
     timeout_s: float | None
     optimum: bool  # fill the optimum_* and outcome columns (slambench.engine.optimum)
     objective: str
@@ -260,11 +273,11 @@ def load_grid(path: str | Path) -> Grid:
 
 
 def _check_length_keys(data: Mapping[str, Any], path: Path, root: yaml.Node | None) -> None:
-    """A run's length is `generations` or `budget`: exactly one of them."""
+    """A run's length is `generations` or `budget` (not both), or a time budget alone."""
     given = [key for key in ("generations", "budget") if data.get(key) is not None]
-    if not given:
+    if not given and data.get("time_budget_s") is None:
         raise InputError(
-            "required key missing (or give 'budget', evaluations per run)",
+            "required key missing (or give 'budget', evaluations per run, or 'time_budget_s', CPU seconds)",
             source=path,
             line=_line_of(root, ()),
             key="generations",
@@ -546,6 +559,8 @@ def expand(grid: Grid) -> list[RunSpec]:
                         }
                         if not grid.optimum:  # absent by default, so that the ids of grids that have it keep
                             run["optimum"] = False
+                        if grid.time_budget_s is not None:  # it changes the result; absent, ids stay as they were
+                            run["time_budget_s"] = grid.time_budget_s
                         specs.append(
                             RunSpec(
                                 run_id=_digest(run).hex()[:16],
@@ -564,6 +579,7 @@ def expand(grid: Grid) -> list[RunSpec]:
                                 population=grid.population,
                                 generations=grid.generations,
                                 budget=grid.budget,
+                                time_budget_s=grid.time_budget_s,
                                 timeout_s=grid.timeout_s,
                                 optimum=grid.optimum,
                                 objective=grid.objective,

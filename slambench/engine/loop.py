@@ -10,6 +10,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from slambench.algorithms.base import Algorithm, StepReport
+from slambench.engine.cpu_time import SearchClock
 from slambench.search.problem import Problem
 
 
@@ -19,30 +20,41 @@ def iterate(
     rng: np.random.Generator,
     *,
     population: int,
-    generations: int,
+    generations: int | None,
     budget: int | None = None,
+    time_budget_s: float | None = None,
+    clock: SearchClock | None = None,
 ) -> Iterator[StepReport]:
     """Yield each step's report.
 
     Without a budget: `generations` steps, fewer when the algorithm finishes. With one: steps until the
     cumulative evaluations reach it (a method spending fewer than a population per step, like ICP, takes
     more steps than `generations`), or the algorithm finishes; a step that spends nothing ends the run,
-    so the loop always ends. The algorithm is closed when the run ends, early or not.
+    so the loop always ends. With `time_budget_s` as well (or alone, `generations` and `budget` None): also
+    stops after the first step at which the CPU seconds of the search (`clock.search_s`, setup not counted)
+    reach it; the run overruns it by at most that step (see Algorithm.long_steps). The algorithm is set up
+    with the evaluation budget, or generations x population, or None under a time budget alone. `clock`
+    (a fresh one if None) accumulates the CPU seconds of setup() and of the steps, for the caller to read.
+    The algorithm is closed when the run ends, early or not.
     """
-    algorithm.setup(
-        problem, rng, population=population, budget=budget if budget is not None else generations * population
-    )
+    clock = clock if clock is not None else SearchClock()
+    budget_for_setup = generations * population if budget is None and generations is not None else budget
+    with clock.setup():
+        algorithm.setup(problem, rng, population=population, budget=budget_for_setup)
     steps = 0
     spent = 0
     try:
         while True:
-            report = algorithm.step()
+            with clock.step():
+                report = algorithm.step()
             steps += 1
             yield report
             if algorithm.finished:
                 return
+            if time_budget_s is not None and clock.search_s >= time_budget_s:
+                return
             if budget is None:
-                if steps >= generations:
+                if generations is not None and steps >= generations:
                     return
             elif report.evaluations >= budget or report.evaluations <= spent:
                 return

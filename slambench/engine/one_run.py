@@ -9,6 +9,12 @@ A run's time limit (the grid's `timeout_s`, counted from the start of the search
   signal handlers between bytecodes, so a step inside compiled code (numpy, numba) is stopped when that
   call returns. Dask runs tasks in worker threads, which cannot take signals: there the limit is the
   cooperative one only, so a step that never returns keeps its worker thread.
+
+Time as a budget (the grid's `time_budget_s`) is another thing: CPU seconds of the search (engine.cpu_time
+says which clock, per executor), checked by the loop after every generation; a run that reaches it is ok and
+stops there. A run's `cpu_s` counts its steps only and `setup_s` its algorithm's setup(), apart. Where a time
+budget stops a run depends on the machine, so such runs are reproducible only as far as they went: their
+generations are a prefix of the same run without it.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import pyarrow as pa
 
 from slambench import __version__
 from slambench.engine.config import RunSpec, canonical_json
+from slambench.engine.cpu_time import SearchClock
 from slambench.engine.loop import iterate
 from slambench.geometry import pose_errors
 from slambench.store import run_files
@@ -63,6 +70,7 @@ class Generation(NamedTuple):
     translation_error_m: float
     rotation_error_rad: float
     elapsed_s: float
+    cpu_s: float
     best_x: float
     best_y: float
     best_alpha: float
@@ -91,6 +99,7 @@ def run_one(spec: RunSpec) -> RunResult:
     from slambench.search.problem import load_problem
 
     started = time.perf_counter()
+    clock = SearchClock()
     rows: list[Generation] = []
     try:
         problem = load_problem(spec.map_entry, spec.problem, objective=spec.objective, base_dir=spec.base_dir)
@@ -105,6 +114,8 @@ def run_one(spec: RunSpec) -> RunResult:
                 population=spec.population,
                 generations=spec.generations,
                 budget=spec.budget,
+                time_budget_s=spec.time_budget_s,
+                clock=clock,
             )
             for generation, report in enumerate(steps, start=1):
                 pose = np.asarray(report.best_so_far_pose, dtype=float)
@@ -120,6 +131,7 @@ def run_one(spec: RunSpec) -> RunResult:
                         float(translation),
                         float(rotation),
                         elapsed,
+                        clock.search_s,
                         float(pose[0]),
                         float(pose[1]),
                         float(pose[2]),
@@ -127,12 +139,12 @@ def run_one(spec: RunSpec) -> RunResult:
                 )
                 if spec.timeout_s is not None and elapsed > spec.timeout_s:
                     raise RunTimedOut(spec.timeout_s)
-        outcome = _ok_outcome(spec, problem, rows, optimum)
+        outcome = _ok_outcome(spec, problem, rows, optimum) | {"setup_s": clock.setup_s}
         return RunResult(run=_run_row(spec, outcome), generations=_generations(spec, rows))
     except RunTimedOut as error:
-        return _failed(spec, str(error), started)
+        return _failed(spec, str(error), started, clock)
     except Exception as error:  # a failure is data: the grid goes on
-        return _failed(spec, f"{type(error).__name__}: {error}", started)
+        return _failed(spec, f"{type(error).__name__}: {error}", started, clock)
 
 
 def _problem_key(spec: RunSpec) -> tuple[str, str, str, str]:
@@ -191,6 +203,7 @@ def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: An
         "success": success,
         "evaluations": last.evaluations,
         "elapsed_s": last.elapsed_s,
+        "cpu_s": last.cpu_s,
     }
 
 
@@ -201,11 +214,12 @@ def _generations(spec: RunSpec, rows: list[Generation]) -> pa.Table:
 
 def failed_run(spec: RunSpec, message: str) -> Executed:
     """The encoded failed row of a run that could not even start (its plugins would not import)."""
-    result = _failed(spec, message, time.perf_counter())
+    result = _failed(spec, message, time.perf_counter(), SearchClock())
     return result.run, run_files.encode_run(result.run, result.generations)
 
 
-def _failed(spec: RunSpec, message: str, started: float) -> RunResult:
+def _failed(spec: RunSpec, message: str, started: float, clock: SearchClock) -> RunResult:
+    """A failed row; its times are what the run spent before it failed (0 for what never ran)."""
     outcome = {
         "status": "failed",
         "message": message,
@@ -213,6 +227,8 @@ def _failed(spec: RunSpec, message: str, started: float) -> RunResult:
         "success": False,
         "evaluations": 0,
         "elapsed_s": time.perf_counter() - started,
+        "cpu_s": clock.search_s,
+        "setup_s": clock.setup_s,
     }
     return RunResult(run=_run_row(spec, outcome), generations=_generations(spec, []))
 
@@ -274,6 +290,7 @@ def _run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
         "population": spec.population,
         "generations": spec.generations,
         "budget": spec.budget,
+        "time_budget_s": spec.time_budget_s,
         **dict.fromkeys(_NUMERIC_OUTCOME + _INSTANCE_OUTCOME),
         **outcome,
         **_VERSIONS,

@@ -77,12 +77,28 @@ def run_grid(
         raise ResultsError(f"--workers must be at least 1, not {workers}")
     folder = Path(folder)
     specs = expand(grid)
-    outcome = GridOutcome(folder=folder, total=len(specs))
+    outcome = GridOutcome(folder=folder, total=len(specs), notes=long_step_notes(grid))
     check_folder(grid, specs, folder, force=force)  # before anything is created or written
     progress = progress or SilentProgress()
     with executor_for(workers, scheduler) as executor, lock.FolderLock(folder):
         _run_pending(grid, specs, folder, executor, force=force, outcome=outcome, progress=progress)
     return outcome
+
+
+def long_step_notes(grid: Grid) -> list[str]:
+    """Under a time budget, a line per method whose single step may overrun it by far (Algorithm.long_steps)."""
+    from slambench.algorithms.base import algorithm_class
+
+    if grid.time_budget_s is None:
+        return []
+    names = sorted(
+        {entry.name for entry in grid.algorithms if getattr(algorithm_class(entry.name), "long_steps", False)}
+    )
+    return [
+        f"note: time_budget_s {grid.time_budget_s:g} s is checked after each step; one step of {name} may take far"
+        " longer, so its runs may overrun it (their cpu_s says by how much)"
+        for name in sorted(names)
+    ]
 
 
 def _run_pending(

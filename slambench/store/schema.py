@@ -24,7 +24,8 @@ GENERATION_SCHEMA = pa.schema(
         ("mean_error", pa.float64()),
         ("translation_error_m", pa.float64()),  # of the best-so-far pose against the ground truth
         ("rotation_error_rad", pa.float64()),
-        ("elapsed_s", pa.float64()),  # since the run's setup began
+        ("elapsed_s", pa.float64()),  # wall time since the search began
+        ("cpu_s", pa.float64()),  # cumulative CPU time of the search (engine.cpu_time; setup not counted)
         ("best_x", pa.float64()),  # the best-so-far pose
         ("best_y", pa.float64()),
         ("best_alpha", pa.float64()),
@@ -47,6 +48,7 @@ RUN_SCHEMA = pa.schema(
         ("generations", pa.int64()),  # as configured (or derived from the budget)
         ("generations_run", pa.int64()),  # ICP may stop early; a budget may take more steps than generations
         ("budget", pa.int64()),  # evaluations per run when the grid gives a budget, else null
+        ("time_budget_s", pa.float64()),  # CPU seconds of search per run when the grid gives them, else null
         ("status", pa.string()),  # ok | failed
         ("message", pa.string()),
         ("best_error", pa.float64()),  # best-so-far error under the run's objective
@@ -68,7 +70,9 @@ RUN_SCHEMA = pa.schema(
         ("rotation_error_rad", pa.float64()),
         ("success", pa.bool_()),
         ("evaluations", pa.int64()),
-        ("elapsed_s", pa.float64()),
+        ("elapsed_s", pa.float64()),  # wall time of the search
+        ("cpu_s", pa.float64()),  # CPU time of the search (engine.cpu_time), the time budget's measure
+        ("setup_s", pa.float64()),  # CPU time of the algorithm's setup() (per-map precomputation), apart
         ("slambench_version", pa.string()),
         ("algorithm_version", pa.string()),  # the method's behaviour version (Algorithm.version), part of run_id
         ("python_version", pa.string()),
@@ -77,7 +81,8 @@ RUN_SCHEMA = pa.schema(
     ]
 )
 
-TIMING_COLUMNS = ("elapsed_s", "created_at")  # the only columns that may differ between identical runs
+# The only columns that may differ between identical runs (of the runs and of the generations tables).
+TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at")
 
 GRID_FILE = "grid.yaml"
 RUNS_DIR = "runs"

@@ -107,6 +107,11 @@ BAD_GRIDS = {
     ),
     "bad-success": ({"success": {"translation_m": -1}}, "success.translation_m: Input should be greater than 0"),
     "bad-name": ({"name": "a/b"}, "name: String should match pattern"),
+    "time-budget-zero": (
+        {"time_budget_s": 0},
+        ":{line of time_budget_s}: time_budget_s: Input should be greater than 0",
+    ),
+    "time-budget-text": ({"time_budget_s": "soon"}, "time_budget_s: Input should be a valid number"),
 }
 
 

@@ -53,6 +53,6 @@ def test_a_run_within_its_timeout_is_unchanged(make_grid, doubles):
     (spec, *_) = expand(load_grid(make_grid(timeout_s=60, problems=["local"], algorithms=["engine-walk"])))
     (plain, *_) = expand(load_grid(make_grid(problems=["local"], algorithms=["engine-walk"])))
     timed, untimed = run_one(spec), run_one(plain)
-    assert timed.ok and timed.generations.drop_columns(["run_id", "elapsed_s"]).equals(
-        untimed.generations.drop_columns(["run_id", "elapsed_s"])
+    assert timed.ok and timed.generations.drop_columns(["run_id", "elapsed_s", "cpu_s"]).equals(
+        untimed.generations.drop_columns(["run_id", "elapsed_s", "cpu_s"])
     )
