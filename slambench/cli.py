@@ -263,7 +263,10 @@ def results_folders(folder: Path | None) -> list[Path]:
 @user_errors
 def plot(
     folder: FolderArgument = None,
-    x: Annotated[XAxis, typer.Option("--x", help="Horizontal axis.")] = XAxis.generation,
+    x: Annotated[
+        XAxis,
+        typer.Option("--x", help="Horizontal axis (ecdf: seconds for CPU seconds of the search, else evaluations)."),
+    ] = XAxis.generation,
     metric: Annotated[Metric, typer.Option("--metric", help="What the curves show.")] = Metric.best,
     fmt: Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")] = FigureFormat.png,
     log: Annotated[bool, typer.Option("--log", help="Logarithmic error axis.")] = False,

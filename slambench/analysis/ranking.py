@@ -3,6 +3,8 @@ pairwise tests over all pairs of the cell.
 
 rank: by success rate (highest first), then by ERT to the success target (lowest first, inf last), then by
 label; algorithms without an ok run are listed last, unranked. The success rate carries a Wilson 95% interval.
+Shown, not ranked by: ert_s, the ERT in CPU seconds, and success_median_s, the median CPU seconds of the search
+at which the runs that hit the success target hit it.
 Pairwise, for every pair of ranked algorithms of the cell: Fisher's exact test of the success counts, and the
 log-rank test of the hitting times of the success target (right-censored at the run's end where a run never
 hit it), each Holm-corrected over all pairs of the cell.
@@ -17,6 +19,7 @@ import pandas as pd
 
 from slambench.analysis.load import CELL, GROUP, OUTCOMES
 from slambench.analysis.stats import fisher_p, holm, logrank_p, wilson_interval
+from slambench.analysis.targets import SECONDS_COLUMNS
 
 OUTCOME_COLUMNS = {outcome: "outcome_" + outcome.replace("-", "_") for outcome in OUTCOMES}
 
@@ -47,9 +50,11 @@ def ranking_table(runs: pd.DataFrame, success_ert: pd.DataFrame) -> pd.DataFrame
         }
         rows.append(row)
     table = pd.DataFrame(rows)
-    ert = success_ert.set_index(GROUP)[["ert", "ert_low", "ert_high"]]
-    table = table.join(ert, on=GROUP)
+    # reindex: the seconds columns are NaN where `success_ert` has none
+    ert = success_ert.set_index(GROUP).reindex(columns=["ert", "ert_low", "ert_high", *SECONDS_COLUMNS])
+    table = table.join(ert.rename(columns={"hit_median_s": "success_median_s"}), on=GROUP)
     table["ert"] = table["ert"].where(table["runs_ok"] > 0)
+    table["ert_s"] = table["ert_s"].where(table["runs_ok"] > 0)
     cells = [_rank(cell) for _, cell in table.groupby(CELL, sort=True)]
     return pd.concat(cells, ignore_index=True)
 

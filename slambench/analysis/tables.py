@@ -18,6 +18,7 @@ from slambench.analysis.load import GROUP, Results, load_results
 from slambench.analysis.ranking import instance_table, pairwise_tests, ranking_table
 from slambench.analysis.targets import (
     FIXED_BUDGETS,
+    SECONDS_COLUMNS,
     PoseTarget,
     Target,
     all_targets,
@@ -47,11 +48,12 @@ class Report:
 
     @property
     def summary(self) -> pd.DataFrame:
-        """summary.csv: the ranking's columns, then the final-E statistics (rank by E renamed error_rank)."""
+        """summary.csv: the ranking's columns (ert_s, the ERT in CPU seconds, next to ert), then the final-E
+        statistics (rank by E renamed error_rank)."""
         errors = self.errors.rename(columns={"rank": "error_rank"})
         extra = [c for c in errors.columns if c not in self.ranking.columns or c in GROUP]
         table = self.ranking.merge(errors[extra], on=GROUP, how="left")
-        first = [*GROUP, "rank", "success_rate", "ert"]
+        first = [*GROUP, "rank", "success_rate", "ert", "ert_s"]
         return table[first + [c for c in table.columns if c not in first]]
 
     def suites(self) -> set[str]:
@@ -69,7 +71,7 @@ def build_report(folder: Path) -> Report:
     generations = results.generations
     if generations.empty or "rotation_error_rad" not in generations.columns:
         hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "hit", "spent"])
-        erts = pd.DataFrame(columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high"])
+        erts = pd.DataFrame(columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS])
         budgets = pd.DataFrame(columns=[*GROUP, "budget", "evaluations", "runs", "successes", "success_rate"])
     else:
         hits = hitting_times(generations, ok, targets)

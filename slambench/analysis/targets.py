@@ -5,7 +5,9 @@ truth) or an E target (best-so-far E <= E* (1 + eps), only for runs whose instan
 optimum E*). A run's hitting time for a target is the cumulative evaluation count of the first generation whose
 best-so-far meets it (from the generations table), or none. ERT follows COCO: the evaluations of all runs of a
 group, each counted up to its hit or its end, divided by the number of hits (inf without one), pooled over the
-instances and seeds of a (map, problem, algorithm).
+instances and seeds of a (map, problem, algorithm). The same, on the CPU seconds of the search (`cpu_s` of the
+generation rows) in place of evaluations, is `ert_s`: one ERT function taking either spent column. Folders made
+before cpu_s existed have NaN seconds there, and so NaN `ert_s`.
 
 E targets compare the stored best-so-far E, which is under the run's `objective`, with E*, which is the exact
 (KD-tree) E. For objective "exact" the comparison is exact; for "field" (the default) the distance field
@@ -23,6 +25,7 @@ import pandas as pd
 from slambench.analysis.stats import bootstrap_ert_interval, expected_running_time
 
 GROUP = ["map", "problem", "algorithm"]
+SECONDS_COLUMNS = ("ert_s", "ert_s_low", "ert_s_high", "hit_median_s")  # ert_table's columns in CPU seconds
 
 
 @dataclass(frozen=True)
@@ -77,15 +80,20 @@ def all_targets(success: PoseTarget) -> tuple[Target, ...]:
 def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[Target, ...]) -> pd.DataFrame:
     """One row per (ok run, target): map, problem, algorithm, instance, seed, run_id, target (its name), kind
     ("pose" or "E"), hit, hitting_evaluations (NaN without a hit), end_evaluations (the run's last cumulative
-    count) and spent (evaluations up to the hit or the end). E targets only for runs whose E* is known.
+    count) and spent (evaluations up to the hit or the end); the same in CPU seconds of the search,
+    hitting_cpu_s, end_cpu_s and spent_s (NaN where the generations have no cpu_s). E targets only for runs
+    whose E* is known.
 
     `runs` are the ok runs with the optional columns filled (analysis.with_optional_columns); `generations`
     their generation rows.
     """
     keys = ["run_id", "map", "problem", "algorithm", "instance", "seed"]
     table = generations.sort_values(["run_id", "evaluations"], kind="stable")
+    if "cpu_s" not in table.columns:
+        table = table.assign(cpu_s=np.nan)
     optimum = table["run_id"].map(runs.set_index("run_id")["optimum_error"]).to_numpy(dtype=float)
     end = table.groupby("run_id", sort=True)["evaluations"].max().astype(float)
+    end_s = table.groupby("run_id", sort=True)["cpu_s"].max().astype(float).reindex(end.index).to_numpy()
     columns = (
         table["translation_error_m"].to_numpy(dtype=float),
         table["rotation_error_rad"].to_numpy(dtype=float),
@@ -99,6 +107,8 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
         met = target.met(*columns)
         first = table.loc[met].groupby("run_id", sort=True)["evaluations"].min().astype(float)
         hitting = base["run_id"].map(first).to_numpy(dtype=float)
+        first_s = table.loc[met].groupby("run_id", sort=True)["cpu_s"].min().astype(float)  # cpu_s grows with evals
+        hitting_s = np.where(np.isnan(hitting), np.nan, base["run_id"].map(first_s).to_numpy(dtype=float))
         frame = base.assign(
             target=target.name,
             kind="pose" if isinstance(target, PoseTarget) else "E",
@@ -106,27 +116,43 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
             hitting_evaluations=hitting,
             end_evaluations=end.to_numpy(),
             spent=np.where(np.isnan(hitting), end.to_numpy(), hitting),
+            hitting_cpu_s=hitting_s,
+            end_cpu_s=end_s,
+            spent_s=np.where(np.isnan(hitting), end_s, hitting_s),
         )
         frames.append(frame if isinstance(target, PoseTarget) else frame[known_optimum])
     return pd.concat(frames, ignore_index=True)
 
 
+def ert_of(group: pd.DataFrame, spent: str = "spent") -> tuple[float, float, float]:
+    """ERT of a group of hitting_times rows on its `spent` column ("spent": evaluations, "spent_s": CPU
+    seconds), and its 95% bootstrap interval: (ert, low, high)."""
+    values, hit = group[spent].to_numpy(dtype=float), group["hit"].to_numpy(dtype=bool)
+    return expected_running_time(values, hit), *bootstrap_ert_interval(values, hit)
+
+
 def ert_table(hits: pd.DataFrame, targets: tuple[Target, ...]) -> pd.DataFrame:
     """Per (map, problem, algorithm, target): runs, hits, ert and its 95% bootstrap interval (ert_low,
-    ert_high). Targets in the given order within each group."""
+    ert_high); ert_s, its interval (ert_s_low, ert_s_high) and hit_median_s, the median CPU seconds of the
+    runs that hit (NaN where the runs have no cpu_s). Targets in the given order within each group."""
     rows = []
     order = {target.name: index for index, target in enumerate(targets)}
+    if "spent_s" not in hits.columns:
+        hits = hits.assign(spent_s=np.nan, hitting_cpu_s=np.nan)
     for (map_name, problem, algorithm, target), group in hits.groupby([*GROUP, "target"], sort=True):
-        spent, hit = group["spent"].to_numpy(dtype=float), group["hit"].to_numpy(dtype=bool)
-        low, high = bootstrap_ert_interval(spent, hit)
+        hit = group["hit"].to_numpy(dtype=bool)
+        ert, low, high = ert_of(group, "spent")
+        in_seconds = group["spent_s"].notna().all()
+        ert_s, low_s, high_s = ert_of(group, "spent_s") if in_seconds else (np.nan, np.nan, np.nan)
         rows.append(
             {
                 "map": map_name, "problem": problem, "algorithm": algorithm, "target": target,
                 "target_order": order.get(target, len(order)), "runs": len(group), "hits": int(hit.sum()),
-                "ert": expected_running_time(spent, hit), "ert_low": low, "ert_high": high,
+                "ert": ert, "ert_low": low, "ert_high": high, "ert_s": ert_s, "ert_s_low": low_s,
+                "ert_s_high": high_s, "hit_median_s": group.loc[hit, "hitting_cpu_s"].astype(float).median(),
             }
         )  # fmt: skip
-    columns = [*GROUP, "target", "target_order", "runs", "hits", "ert", "ert_low", "ert_high"]
+    columns = [*GROUP, "target", "target_order", "runs", "hits", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS]
     table = pd.DataFrame(rows, columns=columns)
     return table.sort_values([*GROUP, "target_order"], kind="stable").drop(columns="target_order")
 

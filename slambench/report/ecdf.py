@@ -1,41 +1,67 @@
 """Runtime ECDFs (`slambench plot --kind ecdf`): the fraction of (instance, seed, target) triples hit against
-evaluations, log x axis, one line per algorithm; one figure per (map, problem) and one over all cells."""
+evaluations (or, `--x seconds`, CPU seconds of the search), log x axis, one line per algorithm; one figure per
+(map, problem) and one over all cells."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from slambench.errors import ResultsError
 from slambench.report.style import algorithm_color, algorithm_order
 
 ECDF_SIZE_IN = (8.5, 5.0)
 
 
-def ecdf_points(hits: pd.DataFrame, end: float) -> tuple[np.ndarray, np.ndarray]:
-    """x (evaluations) and y (fraction of the triples hit by then) of a step ECDF from 1 evaluation to `end`."""
-    times = np.sort(hits.loc[hits["hit"], "hitting_evaluations"].to_numpy(dtype=float))
+@dataclass(frozen=True)
+class EcdfAxis:
+    """What an ECDF's x axis counts: targets.hitting_times' columns of the hit and of the run's end."""
+
+    hitting: str
+    end: str
+    start: float  # where each line starts (at 0), unless a hit comes earlier
+    label: str
+
+
+ECDF_AXES = {
+    "evaluations": EcdfAxis("hitting_evaluations", "end_evaluations", 1.0, "evaluations of E (cumulative, log scale)"),
+    "seconds": EcdfAxis("hitting_cpu_s", "end_cpu_s", 1e-3, "CPU seconds of the search (cumulative, log scale)"),
+}
+
+
+def ecdf_points(hits: pd.DataFrame, end: float, x: str = "evaluations") -> tuple[np.ndarray, np.ndarray]:
+    """x (evaluations, or CPU seconds for x "seconds") and y (fraction of the triples hit by then) of a step
+    ECDF from the axis' start (1 evaluation, 1 ms; earlier if a hit is earlier) to `end`."""
+    axis = ECDF_AXES[x]
+    times = np.sort(hits.loc[hits["hit"], axis.hitting].to_numpy(dtype=float))
     fraction = np.arange(1, times.size + 1) / max(len(hits), 1)
-    x = np.concatenate([[1.0], times, [max(end, times[-1] if times.size else 1.0)]])
+    start = min(axis.start, times[0]) if times.size else axis.start
+    x_values = np.concatenate([[start], times, [max(end, times[-1] if times.size else start)]])
     y = np.concatenate([[0.0], fraction, [fraction[-1] if fraction.size else 0.0]])
-    return x, y
+    return x_values, y
 
 
-def ecdf_figure(hits: pd.DataFrame, title: str, target_names: list[str]) -> Figure:
+def ecdf_figure(hits: pd.DataFrame, title: str, target_names: list[str], x: str = "evaluations") -> Figure:
     """One ECDF line per algorithm of `hits` (targets.hitting_times rows), n triples in the legend, the targets
     in the caption below the axes."""
+    axis = ECDF_AXES[x]
     figure = Figure(figsize=ECDF_SIZE_IN, dpi=150, layout="constrained")
     axes = figure.add_subplot()
-    end = float(hits["end_evaluations"].max()) if len(hits) else 1.0
+    end = float(hits[axis.end].max()) if len(hits) else axis.start
+    first = axis.start
     for algorithm in algorithm_order(hits["algorithm"]):
         rows = hits[hits["algorithm"] == algorithm]
-        x, y = ecdf_points(rows, float(rows["end_evaluations"].max()))  # each line ends where its runs ended
+        x_values, y = ecdf_points(rows, float(rows[axis.end].max()), x)  # each line ends where its runs ended
+        first = min(first, x_values[0])
         label = f"{algorithm} (n={len(rows)} triples, {rows['hit'].mean():.0%} hit)"
-        axes.step(x, y, where="post", color=algorithm_color(algorithm), lw=1.8, label=label)
+        axes.step(x_values, y, where="post", color=algorithm_color(algorithm), lw=1.8, label=label)
     axes.set_xscale("log")
-    axes.set_xlim(1.0, max(end, 10.0))
+    axes.set_xlim(first, max(end, 10.0 * first))
     axes.set_ylim(-0.02, 1.02)
-    axes.set_xlabel("evaluations of E (cumulative, log scale)")
+    axes.set_xlabel(axis.label)
     axes.set_ylabel("fraction of (instance, seed, target)\ntriples hit")
     axes.set_title(title)
     axes.grid(True, which="both", alpha=0.3)
@@ -44,14 +70,18 @@ def ecdf_figure(hits: pd.DataFrame, title: str, target_names: list[str]) -> Figu
     return figure
 
 
-def ecdf_figures(hits: pd.DataFrame, target_names: list[str]) -> list[tuple[str, Figure]]:
-    """(file stem, figure) per (map, problem) cell and one over all cells."""
+def ecdf_figures(hits: pd.DataFrame, target_names: list[str], x: str = "evaluations") -> list[tuple[str, Figure]]:
+    """(file stem, figure) per (map, problem) cell and one over all cells; x "seconds": CPU seconds, which runs
+    made before slambench stored cpu_s do not have (a ResultsError)."""
+    if x == "seconds" and (ECDF_AXES[x].end not in hits.columns or hits[ECDF_AXES[x].end].isna().any()):
+        raise ResultsError("runs without cpu_s (stored before CPU time was recorded): no seconds axis; use evaluations")
+    suffix = "_ecdf" if x == "evaluations" else f"_ecdf_{x}"
     figures = []
     for (map_name, problem), cell in hits.groupby(["map", "problem"], sort=True):
         names = [name for name in target_names if name in set(cell["target"])]
         title = f"{map_name} map, {problem} problem: runtime ECDF over instances, seeds and targets"
-        figures.append((f"{map_name}_{problem}_ecdf", ecdf_figure(cell, title, names)))
+        figures.append((f"{map_name}_{problem}{suffix}", ecdf_figure(cell, title, names, x)))
     names = [name for name in target_names if name in set(hits["target"])]
     cells = hits.groupby(["map", "problem"]).ngroups
-    figures.append(("all_ecdf", ecdf_figure(hits, f"all {cells} (map, problem) cells: runtime ECDF", names)))
+    figures.append((f"all{suffix}", ecdf_figure(hits, f"all {cells} (map, problem) cells: runtime ECDF", names, x)))
     return figures

@@ -85,6 +85,9 @@ How to read the tables (statistics over the ok runs; failed runs are counted, ne
   (inf: no run hit it), pooled over instances and seeds, with a percentile-bootstrap 95% interval over runs. A
   run hits a target at the cumulative evaluations of the first generation whose best-so-far pose meets it,
   so a run that met the target and later moved away counts as a hit here but not as a final success.
+- **ERT (CPU s)**: the same ERT on the CPU seconds of the search (its setup not counted) in place of
+  evaluations; **CPU s to success**: the median CPU seconds at which the runs that hit the success target hit
+  it. Blank for runs stored before CPU time was recorded.
 - **outcomes**: where the certified optimum E* of the instance is known, solved / optimum-elsewhere (reached E*
   within 1%, but E*'s pose is not at the truth: the objective is ambiguous there) / not-converged, out of the
   runs with a known outcome.
@@ -109,6 +112,8 @@ RANKING_COLUMNS = (  # header, column, format
     ("95% CI", "success_ci", "s"),
     ("ERT (evals)", "ert", ".0f"),
     ("ERT 95% CI", "ert_ci", "s"),
+    ("ERT (CPU s)", "ert_s", ".3g"),
+    ("CPU s to success (median)", "success_median_s", ".3g"),
     ("outcomes: solved / elsewhere / not conv.", "outcomes", "s"),
     ("transl. of successes (m)", "success_translation_median_m", ".3g"),
     ("rot. of successes (deg)", "success_rotation_median_deg", ".3g"),

@@ -56,7 +56,8 @@ def plot_folder(
 
     kind None (the default, as before kinds existed): the curves and the box plots. "curves":
     <map>_<problem>_<metric>_<x>.<fmt> per (map, problem) cell; "boxplot": <map>_<problem>_final_boxplot.<fmt>;
-    "ecdf": <map>_<problem>_ecdf.<fmt> per cell and all_ecdf.<fmt> (slambench.report.ecdf); "poses":
+    "ecdf": <map>_<problem>_ecdf.<fmt> per cell and all_ecdf.<fmt> (slambench.report.ecdf) against evaluations,
+    or with x "seconds" <map>_<problem>_ecdf_seconds.<fmt> and all_ecdf_seconds.<fmt> against CPU seconds; "poses":
     <map>_<instance>_<problem>_poses.<fmt> per (map, instance, problem), <map>_<problem>_poses.<fmt> where the
     map entry is its only instance (slambench.report.poses).
     """
@@ -78,7 +79,8 @@ def plot_folder(
         from slambench.report.ecdf import ecdf_figures
 
         report = build_report(folder)
-        figures += ecdf_figures(report.hits, [target.name for target in report.targets])
+        ecdf_x = "seconds" if x == "seconds" else "evaluations"  # the ECDF's axes: --x seconds, else evaluations
+        figures += ecdf_figures(report.hits, [target.name for target in report.targets], ecdf_x)
     if kind == "poses":
         from slambench.report.poses import poses_figures
         from slambench.store.run_files import read_grid

@@ -148,3 +148,49 @@ def test_an_algorithm_without_ok_runs_is_listed_unranked_and_untested(pristine_r
     # Holm now corrects over the two comparisons that could be made.
     low, high = sorted(cell["p_value"].dropna())
     assert sorted(cell["p_value_holm"].dropna()) == pytest.approx([min(1, 2 * low), max(min(1, 2 * low), high)])
+
+
+def _with_cpu_seconds(folder: Path) -> None:
+    """Give every generation row cpu_s = 0.8 x elapsed_s, as a folder of this version has one."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    for path in sorted((folder / "generations").glob("*.parquet")):
+        table = pq.read_table(path)
+        seconds = pc.multiply(table.column("elapsed_s"), pa.scalar(0.8))
+        if "cpu_s" in table.column_names:
+            table = table.set_column(table.schema.get_field_index("cpu_s"), "cpu_s", seconds)
+        else:
+            table = table.append_column("cpu_s", seconds)
+        pq.write_table(table, path)
+
+
+def test_summary_has_ert_s_next_to_ert_equal_to_a_count_by_hand(results_folder):
+    report_folder(results_folder, fmt="csv")
+    older = pd.read_csv(results_folder / "summary.csv")
+    assert older["ert_s"].isna().all() and older["success_median_s"].isna().all()  # stored without cpu_s
+    _with_cpu_seconds(results_folder)
+    report_folder(results_folder, fmt="md")
+    table = pd.read_csv(results_folder / "summary.csv")
+    assert list(table.columns).index("ert_s") == list(table.columns).index("ert") + 1
+    runs = pd.read_parquet(results_folder / "runs")
+    generations = pd.read_parquet(results_folder / "generations")
+    for _, row in table.iterrows():
+        ok = runs[(runs[KEYS] == row[KEYS]).all(axis=1) & (runs["status"] == "ok")]
+        total, hit_seconds = 0.0, []
+        for run_id in ok["run_id"]:  # CPU seconds to the first generation within 0.2 m and 2 deg, else the end
+            rows = generations[generations["run_id"] == run_id].sort_values("evaluations")
+            met = rows[(rows["translation_error_m"] <= 0.2) & (rows["rotation_error_rad"] <= np.radians(2.0))]
+            seconds = met["cpu_s"].iloc[0] if len(met) else rows["cpu_s"].iloc[-1]
+            total += seconds
+            if len(met):
+                hit_seconds.append(seconds)
+        expected = total / len(hit_seconds) if hit_seconds else np.inf
+        assert row["ert_s"] == pytest.approx(expected, rel=1e-12), tuple(row[KEYS])
+        assert (
+            np.isnan(row["success_median_s"])
+            if not hit_seconds
+            else row["success_median_s"] == pytest.approx(np.median(hit_seconds), rel=1e-12)
+        )
+    assert "| ERT (CPU s) | CPU s to success (median) |" in (results_folder / "summary.md").read_text()

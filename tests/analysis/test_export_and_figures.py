@@ -10,8 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
+import pytest
 from matplotlib.image import imread
 
+from slambench.errors import ResultsError
+from slambench.report.ecdf import ecdf_points
 from slambench.report.ioh import export_ioh
 from slambench.report.plots import plot_folder
 
@@ -67,6 +71,30 @@ def test_ecdf_figures_per_cell_and_over_all(suite_folder):
     assert sorted(p.name for p in paths) == ["all_ecdf.png", "artificial_global_ecdf.png", "real_local_ecdf.png"]
     for path in paths:
         assert _png(path).std() > 0.01  # not blank
+
+
+def test_the_ecdf_in_seconds_steps_at_the_cpu_seconds_of_the_hits():
+    # Four (run, target) triples: hits at 0.3 s, 0.05 s and 2 s of CPU, one miss (ended at 0.5 s).
+    hits = pd.DataFrame(
+        {"hit": [True, False, True, True], "hitting_cpu_s": [0.3, np.nan, 0.05, 2.0], "end_cpu_s": [0.4, 0.5, 0.1, 2.5]}
+    )
+    x, y = ecdf_points(hits, 2.5, x="seconds")
+    assert x.tolist() == [1e-3, 0.05, 0.3, 2.0, 2.5] and y.tolist() == [0.0, 0.25, 0.5, 0.75, 0.75]
+    early = hits.assign(hitting_cpu_s=[0.3, np.nan, 1e-4, 2.0])
+    assert ecdf_points(early, 2.5, x="seconds")[0].tolist() == [1e-4, 1e-4, 0.3, 2.0, 2.5]  # starts at the hit
+
+
+def test_ecdf_figures_in_seconds(suite_folder):
+    with pytest.raises(ResultsError, match="cpu_s"):  # stored before CPU time was recorded
+        plot_folder(suite_folder, kind="ecdf", x="seconds")
+    for path in sorted((suite_folder / "generations").glob("*.parquet")):
+        table = pq.read_table(path)  # cpu_s null, as the schema has it for rows written without one
+        index = table.schema.get_field_index("cpu_s")
+        pq.write_table(table.set_column(index, "cpu_s", table.column("elapsed_s")), path)
+    paths = plot_folder(suite_folder, kind="ecdf", x="seconds")
+    names = ["all_ecdf_seconds.png", "artificial_global_ecdf_seconds.png", "real_local_ecdf_seconds.png"]
+    assert sorted(p.name for p in paths) == names
+    assert all(_png(path).std() > 0.01 for path in paths)
 
 
 def test_poses_figures_per_map_instance_and_problem(results_folder):

@@ -149,3 +149,46 @@ def test_error_targets_compare_against_e_star_times_one_plus_eps(eps):
     optimum = np.array([2.0, 2.0, np.nan])
     error = np.array([2.0 * (1 + eps), 2.0 * (1 + eps) * 1.0001, 1.0])
     assert list(target.met(None, None, error, optimum)) == [True, False, False]
+
+
+# The same three runs with the CPU seconds of their search at each generation (in the order of RUNS' rows):
+#   A: 0.1 0.3 0.6    B: 0.2 0.5    C: 0.05 0.1 0.2 0.4
+# ERT in seconds by hand (each run's seconds at its hit, or at its end in brackets), and the hits' median:
+#   target          A    B       C        ert_s                         hit_median_s
+#   1 m, 10 deg     0.3  - (0.5) 0.05     (0.3 + 0.5 + 0.05) / 2 = 0.425 median(0.3, 0.05) = 0.175
+#   0.5 m, 5 deg    0.3  - (0.5) 0.05     0.425                          0.175
+#   0.2 m, 2 deg    0.6  - (0.5) - (0.4)  (0.6 + 0.5 + 0.4) / 1 = 1.5     0.6
+#   0.05 m, 1 deg   -    -       -        inf                            NaN
+#   E <= 2 E*       0.3  - (0.5) n/a      (0.3 + 0.5) / 1 = 0.8           0.3
+#   E <= 1.1 E*     0.6  - (0.5) n/a      (0.6 + 0.5) / 1 = 1.1           0.6
+#   E <= 1.01 E*    -    -       n/a      inf                            NaN
+CPU_S = {"A": [0.1, 0.3, 0.6], "B": [0.2, 0.5], "C": [0.05, 0.1, 0.2, 0.4]}
+EXPECTED_ERT_S = {
+    "1 m, 10 deg": (0.425, 0.175), "0.5 m, 5 deg": (0.425, 0.175), "0.2 m, 2 deg": (1.5, 0.6),
+    "0.05 m, 1 deg": (math.inf, math.nan), "E <= E* (1 + 1)": (0.8, 0.3), "E <= E* (1 + 0.1)": (1.1, 0.6),
+    "E <= E* (1 + 0.01)": (math.inf, math.nan),
+}  # fmt: skip
+
+
+def test_ert_in_seconds_equals_the_hand_computed_table():
+    runs, generations = _tables()
+    generations["cpu_s"] = [seconds for run in RUNS for seconds in CPU_S[run]]
+    targets = (*POSE_TARGETS, *ERROR_TARGETS)
+    table = ert_table(hitting_times(generations, runs, targets), targets).set_index("target")
+    for target, (ert_s, median_s) in EXPECTED_ERT_S.items():
+        assert table.loc[target, "ert_s"] == pytest.approx(ert_s), target
+        assert np.isnan(median_s) or table.loc[target, "hit_median_s"] == pytest.approx(median_s), target
+        assert not np.isnan(median_s) or np.isnan(table.loc[target, "hit_median_s"]), target
+        assert table.loc[target, "ert"] == EXPECTED_ERT[target]  # the evaluations' ERT is unchanged
+    low, high = table.loc["1 m, 10 deg", ["ert_s_low", "ert_s_high"]]
+    assert low <= 0.425 <= high
+
+
+def test_ert_in_seconds_is_nan_for_runs_stored_without_cpu_s():
+    runs, generations = _tables()  # no cpu_s column: a folder of an earlier version
+    targets = (*POSE_TARGETS, *ERROR_TARGETS)
+    hits = hitting_times(generations, runs, targets)
+    assert hits["spent_s"].isna().all() and hits["hitting_cpu_s"].isna().all()
+    table = ert_table(hits, targets)
+    assert table[["ert_s", "ert_s_low", "ert_s_high", "hit_median_s"]].isna().all().all()
+    assert table.set_index("target").loc["0.2 m, 2 deg", "ert"] == 70.0
