@@ -3,8 +3,9 @@ pairwise tests over all pairs of the cell.
 
 rank: by success rate (highest first), then by ERT to the success target (lowest first, inf last), then by
 label; algorithms without an ok run are listed last, unranked. The success rate carries a Wilson 95% interval.
-Shown, not ranked by: ert_s, the ERT in CPU seconds, and success_median_s, the median CPU seconds of the search
-at which the runs that hit the success target hit it.
+Shown, not ranked by: ert_s, the ERT in CPU seconds, success_median_s, the median CPU seconds of the search
+at which the runs that hit the success target hit it, and the median CPU seconds of the search and of the
+setup (a method's per-map precomputation, which a robot pays once).
 Pairwise, for every pair of ranked algorithms of the cell: Fisher's exact test of the success counts, and the
 log-rank test of the hitting times of the success target (right-censored at the run's end where a run never
 hit it), each Holm-corrected over all pairs of the cell.
@@ -47,6 +48,9 @@ def ranking_table(runs: pd.DataFrame, success_ert: pd.DataFrame) -> pd.DataFrame
             "success_rotation_median_deg": np.degrees(successful["rotation_error_rad"].astype(float)).median(),
             "evaluations_median": done["evaluations"].astype(float).median(),
             "elapsed_median_s": done["elapsed_s"].astype(float).median(),
+            # NaN for runs stored without CPU times
+            "cpu_median_s": done.get("cpu_s", pd.Series(dtype=float)).astype(float).median(),
+            "setup_median_s": done.get("setup_s", pd.Series(dtype=float)).astype(float).median(),
         }
         rows.append(row)
     table = pd.DataFrame(rows)

@@ -87,7 +87,9 @@ How to read the tables (statistics over the ok runs; failed runs are counted, ne
   so a run that met the target and later moved away counts as a hit here but not as a final success.
 - **ERT (CPU s)**: the same ERT on the CPU seconds of the search (its setup not counted) in place of
   evaluations; **CPU s to success**: the median CPU seconds at which the runs that hit the success target hit
-  it. Blank for runs stored before CPU time was recorded.
+  it. **CPU**, **setup CPU**: median CPU seconds of the search and of the method's setup (its per-map
+  precomputation: grids, trees, features; not in cpu_s, nor in any time budget). Blank for runs stored before
+  CPU time was recorded.
 - **outcomes**: where the certified optimum E* of the instance is known, solved / optimum-elsewhere (reached E*
   within 1%, but E*'s pose is not at the truth: the objective is ambiguous there) / not-converged, out of the
   runs with a known outcome.
@@ -119,6 +121,8 @@ RANKING_COLUMNS = (  # header, column, format
     ("rot. of successes (deg)", "success_rotation_median_deg", ".3g"),
     ("evals", "evaluations_median", ".0f"),
     ("time (s)", "elapsed_median_s", ".3g"),
+    ("CPU (s)", "cpu_median_s", ".3g"),
+    ("setup CPU (s)", "setup_median_s", ".3g"),
 )
 
 

@@ -154,3 +154,7 @@ def test_the_stored_run_reads_back_with_its_times(make_grid, doubles, tmp_path, 
     results = load_results(tmp_path / "out")
     assert results.runs["time_budget_s"].tolist() == [0.6]
     assert np.allclose(results.generations["cpu_s"], [0.25, 0.5, 0.75])
+    from slambench.analysis.tables import build_report
+
+    (row,) = build_report(tmp_path / "out").ranking.to_dict("records")
+    assert (row["cpu_median_s"], row["setup_median_s"]) == (0.75, 0.25)  # the ranking reports both, apart
