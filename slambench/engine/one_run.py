@@ -105,6 +105,7 @@ def run_one(spec: RunSpec) -> RunResult:
         problem = load_problem(spec.map_entry, spec.problem, objective=spec.objective, base_dir=spec.base_dir)
         algorithm = create(spec.algorithm, spec.params)
         optimum = _certified_optimum(problem, _problem_key(spec)) if spec.optimum else None
+        _warm_up(problem, _problem_key(spec))
         started = time.perf_counter()  # elapsed_s counts the search, not loading the (cached) problem or E*
         with _hard_stop(spec.timeout_s):
             steps = iterate(
@@ -153,6 +154,21 @@ def _problem_key(spec: RunSpec) -> tuple[str, str, str, str]:
 
 
 _OPTIMA: dict[tuple[str, str, str, str], Any] = {}
+_WARM: set[tuple[str, str, str, str]] = set()
+
+
+def _warm_up(problem: Any, key: tuple[str, str, str, str]) -> None:
+    """Evaluate the problem's objectives and ICP's nearest-neighbour pass once per process before the clocks
+    start (the pool's `prepare` does the first for its workers): numba loads (or compiles) its kernels on first
+    use, and the exact objective loads the map's cached grids on its first nearest-neighbour pass. Seconds spent
+    once per process, like loading the problem, neither the method's setup nor its search; without this they
+    were charged to the first run of each process (`--workers 1`, Dask): 2 to 3 s of CPU in one ICP step. The
+    computation is unchanged (the objectives hold no state a run sees)."""
+    if key not in _WARM:
+        problem.fresh().error(problem.truth[None, :])
+        problem.exact_error(problem.truth[None, :])
+        problem.exact.nearest(problem.scan_points)
+        _WARM.add(key)
 
 
 def _certified_optimum(problem: Any, key: tuple[str, str, str, str]) -> Any:

@@ -24,7 +24,7 @@ GENERATION_SCHEMA = pa.schema(
         ("mean_error", pa.float64()),
         ("translation_error_m", pa.float64()),  # of the best-so-far pose against the ground truth
         ("rotation_error_rad", pa.float64()),
-        ("elapsed_s", pa.float64()),  # wall time since the search began
+        ("elapsed_s", pa.float64()),  # wall time since the run's setup began
         ("cpu_s", pa.float64()),  # cumulative CPU time of the search (engine.cpu_time; setup not counted)
         ("best_x", pa.float64()),  # the best-so-far pose
         ("best_y", pa.float64()),
@@ -70,7 +70,7 @@ RUN_SCHEMA = pa.schema(
         ("rotation_error_rad", pa.float64()),
         ("success", pa.bool_()),
         ("evaluations", pa.int64()),
-        ("elapsed_s", pa.float64()),  # wall time of the search
+        ("elapsed_s", pa.float64()),  # wall time of the run from its setup on
         ("cpu_s", pa.float64()),  # CPU time of the search (engine.cpu_time), the time budget's measure
         ("setup_s", pa.float64()),  # CPU time of the algorithm's setup() (per-map precomputation), apart
         ("slambench_version", pa.string()),
