@@ -26,6 +26,10 @@ can take far longer than a generation of the paper's methods (a whole registrati
 that cannot yield before it ends) declares `long_steps = True`: `slambench run` names it in a note when a
 grid gives a time budget, and its `cpu_s` may exceed the budget by that step.
 
+A method that computes in threads of its own (`de`'s scipy loop, driven from a helper thread) reports their
+CPU seconds so far in `helper_cpu_s()` (0 by default): where the engine's clock counts only the run's thread
+(a Dask worker thread, engine.cpu_time) it adds them, so that a run's cpu_s is the method's whole CPU time.
+
 `population_method` is False for a method that searches from one pose at a time (ICP and its
 restarts) or nests other methods (hybrid): those cannot be hybrid's global stage.
 
@@ -97,6 +101,10 @@ class Algorithm(ABC):
 
     @abstractmethod
     def step(self) -> StepReport: ...
+
+    def helper_cpu_s(self) -> float:
+        """CPU seconds spent so far in threads this method started (none, for most methods)."""
+        return 0.0
 
     def close(self) -> None:  # noqa: B027 (a hook: most methods hold nothing outside themselves)
         """Release what the run holds outside this object (nothing, for most methods)."""

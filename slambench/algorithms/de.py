@@ -110,6 +110,9 @@ class DifferentialEvolution(Algorithm):
         self.finished = self.pending is None
         return report
 
+    def helper_cpu_s(self) -> float:
+        return self.driver.helper_cpu_s if hasattr(self, "driver") else 0.0
+
     def close(self) -> None:
         driver = getattr(self, "driver", None)
         if driver is not None:

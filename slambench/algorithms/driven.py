@@ -19,12 +19,16 @@ The contract, in order:
 
 Between `answer` and the next request only the helper runs; between a request and its answer only
 the caller does: the two threads never compute at the same time.
+
+`helper_cpu_s` is the helper thread's CPU time so far (its `time.thread_time`, written by the helper just
+before each hand-over), for a clock that counts only the caller's thread (engine.cpu_time, on Dask).
 """
 
 from __future__ import annotations
 
 import queue
 import threading
+import time
 import weakref
 from collections.abc import Callable
 from typing import Any
@@ -43,7 +47,10 @@ class Driven:
     def __init__(self, solve: Callable[[Objective], Any], name: str = "slambench-driven") -> None:
         self.requests: queue.SimpleQueue = queue.SimpleQueue()  # helper -> caller: ("ask" | "done" | "error", value)
         self.answers: queue.SimpleQueue = queue.SimpleQueue()  # caller -> helper: ("errors" | "abort", value)
-        self.thread = threading.Thread(target=_serve, args=(solve, self.requests, self.answers), name=name, daemon=True)
+        self.cpu = [0.0]  # the helper's CPU seconds at its last hand-over, written by the helper
+        self.thread = threading.Thread(
+            target=_serve, args=(solve, self.requests, self.answers, self.cpu), name=name, daemon=True
+        )
         self.result: Any = None
         self.done = False
         self._finalizer = weakref.finalize(self, _abort, self.answers, self.thread)
@@ -63,6 +70,10 @@ class Driven:
         self.result = value
         return None
 
+    @property
+    def helper_cpu_s(self) -> float:
+        return self.cpu[0]
+
     def answer(self, errors: np.ndarray) -> None:
         self.answers.put(("errors", errors))
 
@@ -71,10 +82,13 @@ class Driven:
         self._finalizer()
 
 
-def _serve(solve: Callable[[Objective], Any], requests: queue.SimpleQueue, answers: queue.SimpleQueue) -> None:
+def _serve(
+    solve: Callable[[Objective], Any], requests: queue.SimpleQueue, answers: queue.SimpleQueue, cpu: list[float]
+) -> None:
     """The helper thread: run the library, relaying each of its objective calls to the caller."""
 
     def objective(poses: np.ndarray) -> np.ndarray:
+        cpu[0] = time.thread_time()
         requests.put(("ask", poses))
         kind, value = answers.get()
         if kind == "abort":
@@ -82,10 +96,13 @@ def _serve(solve: Callable[[Objective], Any], requests: queue.SimpleQueue, answe
         return value
 
     try:
-        requests.put(("done", solve(objective)))
+        result = solve(objective)
+        cpu[0] = time.thread_time()
+        requests.put(("done", result))
     except Aborted:
         pass
     except BaseException as error:  # handed to the caller, which raises it
+        cpu[0] = time.thread_time()
         requests.put(("error", error))
 
 

@@ -157,6 +157,10 @@ class Hybrid(Algorithm):
         if self.best.evaluations >= self.budget:
             self.finished = True
 
+    def helper_cpu_s(self) -> float:
+        stage = getattr(self, "global_stage", None)
+        return 0.0 if stage is None else stage.helper_cpu_s()
+
     def close(self) -> None:
         stage = getattr(self, "global_stage", None)
         if stage is not None:

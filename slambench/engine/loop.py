@@ -39,13 +39,13 @@ def iterate(
     """
     clock = clock if clock is not None else SearchClock()
     budget_for_setup = generations * population if budget is None and generations is not None else budget
-    with clock.setup():
+    with clock.setup(algorithm):
         algorithm.setup(problem, rng, population=population, budget=budget_for_setup)
     steps = 0
     spent = 0
     try:
         while True:
-            with clock.step():
+            with clock.step(algorithm):
                 report = algorithm.step()
             steps += 1
             yield report

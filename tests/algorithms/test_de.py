@@ -114,3 +114,21 @@ def test_a_population_smaller_than_scipys_minimum_is_refused(small_problem):
 def test_mutation_bounds_must_be_ordered():
     with pytest.raises(SlambenchError, match="mutation_min"):
         create("de", {"mutation_min": 1.0, "mutation_max": 0.5})
+
+
+def test_a_thread_clock_counts_the_helper_threads_cpu(small_problem):
+    """Where the engine's clock is the run's thread's (Dask), de's scipy loop in its helper thread is added."""
+    import time
+
+    from slambench.engine.cpu_time import SearchClock
+
+    algorithm, clock = create("de"), SearchClock(time.thread_time)
+    list(
+        iterate(
+            algorithm, small_problem("global"), np.random.default_rng(0), population=30, generations=20, clock=clock
+        )
+    )
+    helper = algorithm.helper_cpu_s()
+    assert helper > 0.0 and clock.search_s >= helper  # the run's own thread's seconds come on top
+    # A process clock already sees every thread: nothing is added there.
+    assert clock.own_thread_only and not SearchClock(time.process_time).own_thread_only
