@@ -24,6 +24,16 @@ An algorithm is built in three stages and closed, in the spirit of pymoo and Nev
 pipelines optimise their own correspondences): its StepReports say 0 evaluations, the rows store `evaluations`
 as null (it is compared in time only), and the E it reports at its poses is computed for the rows, uncounted.
 
+Under a time budget (the grid's `time_budget_s`) the loop stops a run after the first step whose CPU time
+brings the search's to the budget, so a run overruns it by at most one step. A method one of whose steps
+can take far longer than a generation of the paper's methods (a whole registration in one call, a search
+that cannot yield before it ends) declares `long_steps = True`: `slambench run` names it in a note when a
+grid gives a time budget, and its `cpu_s` may exceed the budget by that step.
+
+A method that computes in threads of its own (`de`'s scipy loop, driven from a helper thread) reports their
+CPU seconds so far in `helper_cpu_s()` (0 by default): where the engine's clock counts only the run's thread
+(a Dask worker thread, engine.cpu_time) it adds them, so that a run's cpu_s is the method's whole CPU time.
+
 `population_method` is False for a method that searches from one pose at a time (ICP and its
 restarts) or nests other methods (hybrid): those cannot be hybrid's global stage.
 
@@ -82,6 +92,7 @@ class Algorithm(ABC):
     stays_in_box: bool = False
     deterministic: ClassVar[bool] = False  # True: the rng changes nothing, every seed gives the same run
     counts_evaluations: ClassVar[bool] = True  # False: never evaluates E (Open3D); rows store evaluations null
+    long_steps: ClassVar[bool] = False  # True: one step may overrun a time budget by far (module docstring)
 
     def __init__(self, **params: Any) -> None:
         self.params = dict(params)
@@ -95,6 +106,10 @@ class Algorithm(ABC):
 
     @abstractmethod
     def step(self) -> StepReport: ...
+
+    def helper_cpu_s(self) -> float:
+        """CPU seconds spent so far in threads this method started (none, for most methods)."""
+        return 0.0
 
     def close(self) -> None:  # noqa: B027 (a hook: most methods hold nothing outside themselves)
         """Release what the run holds outside this object (nothing, for most methods)."""

@@ -11,6 +11,9 @@ the listing within a tie). The success rate carries a Wilson 95% interval. Pairw
 algorithms of the cell: Fisher's exact test of the success counts, and the log-rank test of the hitting times
 of the success target (right-censored at the cell's budget where a run never hit it), each Holm-corrected over
 all pairs of the cell, with the direction: the ratio of the two ERTs and which of the pair is faster.
+Shown, not ranked by: ert_s, the ERT in CPU seconds, success_median_s, the median CPU seconds of the search
+at which the runs that hit the success target hit it, and the median CPU seconds of the search and of the
+setup (a method's per-map precomputation, which a robot pays once).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import pandas as pd
 
 from slambench.analysis.load import CELL, GROUP, OUTCOMES
 from slambench.analysis.stats import fisher_p, holm, logrank_p, wilson_interval
+from slambench.analysis.targets import SECONDS_COLUMNS
 
 OUTCOME_COLUMNS = {outcome: "outcome_" + outcome.replace("-", "_") for outcome in OUTCOMES}
 
@@ -59,12 +63,16 @@ def ranking_table(
             "success_rotation_median_deg": np.degrees(successful["rotation_error_rad"].astype(float)).median(),
             "evaluations_median": done["evaluations"].astype(float).median(),
             "elapsed_median_s": done["elapsed_s"].astype(float).median(),
+            # NaN for runs stored without CPU times
+            "cpu_median_s": done.get("cpu_s", pd.Series(dtype=float)).astype(float).median(),
+            "setup_median_s": done.get("setup_s", pd.Series(dtype=float)).astype(float).median(),
         }
         rows.append(row)
     table = pd.DataFrame(rows)
     table["hit_then_left"] = table["hit_then_left"].astype("Int64")
-    ert = success_ert.set_index(GROUP)[["runs", "ert", "ert_low", "ert_high"]].rename(columns={"runs": "ert_runs"})
-    table = table.join(ert, on=GROUP)
+    # reindex: the seconds columns are NaN where `success_ert` has none
+    ert = success_ert.set_index(GROUP).reindex(columns=["runs", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS])
+    table = table.join(ert.rename(columns={"runs": "ert_runs", "hit_median_s": "success_median_s"}), on=GROUP)
     cells = [_rank(cell) for _, cell in table.groupby(CELL, sort=True)]
     return pd.concat(cells, ignore_index=True)
 

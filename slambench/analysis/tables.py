@@ -18,6 +18,7 @@ from slambench.analysis.load import GROUP, Results, load_results
 from slambench.analysis.ranking import instance_table, pairwise_tests, ranking_table
 from slambench.analysis.targets import (
     FIXED_BUDGETS,
+    SECONDS_COLUMNS,
     PoseTarget,
     Target,
     all_targets,
@@ -47,13 +48,13 @@ class Report:
 
     @property
     def summary(self) -> pd.DataFrame:
-        """summary.csv: the ranking's columns (over all runs, failed ones included), then the final-E statistics
-        (over the ok runs; rank by E renamed error_rank)."""
+        """summary.csv: the ranking's columns (over all runs, failed ones included; ert_s, the ERT in CPU seconds,
+        next to ert), then the final-E statistics (over the ok runs; rank by E renamed error_rank)."""
         # The final-E table's own "success" text is of its ok runs only; the ranking's counts are of all runs.
         errors = self.errors.rename(columns={"rank": "error_rank"}).drop(columns="success")
         extra = [c for c in errors.columns if c not in self.ranking.columns or c in GROUP]
         table = self.ranking.merge(errors[extra], on=GROUP, how="left")
-        first = [*GROUP, "rank", "success_rate", "ert"]
+        first = [*GROUP, "rank", "success_rate", "ert", "ert_s"]
         return table[first + [c for c in table.columns if c not in first]]
 
     def suites(self) -> set[str]:
@@ -74,8 +75,8 @@ def build_report(folder: Path) -> Report:
     generations = results.generations
     if generations.empty or "rotation_error_rad" not in generations.columns:
         hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "failed", "success",
-                                     "hit", "spent", "logrank_evaluations"])  # fmt: skip
-        erts = pd.DataFrame(columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high"])
+                                     "hit", "spent", "logrank_evaluations", "spent_s"])  # fmt: skip
+        erts = pd.DataFrame(columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS])
         budgets = pd.DataFrame(columns=[*GROUP, "budget", "evaluations", "runs", "successes", "success_rate"])
         success_hits = None
     else:

@@ -7,6 +7,9 @@ best-so-far meets it (from the generations table), or none. ERT follows COCO: th
 group, each counted up to its hit or its end, divided by the number of hits (inf without one), pooled over the
 instances and seeds of a (map, problem, algorithm). A failed run (a timeout included) is one of those runs: an
 unsuccessful one, never a hit, which spent the cell's full budget unless it says otherwise.
+The same, on the CPU seconds of the search (`cpu_s` of the
+generation rows) in place of evaluations, is `ert_s`: one ERT function taking either spent column. Folders made
+before cpu_s existed have NaN seconds there, and so NaN `ert_s`.
 
 E targets compare the stored best-so-far E, which is under the run's `objective`, with E*, which is the exact
 (KD-tree) E. For objective "exact" the comparison is exact; for "field" (the default) the distance field
@@ -24,6 +27,7 @@ import pandas as pd
 from slambench.analysis.stats import ert_interval, expected_running_time
 
 GROUP = ["map", "problem", "algorithm"]
+SECONDS_COLUMNS = ("ert_s", "ert_s_low", "ert_s_high", "hit_median_s")  # ert_table's columns in CPU seconds
 
 
 @dataclass(frozen=True)
@@ -81,7 +85,9 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
     end_evaluations (the run's last cumulative count), spent (evaluations up to the hit or the end: ERT's) and
     logrank_evaluations (the hitting time, or where a run without a hit is censored: the cell's full budget, or
     the run's end if it ran past it; a run that stopped early has not hit within the budget, and never will).
-    E targets only for runs whose instance has a known E*.
+    E targets only for runs whose instance has a known E*. The same in CPU seconds of the search:
+    hitting_cpu_s, end_cpu_s and spent_s (NaN where the generations have no cpu_s; a failed run's spend is the
+    cpu_s it stored).
 
     A failed run (status failed, a timeout included) is an unsuccessful run: never a hit, its spend the
     evaluations it reports, or the cell's full budget where it reports none (a failed row stores 0: what it
@@ -93,8 +99,11 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
     keys = ["run_id", "map", "problem", "algorithm", "instance", "seed"]
     ok = runs[runs["status"] == "ok"]
     table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(["run_id", "evaluations"], kind="stable")
+    if "cpu_s" not in table.columns:
+        table = table.assign(cpu_s=np.nan)
     optimum = table["run_id"].map(ok.set_index("run_id")["optimum_error"]).to_numpy(dtype=float)
     end = table.groupby("run_id", sort=True)["evaluations"].max().astype(float)
+    end_s = table.groupby("run_id", sort=True)["cpu_s"].max().astype(float).reindex(end.index).to_numpy()
     columns = (
         table["translation_error_m"].to_numpy(dtype=float),
         table["rotation_error_rad"].to_numpy(dtype=float),
@@ -110,9 +119,11 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
     failed_budget = _cell_values(failed, budget)
     reported = runs.loc[runs["status"] != "ok", "evaluations"].to_numpy(dtype=float)
     failed_spent = np.where(reported > 0, reported, failed_budget)
+    failed_s = runs.loc[runs["status"] != "ok", "cpu_s"].to_numpy(dtype=float) if "cpu_s" in runs else np.nan
     failed = failed.assign(
         failed=True, success=False, hit=False, hitting_evaluations=np.nan, end_evaluations=failed_spent,
-        spent=failed_spent, logrank_evaluations=np.fmax(failed_budget, failed_spent),
+        spent=failed_spent, logrank_evaluations=np.fmax(failed_budget, failed_spent), hitting_cpu_s=np.nan,
+        end_cpu_s=failed_s, spent_s=failed_s,
     )  # fmt: skip
     instance_optimum = runs.groupby(["map", "instance", "problem"])["optimum_error"].max()
     failed_known = failed.set_index(["map", "instance", "problem"]).index.map(instance_optimum).notna()
@@ -125,18 +136,23 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
         # (Algorithm.counts_evaluations), so that its ERT in evaluations is unknown, not infinite.
         hit = base["run_id"].isin(table.loc[met, "run_id"]).to_numpy()
         spent = np.where(hit, hitting, end.to_numpy())
+        first_s = table.loc[met].groupby("run_id", sort=True)["cpu_s"].min().astype(float)  # grows with evaluations
+        hitting_s = np.where(hit, base["run_id"].map(first_s).to_numpy(dtype=float), np.nan)
         frame = base.assign(
             hit=hit,
             hitting_evaluations=hitting,
             end_evaluations=end.to_numpy(),
             spent=spent,
             logrank_evaluations=np.where(hit, hitting, np.fmax(base_budget, spent)),
+            hitting_cpu_s=hitting_s,
+            end_cpu_s=end_s,
+            spent_s=np.where(hit, hitting_s, end_s),
         )
         pose = isinstance(target, PoseTarget)
         both = pd.concat([frame if pose else frame[known_optimum], failed if pose else failed[failed_known]])
         frames.append(both.assign(target=target.name, kind="pose" if pose else "E"))
     order = [*keys, "target", "kind", "failed", "success", "hit", "hitting_evaluations", "end_evaluations", "spent",
-             "logrank_evaluations"]  # fmt: skip
+             "logrank_evaluations", "hitting_cpu_s", "end_cpu_s", "spent_s"]  # fmt: skip
     return pd.concat(frames, ignore_index=True)[order]
 
 
@@ -145,23 +161,35 @@ def _cell_values(rows: pd.DataFrame, per_cell: pd.Series) -> np.ndarray:
     return per_cell.reindex(pd.MultiIndex.from_frame(rows[["map", "problem"]])).to_numpy(dtype=float)
 
 
-def ert_table(hits: pd.DataFrame, targets: tuple[Target, ...], *, spent: str = "spent") -> pd.DataFrame:
+def ert_of(group: pd.DataFrame, spent: str = "spent") -> tuple[float, float, float]:
+    """ERT of a group of hitting_times rows on its `spent` column ("spent": evaluations, "spent_s": CPU
+    seconds), and its 95% interval (stats.ert_interval): (ert, low, high)."""
+    values, hit = group[spent].to_numpy(dtype=float), group["hit"].to_numpy(dtype=bool)
+    return expected_running_time(values, hit), *ert_interval(values, hit)
+
+
+def ert_table(hits: pd.DataFrame, targets: tuple[Target, ...]) -> pd.DataFrame:
     """Per (map, problem, algorithm, target): runs, hits, ert and its 95% interval (ert_low, ert_high;
-    stats.ert_interval), with what each run spent read from the column `spent` (evaluations by default; any
-    other measure of spend, such as seconds, gives that ERT). Targets in the given order within each group."""
+    stats.ert_interval); ert_s, its interval (ert_s_low, ert_s_high) and hit_median_s, the median CPU seconds of
+    the runs that hit (NaN where the runs have no cpu_s). Targets in the given order within each group."""
     rows = []
     order = {target.name: index for index, target in enumerate(targets)}
+    if "spent_s" not in hits.columns:
+        hits = hits.assign(spent_s=np.nan, hitting_cpu_s=np.nan)
     for (map_name, problem, algorithm, target), group in hits.groupby([*GROUP, "target"], sort=True):
-        used, hit = group[spent].to_numpy(dtype=float), group["hit"].to_numpy(dtype=bool)
-        low, high = ert_interval(used, hit)
+        hit = group["hit"].to_numpy(dtype=bool)
+        ert, low, high = ert_of(group, "spent")
+        in_seconds = group["spent_s"].notna().all()
+        ert_s, low_s, high_s = ert_of(group, "spent_s") if in_seconds else (np.nan, np.nan, np.nan)
         rows.append(
             {
                 "map": map_name, "problem": problem, "algorithm": algorithm, "target": target,
                 "target_order": order.get(target, len(order)), "runs": len(group), "hits": int(hit.sum()),
-                "ert": expected_running_time(used, hit), "ert_low": low, "ert_high": high,
+                "ert": ert, "ert_low": low, "ert_high": high, "ert_s": ert_s, "ert_s_low": low_s,
+                "ert_s_high": high_s, "hit_median_s": group.loc[hit, "hitting_cpu_s"].astype(float).median(),
             }
         )  # fmt: skip
-    columns = [*GROUP, "target", "target_order", "runs", "hits", "ert", "ert_low", "ert_high"]
+    columns = [*GROUP, "target", "target_order", "runs", "hits", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS]
     table = pd.DataFrame(rows, columns=columns)
     return table.sort_values([*GROUP, "target_order"], kind="stable").drop(columns="target_order")
 

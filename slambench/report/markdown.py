@@ -94,6 +94,11 @@ How to read the tables:
 - The intervals and tests treat the runs of a cell (instances x seeds) as independent samples: they describe
   the seed-to-seed variation on these instances, not how a method would do on other instances (the
   per-instance tables show how much the instances differ).
+- **ERT (CPU s)**: the same ERT on the CPU seconds of the search (its setup not counted) in place of
+  evaluations; **CPU s to success**: the median CPU seconds at which the runs that hit the success target hit
+  it. **CPU**, **setup CPU**: median CPU seconds of the search and of the method's setup (its per-map
+  precomputation: grids, trees, features; not in cpu_s, nor in any time budget). Blank for runs stored before
+  CPU time was recorded.
 - **outcomes**: where the certified optimum E* of the instance is known, solved / optimum-elsewhere (reached E*
   within 1%, but E*'s pose is not at the truth: the objective is ambiguous there) / not-converged, out of the
   ok runs with a known outcome.
@@ -122,11 +127,15 @@ RANKING_COLUMNS = (  # header, column, format
     ("ERT (evals)", "ert", ".0f"),
     ("ERT 95% CI", "ert_ci", "s"),
     ("hit, then left", "hit_then_left", "d"),
+    ("ERT (CPU s)", "ert_s", ".3g"),
+    ("CPU s to success (median)", "success_median_s", ".3g"),
     ("outcomes: solved / elsewhere / not conv.", "outcomes", "s"),
     ("transl. of successes (m)", "success_translation_median_m", ".3g"),
     ("rot. of successes (deg)", "success_rotation_median_deg", ".3g"),
     ("evals", "evaluations_median", ".0f"),
     ("time (s)", "elapsed_median_s", ".3g"),
+    ("CPU (s)", "cpu_median_s", ".3g"),
+    ("setup CPU (s)", "setup_median_s", ".3g"),
 )
 
 

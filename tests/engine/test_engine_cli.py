@@ -111,6 +111,11 @@ BAD_GRIDS = {
     "kernel-c-zero": ({"kernels": [{"name": "truncated", "c": 0}]}, "kernels.0.c: kernel 'truncated': c must be"),
     "kernel-unknown": ({"kernels": ["squared", "gaussian"]}, "kernels.1: unknown kernel 'gaussian'; known:"),
     "kernel-sigma-zero": ({"kernels": [{"name": "likelihood", "sigma_hit": 0}]}, "kernels.0.sigma_hit: kernel"),
+    "time-budget-zero": (
+        {"time_budget_s": 0},
+        ":{line of time_budget_s}: time_budget_s: Input should be greater than 0",
+    ),
+    "time-budget-text": ({"time_budget_s": "soon"}, "time_budget_s: Input should be a valid number"),
 }
 
 
