@@ -1,6 +1,9 @@
 # The benchmark (issue 10): suites of 30 instances on both built-in maps (the rule of
 # slambench/maps/suites.py), local and global, the paper's five methods and the reference solvers, 15
 # seeds, 3900 evaluations per run. `bnb` is deterministic: it runs once per instance and problem.
+# The field's own localisers (issue 17): csm (deterministic: once per instance and problem), mcl on 15 seeds,
+# plicp and open3d-ransac on 5 seeds (their runs cost 10 to 40 times a population method's CPU: 1.1 s and
+# 0.37 s a run against pso's 0.03 s, measured on 24 runs of these suites).
 # `make benchmark` runs it, plots and reports: results/benchmark/.
 name: benchmark
 seeds: 15
@@ -23,4 +26,8 @@ algorithms:
   - cmaes
   - de
   - random
+  - {name: csm, seeds: [0]}
+  - mcl
+  - {name: plicp, seeds: [0, 1, 2, 3, 4]}
+  - {name: open3d-ransac, seeds: [0, 1, 2, 3, 4]}
 success: {translation_m: 0.2, rotation_deg: 2.0}
