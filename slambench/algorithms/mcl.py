@@ -35,6 +35,7 @@ import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
+from slambench.algorithms.tracking import BestSoFar
 from slambench.geometry import transform_points
 from slambench.search.problem import Problem
 
@@ -89,9 +90,7 @@ class MonteCarloLocalisation(Algorithm):
         self.floor = np.array(
             [self.config.min_sigma_m, self.config.min_sigma_m, math.radians(self.config.min_sigma_deg)]
         )
-        self.evaluations = 0
-        self.best_error = math.inf
-        self.best_pose = self.particles[0].copy()
+        self.best = BestSoFar()
         self.weights = np.full(population, 1.0 / population)
         self.estimate = self.particles[0].copy()
         self.estimate_error = math.inf
@@ -113,7 +112,6 @@ class MonteCarloLocalisation(Algorithm):
 
     def step(self) -> StepReport:
         errors = self.problem.error(self.particles)  # one evaluation per particle scored
-        self.evaluations += errors.size
         weights = self.likelihoods(self.particles)
         if not np.isfinite(weights).all() or weights.sum() <= 0.0:
             weights = np.ones_like(weights)  # no information (z_rand = 0 and every beam far): keep them all
@@ -121,17 +119,7 @@ class MonteCarloLocalisation(Algorithm):
         heaviest = int(np.argmax(self.weights))
         self.estimate = self.particles[heaviest].copy()
         self.estimate_error = float(errors[heaviest])
-        best = int(np.argmin(errors))
-        if errors[best] < self.best_error:
-            self.best_error = float(errors[best])
-            self.best_pose = self.particles[best].copy()
-        report = StepReport(
-            best_error=float(errors[best]),
-            mean_error=float(errors.mean()),
-            best_so_far_error=self.best_error,
-            best_so_far_pose=self.best_pose.copy(),
-            evaluations=self.evaluations,
-        )
+        report = self.best.report(self.particles, errors)
         self.resample_and_roughen()
         return report
 
