@@ -38,6 +38,7 @@ X_AXES = {"generation": "generation", "evaluations": "evaluations", "seconds": "
 OPTIONAL_RUN_COLUMNS = (
     "instance", "kernel", "budget", "degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y",
     "optimum_alpha", "optimum_translation_m", "optimum_rotation_rad", "outcome", "time_budget_s", "cpu_s", "setup_s",
+    "truth_offset_m", "truth_offset_rad",
 )  # fmt: skip
 OPTIONAL_GENERATION_COLUMNS = ("cpu_s",)  # of the third wave: null in older folders
 OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")

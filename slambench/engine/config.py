@@ -522,7 +522,8 @@ def _check_algorithms(grid: Grid, origins: list[tuple[int, bool]], path: Path, r
 
 def _resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path) -> list[dict[str, Any]]:
     """The map entries with absolute file paths, each loaded once to prove it usable."""
-    from slambench.maps.suites import instances
+    from slambench.engine.truth import CheckedTruth, refuse_explicit
+    from slambench.maps.suites import instances, is_suite, truth_mode
     from slambench.search.problem import load_problem
 
     resolved: list[dict[str, Any]] = []
@@ -546,8 +547,10 @@ def _resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Pat
             # The exact objective only builds a KD-tree: this proves each instance's map and scan usable,
             # cheaply, and leaves the parsed maps in load_problem's per-process cache for the runs. A suite
             # is built here (or read from the disk cache) once.
-            for instance in instances(entry, base_dir):
+            for instance in instances(entry, base_dir, CheckedTruth()):
                 load_problem(instance.entry, grid.problems[0], objective="exact", base_dir=base_dir)
+            if truth_mode(entry) == "checked" and not is_suite(entry):
+                refuse_explicit(name, instance.entry, base_dir)
         except SlambenchError as error:
             if error.source is not None:
                 raise
@@ -606,11 +609,12 @@ def expand(grid: Grid) -> list[RunSpec]:
     An algorithm entry's own `seeds` replace the grid's for it. Kernels nest between problems and algorithms.
     """
     from slambench.algorithms.base import algorithm_version, canonical_params, explicit_params
+    from slambench.engine.truth import CheckedTruth
     from slambench.maps.suites import instances
 
     specs = []
     for map_entry in grid.maps:
-        for instance in instances(map_entry, grid.base_dir):
+        for instance in instances(map_entry, grid.base_dir, CheckedTruth()):
             computed_map = _map_contents(instance.entry)
             identity = map_identity(instance.entry)
             for problem, kernel_item in ((p, k) for p in grid.problems for k in grid.kernels):

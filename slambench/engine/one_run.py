@@ -143,7 +143,7 @@ def run_one(spec: RunSpec) -> RunResult:
                 )
                 if spec.timeout_s is not None and elapsed > spec.timeout_s:
                     raise RunTimedOut(spec.timeout_s)
-        outcome = _ok_outcome(spec, problem, rows, optimum) | {"setup_s": clock.setup_s}
+        outcome = _ok_outcome(spec, problem, rows, optimum) | {"setup_s": clock.setup_s} | _truth_offset(spec)
         return RunResult(run=_run_row(spec, outcome), generations=_generations(spec, rows))
     except RunTimedOut as error:
         return _failed(spec, str(error), started, clock)
@@ -182,6 +182,26 @@ def _certified_optimum(problem: Any, key: tuple[str, str, str, str, str]) -> Any
 
         _OPTIMA[key] = certified_optimum(problem)
     return _OPTIMA[key]
+
+
+_TRUTH_OFFSETS: dict[tuple[str, str], tuple[float, float]] = {}
+
+
+def _truth_offset(spec: RunSpec) -> dict[str, float]:
+    """truth_offset_m/_rad: the instance's reference pose against its log's pose (engine.truth), 0 where the truth
+    is not a log's; checked once per instance in this process (and cached on disk by content)."""
+    from slambench.maps.suites import truth_mode
+
+    if truth_mode(spec.map_entry) is None:
+        return {"truth_offset_m": 0.0, "truth_offset_rad": 0.0}
+    key = (canonical_json(spec.map_entry), spec.base_dir)
+    if key not in _TRUTH_OFFSETS:
+        from slambench.engine.truth import check_instance
+
+        check = check_instance(spec.map_entry, spec.base_dir)
+        _TRUTH_OFFSETS[key] = (check.offset_m, check.offset_rad)
+    offset_m, offset_rad = _TRUTH_OFFSETS[key]
+    return {"truth_offset_m": offset_m, "truth_offset_rad": offset_rad}
 
 
 def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: Any) -> dict[str, Any]:
@@ -291,7 +311,7 @@ _NUMERIC_OUTCOME = ("best_error", "exact_best_error", "truth_error", "x", "y", "
 _NUMERIC_OUTCOME += ("translation_error_m", "rotation_error_rad")
 # Filled where known (the instance's degeneracy, its certified optimum); null otherwise.
 _INSTANCE_OUTCOME = ("degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha")
-_INSTANCE_OUTCOME += ("optimum_translation_m", "optimum_rotation_rad", "outcome")
+_INSTANCE_OUTCOME += ("optimum_translation_m", "optimum_rotation_rad", "outcome", "truth_offset_m", "truth_offset_rad")
 _VERSIONS = {
     "slambench_version": __version__,
     "python_version": platform.python_version(),

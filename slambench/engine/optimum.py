@@ -13,6 +13,9 @@ cached E*), so that a second call in any process costs a file read.
   the run reached the global minimum of E, which lies away from the truth, so the objective is
   ambiguous there, not the optimizer weak;
 - "not-converged": neither.
+
+`reference_pose(problem, half_width, kernel)` is the same certified optimum on a second problem: the instance's map
+and scan in a small box around its logged pose, under a robust kernel (engine.truth checks a log's pose with it).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from filelock import FileLock
@@ -28,6 +31,8 @@ from filelock import FileLock
 from slambench.algorithms.bnb import BranchAndBound
 from slambench.geometry import pose_errors
 from slambench.search import bound_grids
+from slambench.search.kernels import Kernel
+from slambench.search.objective import ExactObjective
 from slambench.search.problem import Problem
 from slambench.store import cache
 
@@ -99,6 +104,29 @@ def certified_optimum(
             truth_error=np.array(optimum.truth_error),
         )
         return optimum
+
+
+def reference_pose(problem: Problem, half_width: np.ndarray, kernel: Kernel, **settings: float) -> Optimum:
+    """The certified optimum of `problem`'s map and scan under `kernel` in the box truth +- `half_width`.
+
+    The same solver and disk cache as `certified_optimum` (its key holds the box and the kernel, so it never
+    collides with E*'s); the objective is the exact KD-tree one (bnb bounds it with its own grids).
+    """
+    truth = np.asarray(problem.truth, dtype=float)
+    kernel = kernel.resolved(float(np.hypot(*problem.scan_points.T).max(initial=1.0)))
+    exact = ExactObjective(problem.map_points, problem.scan_points, kernel)
+    boxed = replace(
+        problem,
+        lower=truth - half_width,
+        upper=truth + half_width,
+        objective_kind="exact",
+        objective=exact,
+        exact=exact,
+        truth_error=float(exact(truth[None, :])[0]),
+        kernel=kernel,
+        evaluations=0,
+    )
+    return certified_optimum(boxed, **settings)
 
 
 def _read(path) -> Optimum | None:

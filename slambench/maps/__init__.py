@@ -68,8 +68,10 @@ def normalise_entry(entry: str | Mapping[str, Any]) -> dict[str, Any]:
 
 def load_map(entry: str | Mapping[str, Any], base_dir: str | Path = ".") -> MapData:
     """Build the MapData of a map entry; relative file paths are resolved against `base_dir`."""
+    from slambench.maps.suites import without_truth_mode
+
     _load_builtin_sources()
-    entry = normalise_entry(entry)
+    entry = without_truth_mode(normalise_entry(entry))  # a log's `truth: log|checked` is the engine's, not the map's
     name = str(entry["name"])
     options = {k: v for k, v in entry.items() if k not in COMMON_OPTIONS}
     if "queries" in options or "scans" in options:

@@ -23,6 +23,12 @@ a rule, never by hand, and without looking at how hard an instance is:
   `{name: artificial, query: [x, y, alpha]}`, ids `q00`, `q01`, ...
 - A file map with `scans: [file, ...]`: one instance per scan file, on the same map; id the file's stem.
 
+A log's entry (real, a registered dataset, `log:`, `bag:`) may say `truth: log` or `truth: checked`
+(`truth_mode`; the default: `log` for real and `log:`, `checked` for datasets and bags). `instances` strips it
+from the instances' entries (they load as before, their run ids unchanged) and, for a checked suite, takes
+an instance check (engine.truth.CheckedTruth: maps cannot solve for a reference pose) that step 3 asks too:
+refused candidates are skipped like unusable ones. Without a check a checked entry gives log's suite.
+
 Both rules take the first N of one seeded sequence, so a larger N extends a smaller one. A suite is
 built once and cached on disk (cache.py) by the content of its definition and of the log it reads;
 the same definition gives the same instances on every machine.
@@ -35,7 +41,7 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -64,6 +70,42 @@ EDGE_MARGIN_M = 5.0
 MAX_DRAWS = 2000  # batches before a suite that cannot be filled is refused
 
 
+TRUTH_MODES = ("log", "checked")
+
+
+class InstanceCheck(Protocol):
+    """Whether a usable candidate's entry becomes an instance; `key` names the rule in the suite's cache key.
+    Hashable (a frozen dataclass): suites are cached per check."""
+
+    key: str
+
+    def __call__(self, entry: dict[str, Any], base_dir: str | Path) -> bool: ...
+
+
+def truth_mode(entry: Mapping[str, Any]) -> str | None:
+    """`log` or `checked` for a log's entry (its `truth:` or the source's default), None for any other entry (a
+    file map's `truth:` is its given truth, the artificial scene's is exact)."""
+    if not is_log_entry(entry) or ("map" in entry and "bag" not in entry):
+        return None
+    from slambench.maps.datasets import DATASETS
+
+    default = "checked" if "bag" in entry or (entry.get("name") in DATASETS and "log" not in entry) else "log"
+    mode = entry.get("truth", default)
+    if mode not in TRUTH_MODES:
+        raise InputError(
+            f"'truth' must be one of {', '.join(TRUTH_MODES)}, not {mode!r}", key=f"maps.{entry['name']}.truth"
+        )
+    return mode
+
+
+def without_truth_mode(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """The entry as its source reads it: a log's `truth:` removed (a file map's kept: it is the truth)."""
+    entry = dict(entry)
+    if truth_mode(entry) is not None:
+        entry.pop("truth", None)
+    return entry
+
+
 @dataclass(frozen=True)
 class Instance:
     """One instance of a map entry: a stable id and the entry that loads exactly it (file paths absolute)."""
@@ -72,10 +114,14 @@ class Instance:
     entry: dict[str, Any]
 
 
-def instances(entry: Mapping[str, Any], base_dir: str | Path = ".") -> list[Instance]:
-    """The instances of a (resolved) map entry, in a stable order."""
-    entry_json = json.dumps(dict(entry), sort_keys=True, default=str)
-    return [Instance(i, json.loads(e)) for i, e in _instances(entry_json, str(Path(base_dir).resolve()))]
+def instances(
+    entry: Mapping[str, Any], base_dir: str | Path = ".", check: InstanceCheck | None = None
+) -> list[Instance]:
+    """The instances of a (resolved) map entry, in a stable order; `check` applies to a `truth: checked` suite."""
+    if truth_mode(entry) != "checked" or not is_suite(entry):
+        check = None
+    entry_json = json.dumps(without_truth_mode(entry), sort_keys=True, default=str)
+    return [Instance(i, json.loads(e)) for i, e in _instances(entry_json, str(Path(base_dir).resolve()), check)]
 
 
 def is_suite(entry: Mapping[str, Any]) -> bool:
@@ -91,13 +137,13 @@ def single_instance_id(entry: Mapping[str, Any]) -> str:
 
 
 @functools.lru_cache(maxsize=64)
-def _instances(entry_json: str, base_dir: str) -> tuple[tuple[str, str], ...]:
+def _instances(entry_json: str, base_dir: str, check: InstanceCheck | None = None) -> tuple[tuple[str, str], ...]:
     """(id, entry JSON) pairs: plain strings, so that no caller can change the cached suite."""
     entry = json.loads(entry_json)
     if "scans" in entry:
         found = scan_file_suite(entry)
     elif "queries" in entry or "query_seed" in entry:
-        found = query_suite(entry, Path(base_dir))
+        found = query_suite(entry, Path(base_dir), check)
     else:
         found = [Instance(single_instance_id(entry), entry)]
     return tuple((instance.id, json.dumps(instance.entry, sort_keys=True)) for instance in found)
@@ -141,7 +187,7 @@ def suite_size(entry: Mapping[str, Any]) -> tuple[int, int]:
     return queries, seed
 
 
-def query_suite(entry: dict[str, Any], base_dir: Path) -> list[Instance]:
+def query_suite(entry: dict[str, Any], base_dir: Path, check: InstanceCheck | None = None) -> list[Instance]:
     name = str(entry["name"])
     queries, seed = suite_size(entry)
     base = {k: v for k, v in entry.items() if k not in SUITE_KEYS}
@@ -163,10 +209,13 @@ def query_suite(entry: dict[str, Any], base_dir: Path) -> list[Instance]:
             key=f"maps.{name}.queries",
         )
     source_digest, resolve = _source(base, base_dir)
-    path = cache_dir() / f"suite-{content_hash(SUITE_VERSION, source_digest, json.dumps(entry, sort_keys=True))}.json"
+    # A checked suite is cached apart (its key names the check); an unchecked one keeps its key of before.
+    parts = (SUITE_VERSION, source_digest, json.dumps(entry, sort_keys=True)) + (() if check is None else (check.key,))
+    path = cache_dir() / f"suite-{content_hash(*parts)}.json"
     cached = _read_suite(path)
     if cached is None:
-        cached = [(instance.id, instance.entry) for instance in build(base, resolve, queries, seed, base_dir)]
+        built = build(base, resolve, queries, seed, base_dir, check)
+        cached = [(instance.id, instance.entry) for instance in built]
         with atomic_path(path) as temporary:
             Path(temporary).write_text(json.dumps({"version": SUITE_VERSION, "instances": cached}, indent=1))
     return [Instance(identifier, instance_entry) for identifier, instance_entry in cached]
@@ -215,7 +264,7 @@ def capacity(entry: Mapping[str, Any], base_dir: str | Path = ".") -> int | None
     The usable candidates of a log are counted once and cached on disk beside its suites.
     """
 
-    base = {k: v for k, v in dict(entry).items() if k not in SUITE_KEYS}
+    base = {k: v for k, v in without_truth_mode(entry).items() if k not in SUITE_KEYS}
     if not is_log_entry(base):
         return None
     base["holdout"] = "pass"
@@ -237,7 +286,9 @@ def _seeded(seed: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, SUITE_STREAM]))
 
 
-def _log_suite(base: dict[str, Any], resolve: Any, queries: int, seed: int, base_dir: Path) -> list[Instance]:
+def _log_suite(
+    base: dict[str, Any], resolve: Any, queries: int, seed: int, base_dir: Path, check: InstanceCheck | None = None
+) -> list[Instance]:
     from slambench.maps import killian
     from slambench.store.cache import save_arrays_atomically
 
@@ -246,19 +297,24 @@ def _log_suite(base: dict[str, Any], resolve: Any, queries: int, seed: int, base
     graph = raw.graph()
     candidates = query_candidates(graph.scans, resolved["query_range"])
     chosen: dict[int, dict[str, np.ndarray]] = {}
+    refused = 0
     for index in _seeded(seed).permutation(candidates):
         options = {**resolved, "scan": int(index), "holdout": "pass"}
         arrays = usable_regional_map(graph, options)
         if arrays is not None:
-            chosen[int(index)] = arrays
             # The instance's own load then finds its map in the cache.
             save_arrays_atomically(killian.map_cache_path(options, raw), **arrays)
+            if check is not None and not check({**base, "scan": int(index)}, base_dir):
+                refused += 1
+                continue
+            chosen[int(index)] = arrays
             if len(chosen) == queries:
                 break
     if len(chosen) < queries:
+        checked = f", {refused} usable ones refused by truth: checked" if check is not None else ""
         raise InputError(
             f"asked for {queries} queries, but the rule finds only {len(chosen)} usable query scans "
-            f"in {Path(raw.label).name} (of {len(candidates)} candidates)",
+            f"in {Path(raw.label).name} (of {len(candidates)} candidates{checked})",
             key=f"maps.{name}.queries",
         )
     return [Instance(f"scan-{index}", {**base, "scan": index}) for index in sorted(chosen)]
@@ -297,7 +353,9 @@ def usable_regional_map(graph: Any, options: dict[str, Any]) -> dict[str, np.nda
     return arrays if np.mean(np.isfinite(distances)) >= MIN_COVERAGE else None
 
 
-def _artificial_suite(base: dict[str, Any], resolved: Any, queries: int, seed: int, base_dir: Path) -> list[Instance]:
+def _artificial_suite(
+    base: dict[str, Any], resolved: Any, queries: int, seed: int, base_dir: Path, check: Any = None
+) -> list[Instance]:
     poses = free_space_poses(resolved, queries, seed)
     # Two digits at least, never more for a larger suite: q07 is q07 whatever N.
     return [Instance(f"q{n:02d}", {**base, "query": [float(v) for v in pose]}) for n, pose in enumerate(poses)]

@@ -1,0 +1,107 @@
+"""A log's poses checked against its data: each instance's reference pose, its offset, and the rule that refuses it.
+
+A log's corrected pose is the ground truth every run of a log instance is scored against. It is checked here, not
+replaced: the reference pose of an instance is the certified optimum (engine.optimum.reference_pose, bnb) of a
+robust objective, the truncated squared distance with c = 0.3 m (REFERENCE_KERNEL), over the instance's own map and
+query scan in a small box around the log's pose (REFERENCE_HALF_WIDTH: +-0.5 m, +-5 degrees). Truncated rather than
+squared: points the regional map lacks (doors opened since, people, the held-out pass's own corridor) pull E's
+minimum off a correct pose, and each such point costs at most c^2 under the truncation, whatever its distance.
+
+The instance's offset is the reference pose against the log's pose (translation in metres, rotation in radians);
+the rule refuses an instance when
+- the reference pose lies on the small box's boundary (within the certificate's resolution, rho: 5 cm or 0.5
+  degrees, of a face): the robust alignment did not converge inside, the box holds no minimum of its own; or
+- its offset exceeds MAX_OFFSET_M or MAX_OFFSET_RAD, bounds set from the measured distribution of the offsets over
+  the nine registered datasets and Killian (README "A ground truth checked against the data": there the instance
+  measures the log's error, not the methods).
+
+A map entry's `truth:` option (maps.suites.truth_mode) says what is done with the check: `log` (the default of `real`
+and `log:` entries: today's instances, only the offset columns are added) or `checked` (the default of registered
+datasets and bags: a suite's rule skips refused candidates, a refused explicit `scan:` is an error). Success is always
+measured against the log's pose.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slambench.errors import InputError
+from slambench.geometry import pose_errors
+from slambench.search.kernels import Kernel, parse_kernel
+
+REFERENCE_KERNEL: Kernel = parse_kernel({"name": "truncated", "c": 0.3})
+REFERENCE_HALF_WIDTH = np.array([0.5, 0.5, math.radians(5.0)])
+REFERENCE_RHO_M = 0.05  # the certificate's resolution (engine.optimum's defaults): the boundary's thickness
+REFERENCE_RHO_DEG = 0.5
+MAX_OFFSET_M = 0.3
+MAX_OFFSET_RAD = math.radians(3.0)
+CHECK_VERSION = "truth-1"  # bump when the rule changes: suites built under another rule are rebuilt
+
+
+@dataclass(frozen=True)
+class TruthCheck:
+    """The check of one instance: its reference pose, the offset from the log's pose, and the rule's verdict."""
+
+    pose: np.ndarray  # (3,) the reference pose
+    offset_m: float
+    offset_rad: float
+    on_boundary: bool  # the robust alignment did not converge inside the small box
+    certified: bool
+
+    @property
+    def refused(self) -> bool:
+        return self.on_boundary or self.offset_m > MAX_OFFSET_M or self.offset_rad > MAX_OFFSET_RAD
+
+    @property
+    def reason(self) -> str:
+        if self.on_boundary:
+            return "the robust alignment reached the box's boundary"
+        return f"the reference pose lies {self.offset_m:.3f} m / {math.degrees(self.offset_rad):.2f} deg from the log's"
+
+
+def check_problem(problem: Any) -> TruthCheck:
+    """The check of a problem's (map, scan, truth): the truth's box and kernel are the rule's, not the problem's."""
+    from slambench.engine.optimum import reference_pose
+
+    optimum = reference_pose(
+        problem, REFERENCE_HALF_WIDTH, REFERENCE_KERNEL, rho_m=REFERENCE_RHO_M, rho_deg=REFERENCE_RHO_DEG
+    )
+    truth = np.asarray(problem.truth, dtype=float)
+    translation, rotation = pose_errors(optimum.pose, truth)
+    thickness = np.array([REFERENCE_RHO_M, REFERENCE_RHO_M, math.radians(REFERENCE_RHO_DEG)])
+    on_boundary = bool(np.any(np.abs(np.abs(optimum.pose - truth) - REFERENCE_HALF_WIDTH) <= thickness))
+    return TruthCheck(optimum.pose, float(translation), float(rotation), on_boundary, optimum.certified)
+
+
+def check_instance(entry: dict[str, Any], base_dir: str | Path = ".") -> TruthCheck:
+    """The check of one instance entry (a log's scan)."""
+    from slambench.search.problem import load_problem
+
+    return check_problem(load_problem(entry, "local", objective="exact", base_dir=base_dir))
+
+
+@dataclass(frozen=True)
+class CheckedTruth:
+    """maps.suites' instance check for `truth: checked` suites: accepts the candidates the rule does not refuse."""
+
+    key: str = CHECK_VERSION
+
+    def __call__(self, entry: dict[str, Any], base_dir: str | Path) -> bool:
+        return not check_instance(entry, base_dir).refused
+
+
+def refuse_explicit(name: str, entry: dict[str, Any], base_dir: str | Path) -> None:
+    """A `truth: checked` entry naming one scan: an InputError when the rule refuses it."""
+    check = check_instance(entry, base_dir)
+    if check.refused:
+        raise InputError(
+            f"truth: checked refuses scan {entry.get('scan')} of {name}: {check.reason} "
+            f"(offset {check.offset_m:.3f} m, {math.degrees(check.offset_rad):.2f} deg; "
+            f"bounds {MAX_OFFSET_M} m, {math.degrees(MAX_OFFSET_RAD):.0f} deg); give 'truth: log' to run it",
+            key=f"maps.{name}.truth",
+        )
