@@ -368,13 +368,23 @@ def export(
 
 @maps_app.callback(invoke_without_command=True)
 @user_errors
-def maps(context: typer.Context) -> None:
+def maps(
+    context: typer.Context,
+    truth: Annotated[
+        bool,
+        typer.Option(
+            "--truth",
+            help="Check every usable query scan of each log against its data (engine.truth: a bnb solve each, "
+            "cached) and list the rule's refusals.",
+        ),
+    ] = False,
+) -> None:
     """List the built-in maps and the suites they give."""
     if context.invoked_subcommand is not None:
         return
     from slambench.maps import builtin_maps
     from slambench.maps.datasets import DATASETS, local_path
-    from slambench.maps.suites import capacity
+    from slambench.maps.suites import capacity, truth_mode
 
     described = builtin_maps()
     width = max(12, *map(len, described))
@@ -386,6 +396,23 @@ def maps(context: typer.Context) -> None:
             largest = capacity({"name": name})
             size = "any N (seeded free-space poses)" if largest is None else f"N up to {largest} (usable query scans)"
         typer.echo(f"{'':{width}s} suite {{name: {name}, queries: N, query_seed: S}}: {size}")
+        mode = truth_mode({"name": name})
+        if mode is not None and (name not in DATASETS or local_path(name) is not None):
+            counts = _truth_counts(name) if truth else "`slambench maps --truth` counts its refusals"
+            typer.echo(f"{'':{width}s} truth: {mode} by default; {counts}")
+
+
+def _truth_counts(name: str) -> str:
+    """What the truth check finds over a log's usable query scans, for `slambench maps --truth`."""
+    import math
+
+    from slambench.engine.truth import log_truth
+
+    found = log_truth({"name": name})
+    return (
+        f"{found.checked} usable query scans checked, {found.refused} refused (a checked suite skips them), "
+        f"median offset {found.median_offset_m:.3f} m / {math.degrees(found.median_offset_rad):.2f} deg"
+    )
 
 
 @maps_app.command("show")

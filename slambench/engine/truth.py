@@ -32,14 +32,14 @@ import numpy as np
 
 from slambench.errors import InputError
 from slambench.geometry import pose_errors
+from slambench.maps.suites import TRUTH_MAX_OFFSET_M, TRUTH_MAX_OFFSET_RAD, truth_refused
 from slambench.search.kernels import Kernel, parse_kernel
 
 REFERENCE_KERNEL: Kernel = parse_kernel({"name": "truncated", "c": 0.3})
 REFERENCE_HALF_WIDTH = np.array([0.5, 0.5, math.radians(5.0)])
 REFERENCE_RHO_M = 0.05  # the certificate's resolution (engine.optimum's defaults): the boundary's thickness
 REFERENCE_RHO_DEG = 0.5
-MAX_OFFSET_M = 0.3
-MAX_OFFSET_RAD = math.radians(3.0)
+MAX_OFFSET_M, MAX_OFFSET_RAD = TRUTH_MAX_OFFSET_M, TRUTH_MAX_OFFSET_RAD  # maps.suites: the report counts with them
 CHECK_VERSION = "truth-1"  # bump when the rule changes: suites built under another rule are rebuilt
 
 
@@ -55,7 +55,7 @@ class TruthCheck:
 
     @property
     def refused(self) -> bool:
-        return self.on_boundary or self.offset_m > MAX_OFFSET_M or self.offset_rad > MAX_OFFSET_RAD
+        return self.on_boundary or truth_refused(self.offset_m, self.offset_rad)
 
     @property
     def reason(self) -> str:
@@ -105,3 +105,31 @@ def refuse_explicit(name: str, entry: dict[str, Any], base_dir: str | Path) -> N
             f"bounds {MAX_OFFSET_M} m, {math.degrees(MAX_OFFSET_RAD):.0f} deg); give 'truth: log' to run it",
             key=f"maps.{name}.truth",
         )
+
+
+@dataclass(frozen=True)
+class LogTruth:
+    """The check over every usable candidate of a log (what `slambench maps --truth` lists)."""
+
+    checked: int
+    refused: int
+    median_offset_m: float
+    median_offset_rad: float
+
+
+def log_truth(entry: dict[str, Any], base_dir: str | Path = ".") -> LogTruth:
+    """The check of each usable candidate of a log's entry (its `queries:` set to the rule's capacity, as
+    `truth: log`): each reference pose is solved once and cached on disk, so a second listing reads them."""
+    from slambench.maps.suites import capacity, instances
+
+    base = {key: value for key, value in entry.items() if key not in ("queries", "query_seed", "truth")}
+    largest = capacity(base, base_dir) or 0
+    if largest == 0:
+        return LogTruth(0, 0, math.nan, math.nan)
+    checks = [check_instance(i.entry, base_dir) for i in instances({**base, "queries": largest}, base_dir)]
+    return LogTruth(
+        len(checks),
+        sum(check.refused for check in checks),
+        float(np.median([check.offset_m for check in checks])),
+        float(np.median([check.offset_rad for check in checks])),
+    )

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,6 +72,17 @@ MAX_DRAWS = 2000  # batches before a suite that cannot be filled is refused
 
 
 TRUTH_MODES = ("log", "checked")
+# The truth check's bounds on an instance's offset (engine.truth; README "A ground truth checked against the data":
+# the 95th percentile of the offsets measured over the logs' instances lies near them): beyond, the instance is
+# refused. Here, below the engine that measures the offsets, so that the report can count refusals from the rows.
+TRUTH_MAX_OFFSET_M = 0.3
+TRUTH_MAX_OFFSET_RAD = math.radians(3.0)
+
+
+def truth_refused(offset_m: float, offset_rad: float) -> bool:
+    """Whether the truth check refuses an instance of these offsets. A reference pose on the small box's boundary
+    (engine.truth) lies at least 0.45 m or 4.5 degrees from the log's pose: beyond these bounds too."""
+    return bool(offset_m > TRUTH_MAX_OFFSET_M or offset_rad > TRUTH_MAX_OFFSET_RAD)
 
 
 class InstanceCheck(Protocol):

@@ -260,6 +260,7 @@ def to_markdown(report: Report) -> str:
         "",
         MARKDOWN_NOTES.format(thresholds=_success_thresholds(results.folder)),
     ]
+    lines += truth_lines(runs)
     if report.hits.empty:
         lines += ["No generation rows of finished runs are stored: hitting times and ERT are not computed.", ""]
     suites = report.suites()
@@ -289,6 +290,29 @@ def to_markdown(report: Report) -> str:
             lines += ["### Success per instance (successes/ok runs)", ""]
             lines += _markdown_table(*instance_matrix(report, map_name, problem, order), first_left=0)
     return "\n".join(lines)
+
+
+def truth_lines(runs: pd.DataFrame) -> list[str]:
+    """One line per map whose log poses were checked (engine.truth): its instances checked, refused by the rule,
+    the median offset of the reference pose from the log's. Maps of zero offsets (not a log) and older folders
+    (no offset columns) give none."""
+    from slambench.maps.suites import truth_refused
+
+    if "truth_offset_m" not in runs:
+        return []
+    offsets = runs.dropna(subset=["truth_offset_m", "truth_offset_rad"]).drop_duplicates(["map", "instance"])
+    lines = []
+    for map_name, group in offsets.groupby("map", sort=True):
+        if not (group["truth_offset_m"] > 0).any():
+            continue
+        refused = sum(
+            truth_refused(m, r) for m, r in zip(group["truth_offset_m"], group["truth_offset_rad"], strict=True)
+        )
+        lines.append(
+            f"- Truth check, {map_name}: {len(group)} instances checked, {refused} refused by the rule; median offset "
+            f"{group['truth_offset_m'].median():.3f} m / {np.degrees(group['truth_offset_rad'].median()):.2f} deg."
+        )
+    return lines + [""] if lines else []
 
 
 def _markdown_table(headers: list[str], rows: list[list[str]], *, first_left: int) -> list[str]:

@@ -311,7 +311,7 @@ def test_a_bag_in_a_grid_is_a_path_and_its_stream_follows_its_content_not_its_pl
     from slambench.engine.config import expand, load_grid
 
     def specs(bag: Path, map_value: str | None):
-        entry = {**bag_entry(bag), "scan": 3} | ({"map": map_value} if map_value else {})
+        entry = {**bag_entry(bag), "scan": 3, "truth": "log"} | ({"map": map_value} if map_value else {})
         grid = tmp_path / "grid.yaml"
         keys = {"name": "g", "seeds": 1, "maps": [entry], "problems": ["local"], "algorithms": ["random"]}
         grid.write_text(yaml.safe_dump(keys | {"generations": 2, "population": 4, "optimum": False}))
