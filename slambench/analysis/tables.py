@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from slambench.analysis.ceiling import CEILING_CELL, ceiling, success_within_reach
 from slambench.analysis.final_error import summary_table
+from slambench.analysis.kernel_cells import kernel_columns, kernel_labels, split_by_kernel
 from slambench.analysis.load import GROUP, Results, load_results
 from slambench.analysis.ranking import instance_table, pairwise_tests, ranking_table
 from slambench.analysis.targets import (
@@ -45,6 +47,11 @@ class Report:
     erts: pd.DataFrame  # targets.ert_table
     budgets: pd.DataFrame  # targets.fixed_budget_table
     instances: pd.DataFrame  # ranking.instance_table
+    ceiling: pd.DataFrame  # ceiling.ceiling, per (map, problem, kernel): empty where no certified optimum is known
+    within_reach: pd.DataFrame  # ceiling.success_within_reach, per (map, problem, kernel, algorithm)
+    # labelled problem -> (problem, kernel) when the folder holds several kernels (analysis.kernel_cells: the
+    # cells are then (map, problem, kernel)); empty under one kernel
+    kernel_labels: dict[str, tuple[str, str]]
 
     @property
     def summary(self) -> pd.DataFrame:
@@ -55,7 +62,16 @@ class Report:
         extra = [c for c in errors.columns if c not in self.ranking.columns or c in GROUP]
         table = self.ranking.merge(errors[extra], on=GROUP, how="left")
         first = [*GROUP, "rank", "success_rate", "ert", "ert_s"]
-        return table[first + [c for c in table.columns if c not in first]]
+        return kernel_columns(table[first + [c for c in table.columns if c not in first]], self.kernel_labels)
+
+    @property
+    def ceiling_summary(self) -> pd.DataFrame:
+        """ceiling.csv: one row per (map, problem, kernel, algorithm) with runs under a certified optimum: the cell's
+        ceiling (instances, reachable, ceiling, ceiling_low, ceiling_high), then the algorithm's success (+ low,
+        high), success within reach (within_reach, + within_low, within_high) and its outcome counts."""
+        cells = self.ceiling.rename(columns={"low": "ceiling_low", "high": "ceiling_high"})
+        table = cells.merge(self.within_reach, on=CEILING_CELL, how="inner")
+        return table.rename(columns={"low": "success_low", "high": "success_high"})
 
     def suites(self) -> set[str]:
         """The maps with more than one instance."""
@@ -70,6 +86,10 @@ def build_report(folder: Path) -> Report:
     results = load_results(Path(folder), require_generations=False)
     grid = _grid(results.folder)
     success = success_target(grid)
+    thresholds = {"translation_m": success.translation_m, "rotation_deg": success.rotation_deg}
+    ceilings, within_reach = ceiling(results.runs, **thresholds), success_within_reach(results.runs, **thresholds)
+    labels = kernel_labels(results.runs)
+    results = split_by_kernel(results)
     targets = all_targets(success)
     runs = results.runs
     generations = results.generations
@@ -91,6 +111,7 @@ def build_report(folder: Path) -> Report:
     return Report(
         results=results, success=success, targets=targets, errors=summary_table(results.runs), ranking=ranking,
         pairwise=pairwise, hits=hits, erts=erts, budgets=budgets, instances=instance_table(results.runs),
+        ceiling=ceilings, within_reach=within_reach, kernel_labels=labels,
     )  # fmt: skip
 
 

@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 
 from slambench.analysis.load import CELL
 from slambench.analysis.tables import Report
+from slambench.report.ceiling_tables import CEILING_HEADERS, CEILING_NOTES, REACH_HEADERS, ceiling_rows, reach_rows
 from slambench.report.markdown import (
     BENCHMARK_NOTES,
     PAIRWISE_HEADERS,
@@ -78,6 +79,7 @@ def to_html(report: Report) -> str:
         if map_name in suites:
             parts.append("<h3>Success per instance (successes/ok runs)</h3>")
             parts.append(_table(*instance_matrix(report, map_name, problem, order), left=0))
+    parts += ceiling_html(report)
     for caption, figure in figures.get("all", []):
         parts.append(f"<h2>{_e(caption)}</h2>{_img(figure, caption)}")
     body = "\n".join(parts)
@@ -123,6 +125,23 @@ def _figures(report: Report) -> dict:
     return figures
 
 
+def ceiling_html(report: Report) -> list[str]:
+    """The ceiling section (report.ceiling_tables) with its figure (report.ceiling), where E* is known."""
+    from slambench.report.ceiling import ceiling_figures
+
+    if report.ceiling.empty:
+        return []
+    success = f"{report.success.translation_m:g} m and {report.success.rotation_deg:g} degrees"
+    parts = ['<h2 id="ceiling">The ceiling of each objective: how often its certified optimum is the truth</h2>']
+    parts.append('<div class="notes">' + _notes_list(CEILING_NOTES.format(success=success)) + "</div>")
+    parts.append(_table(list(CEILING_HEADERS), ceiling_rows(report.ceiling), left=0))
+    for caption, figure in ceiling_figures(report.ceiling, report.within_reach):
+        parts.append(_img(figure, caption))
+    parts.append("<h3>Success against the ceiling, and success within reach</h3>")
+    parts.append(_table(list(REACH_HEADERS), reach_rows(report.ceiling, report.within_reach), left=0))
+    return parts
+
+
 def _img(figure: Figure, caption: str) -> str:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=HTML_DPI)
@@ -141,10 +160,15 @@ def _table(headers: list[str], rows: list[list[str]], *, left: int) -> str:
 
 def _notes_html(report: Report, objective: str) -> str:
     success = f"{report.success.translation_m:g} m and {report.success.rotation_deg:g} degrees"
-    text = BENCHMARK_NOTES.format(success=success, objective=objective)
+    return _notes_list(BENCHMARK_NOTES.format(success=success, objective=objective))
+
+
+def _notes_list(text: str) -> str:
+    """Notes written as an introduction and a Markdown list, as HTML (bold kept)."""
     lines = text.strip().splitlines()
+    first = next((index for index, line in enumerate(lines) if line.startswith("- ")), len(lines))
     items, current = [], None
-    for line in lines[1:]:
+    for line in lines[first:]:
         if line.startswith("- "):
             current = [line[2:]]
             items.append(current)
@@ -152,7 +176,8 @@ def _notes_html(report: Report, objective: str) -> str:
             current.append(line.strip())
     bold = re.compile(r"\*\*(.+?)\*\*")
     rendered = [bold.sub(r"<b>\1</b>", _e(" ".join(item))) for item in items]
-    return f"<p>{_e(lines[0])}</p><ul>" + "".join(f"<li>{item}</li>" for item in rendered) + "</ul>"
+    intro = " ".join(line.strip() for line in lines[:first])
+    return f"<p>{_e(intro)}</p><ul>" + "".join(f"<li>{item}</li>" for item in rendered) + "</ul>"
 
 
 def _anchor(map_name: str, problem: str) -> str:

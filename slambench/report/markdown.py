@@ -12,6 +12,7 @@ from slambench.analysis.load import CELL
 from slambench.analysis.ranking import OUTCOME_COLUMNS
 from slambench.analysis.tables import Report
 from slambench.errors import ResultsError
+from slambench.report.ceiling_tables import CEILING_HEADERS, CEILING_NOTES, REACH_HEADERS, ceiling_rows, reach_rows
 from slambench.store.run_files import read_grid
 
 MARKDOWN_NOTES = """\
@@ -288,7 +289,21 @@ def to_markdown(report: Report) -> str:
         if map_name in suites:
             lines += ["### Success per instance (successes/ok runs)", ""]
             lines += _markdown_table(*instance_matrix(report, map_name, problem, order), first_left=0)
+    lines += ceiling_markdown(report)
     return "\n".join(lines)
+
+
+def ceiling_markdown(report: Report) -> list[str]:
+    """The ceiling section (report.ceiling_tables): after the cells, where a certified optimum is known."""
+    if report.ceiling.empty:
+        return []
+    success = f"{report.success.translation_m:g} m and {report.success.rotation_deg:g} degrees"
+    lines = ["## The ceiling of each objective: how often its certified optimum is the truth", ""]
+    lines += [CEILING_NOTES.format(success=success)]
+    lines += _markdown_table(list(CEILING_HEADERS), ceiling_rows(report.ceiling), first_left=0)
+    lines += ["### Success against the ceiling, and success within reach", ""]
+    lines += _markdown_table(list(REACH_HEADERS), reach_rows(report.ceiling, report.within_reach), first_left=0)
+    return lines
 
 
 def _markdown_table(headers: list[str], rows: list[list[str]], *, first_left: int) -> list[str]:

@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter, MaxNLocator, NullLocator, ScalarFormatter
 
 from slambench.analysis.curves import curves
+from slambench.analysis.kernel_cells import split_by_kernel
 from slambench.analysis.load import CELL, METRICS, X_AXES, check_option, load_results
 from slambench.report.style import DPI, algorithm_color, algorithm_order, file_slug, save_figure
 
@@ -40,7 +41,7 @@ METRIC_TITLES = {
 }
 
 
-KINDS = ("curves", "boxplot", "ecdf", "poses")
+KINDS = ("curves", "boxplot", "ecdf", "poses", "ceiling")
 
 
 def plot_folder(
@@ -59,7 +60,9 @@ def plot_folder(
     "ecdf": <map>_<problem>_ecdf.<fmt> per cell and all_ecdf.<fmt> (slambench.report.ecdf) against evaluations,
     or with x "seconds" <map>_<problem>_ecdf_seconds.<fmt> and all_ecdf_seconds.<fmt> against CPU seconds; "poses":
     <map>_<instance>_<problem>_poses.<fmt> per (map, instance, problem), <map>_<problem>_poses.<fmt> where the
-    map entry is its only instance (slambench.report.poses).
+    map entry is its only instance (slambench.report.poses); "ceiling": ceiling.<fmt>, the ceiling of each kernel
+    and each method's success against it (slambench.report.ceiling; none without a certified optimum). With
+    several kernels each <problem> is "<problem> (<kernel>)" (analysis.kernel_cells).
     """
     check_option(x, X_AXES, "--x")
     check_option(metric, METRICS, "--metric")
@@ -67,7 +70,7 @@ def plot_folder(
     if kind is not None:
         check_option(kind, KINDS, "--kind")
     folder = Path(folder)
-    results = load_results(folder)
+    results = split_by_kernel(load_results(folder))
     plots = folder / "plots"
     figures = []
     if kind in (None, "curves"):
@@ -86,6 +89,12 @@ def plot_folder(
         from slambench.store.run_files import read_grid
 
         figures += poses_figures(results.ok_runs, read_grid(folder), folder)
+    if kind == "ceiling":
+        from slambench.analysis.tables import build_report
+        from slambench.report.ceiling import ceiling_figures
+
+        report = build_report(folder)
+        figures += ceiling_figures(report.ceiling, report.within_reach)
     plots.mkdir(exist_ok=True)
     return [save_figure(figure, plots / f"{file_slug(stem)}.{fmt}") for stem, figure in figures]
 

@@ -1,7 +1,9 @@
 """`slambench report`: writes summary.md, summary.csv (one row per (map, problem, algorithm) with `rank`,
 `success_rate` and `ert`, names fixed, over every run: `runs`, `runs_ok`, `runs_failed`, `hit_then_left`, `rank_tied`,
-...; then the final-E statistics over the ok runs; `error_rank` is the cell's rank by median final E) and, for
---format html, report.html."""
+...; then the final-E statistics over the ok runs; `error_rank` is the cell's rank by median final E; with several
+kernels a `kernel` column after `problem`), ceiling.csv where a certified optimum is known (analysis.tables.Report.
+ceiling_summary: the ceiling and success within reach per (map, problem, kernel, algorithm)) and, for --format
+html, report.html."""
 
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ from slambench.store.atomic import write_text_atomically
 
 REPORT_FORMATS = ("md", "csv", "html")
 HTML_FILE = "report.html"
+CEILING_FILE = "ceiling.csv"
 
 
 def report_folder(folder: Path, fmt: str = "md") -> str:
@@ -29,4 +32,6 @@ def report_folder(folder: Path, fmt: str = "md") -> str:
     for kind, text in texts.items():
         name = HTML_FILE if kind == "html" else f"summary.{kind}"
         write_text_atomically(report.results.folder / name, text)
+    if not report.ceiling.empty:
+        write_text_atomically(report.results.folder / CEILING_FILE, report.ceiling_summary.to_csv(index=False))
     return texts[fmt]
