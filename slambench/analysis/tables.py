@@ -4,6 +4,8 @@ times, ERTs, fixed budgets, the final-E table, per-instance outcomes); report/ r
 Per (map, problem) cell: the ranking (success rate, then ERT to the success target; analysis.ranking), the
 pairwise tests over all pairs, the ERT to every target and the values at fixed budgets (analysis.targets), then
 the paper's measure, the final E table of analysis.final_error.summary_table, and for suites a table per instance.
+Where a certified optimum is known, the ceiling of each (map, problem, kernel) and each method's success within
+reach (analysis.ceiling). A folder under several kernels has (map, problem, kernel) cells (analysis.kernel_cells).
 """
 
 from __future__ import annotations
