@@ -18,6 +18,7 @@ from slambench.report.markdown import (
     PAIRWISE_HEADERS,
     RANKING_COLUMNS,
     budget_matrix,
+    cell_names,
     error_headers,
     error_rows,
     ert_matrix,
@@ -49,7 +50,7 @@ def to_html(report: Report) -> str:
     cells = list(report.ranking.groupby(CELL, sort=True))
     parts = [
         f"<h1>slambench report: {_e(results.folder.name)}</h1>",
-        f"<p>{len(runs)} runs ({len(runs) - failed} ok, {failed} failed) in {len(cells)} (map, problem) cells; "
+        f"<p>{len(runs)} runs ({len(runs) - failed} ok, {failed} failed) in {len(cells)} {cell_names(report)} cells; "
         f"objective: {_e(objective)}; success target: within {_e(report.success.name)}.</p>",
         "<nav>" + "".join(f'<a href="#{_anchor(m, p)}">{_e(m)}, {_e(p)}</a>' for (m, p), _ in cells) + "</nav>",
         '<div class="notes">' + _notes_html(report, objective) + "</div>",

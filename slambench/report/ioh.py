@@ -4,8 +4,9 @@ Analyzer logger writes it (JSON meta data, version 0.3.3 and later), for IOHanal
 OUT/<algorithm>/IOHprofiler_f<id>_<map>-<problem>.json           meta data of one function for one algorithm
 OUT/<algorithm>/data_f<id>_<map>-<problem>/IOHprofiler_f<id>_DIM3.dat   its runs, one block per run
 
-One "function" per (map, problem) cell (ids 1.. in sorted order), dimension 3 (x, y, alpha), instances the
-cell's slambench instances numbered 1.. in sorted id order (the mapping is in each JSON's
+One "function" per (map, problem) cell (ids 1.. in sorted order; per (map, problem, kernel) in a folder under
+several kernels, whose problem is then "<problem> (<kernel>)": analysis.kernel_cells), dimension 3 (x, y,
+alpha), instances the cell's slambench instances numbered 1.. in sorted id order (the mapping is in each JSON's
 experiment_attributes as "slambench_instances"), one run per (instance, seed) with its seed as a run
 attribute. Each block starts with the header line, then one row per generation: cumulative evaluations, raw_y =
 the best-so-far E (under the run's objective; minimisation), translation_error_m (of the best-so-far pose) as an
@@ -23,6 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from slambench import __version__
+from slambench.analysis.kernel_cells import split_by_kernel
 from slambench.analysis.load import load_results
 from slambench.errors import InputError
 
@@ -33,7 +35,7 @@ MISSING = "None"  # IOHexperimenter's Analyzer writes this for a value it does n
 
 def export_ioh(folder: Path, out: Path) -> list[Path]:
     """Write the export of a results folder into `out` (created); return the files written."""
-    results = load_results(Path(folder))
+    results = split_by_kernel(load_results(Path(folder)))  # E of two kernels is two functions
     generations = results.generations.sort_values(["run_id", "evaluations"], kind="stable")
     runs = results.ok_runs.set_index("run_id")
     cells = sorted(generations.groupby(["map", "problem"]).groups)

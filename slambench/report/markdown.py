@@ -251,7 +251,7 @@ def to_markdown(report: Report) -> str:
         f"# slambench summary: {results.folder.name}",
         "",
         f"{len(runs)} runs ({len(runs) - failed} ok, {failed} failed) in {report.ranking.groupby(CELL).ngroups} "
-        f"(map, problem) cells; objective: {objective}; success target: within {report.success.name}.",
+        f"{cell_names(report)} cells; objective: {objective}; success target: within {report.success.name}.",
         "",
         BENCHMARK_NOTES.format(
             success=f"{report.success.translation_m:g} m and {report.success.rotation_deg:g} degrees",
@@ -291,6 +291,11 @@ def to_markdown(report: Report) -> str:
             lines += _markdown_table(*instance_matrix(report, map_name, problem, order), first_left=0)
     lines += ceiling_markdown(report)
     return "\n".join(lines)
+
+
+def cell_names(report: Report) -> str:
+    """What a cell of this report is: (map, problem), or (map, problem, kernel) under several kernels."""
+    return "(map, problem, kernel)" if report.kernel_labels else "(map, problem)"
 
 
 def ceiling_markdown(report: Report) -> list[str]:

@@ -17,7 +17,9 @@ from slambench.analysis.kernel_cells import cell_problem, kernel_columns, kernel
 from slambench.analysis.load import load_results
 from slambench.analysis.tables import build_report
 from slambench.report.ceiling import ceiling_figures
+from slambench.report.ceiling_tables import ceiling_rows, reach_rows
 from slambench.report.html_page import ceiling_html
+from slambench.report.ioh import export_ioh
 from slambench.report.markdown import to_markdown
 from slambench.report.plots import plot_folder
 from slambench.report.summary import CEILING_FILE, report_folder
@@ -96,6 +98,7 @@ def test_the_markdown_has_a_section_per_kernel_cell_and_the_ceiling_of_each(fold
     for problem, kernel in report.kernel_labels.values():
         assert f"map, {cell_problem(problem, kernel)} problem\n" in text
     assert "## The ceiling of each objective" in text
+    assert " (map, problem, kernel) cells;" in text
     assert set(report.ceiling["kernel"]) == {"squared", ROBUST}
     # the same runs under both kernels: the same ceiling
     squared = report.ceiling[report.ceiling["kernel"] == "squared"].drop(columns="kernel").reset_index(drop=True)
@@ -132,3 +135,30 @@ def test_plot_kind_ceiling_draws_one_figure_and_the_page_embeds_it(folders, tmp_
     assert paths[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     section = "\n".join(ceiling_html(build_report(folder)))
     assert 'id="ceiling"' in section and section.count('<img alt="ceiling"') == 1
+
+
+def test_the_ioh_export_has_one_function_per_kernel_cell(folders, tmp_path):
+    _, both = folders
+    export_ioh(both, tmp_path / "ioh")
+    functions = {algorithm: sorted(p.name for p in (tmp_path / "ioh" / algorithm).glob("*.json"))
+                 for algorithm in ("pso", LEFT_OUT)}  # fmt: skip
+    assert len(functions["pso"]) == 4 and len(functions[LEFT_OUT]) == 2
+    assert any("truncated-0.3" in name for name in functions["pso"])
+    assert not any("truncated-0.3" in name for name in functions[LEFT_OUT])
+
+
+def test_reach_rows_word_the_counts_of_a_hand_built_table():
+    columns = ["map", "problem", "kernel", "instances", "reachable", "ceiling", "low", "high"]
+    ceiling = pd.DataFrame([("aces", "local", "squared", 4, 2, 0.5, 0.15, 0.85)], columns=columns)
+    within = pd.DataFrame([{
+        "map": "aces", "problem": "local", "kernel": "squared", "algorithm": "pso", "runs": 8, "successes": 3,
+        "success": 3 / 8, "low": 0.137, "high": 0.694, "runs_in_reach": 4, "successes_in_reach": 3,
+        "within_reach": 0.75, "within_low": 0.301, "within_high": 0.954, "solved": 3, "optimum-elsewhere": 4,
+        "not-converged": 1,
+    }])  # fmt: skip
+    assert ceiling_rows(ceiling) == [["aces", "local", "squared", "4", "2", "0.50", "[0.15, 0.85]"]]
+    assert reach_rows(ceiling, within) == [
+        ["aces", "local", "squared", "pso", "0.50", "3/8", "[0.14, 0.69]", "3/4", "[0.30, 0.95]", "3 / 4 / 1"]
+    ]
+    no_reach = within.assign(runs_in_reach=0, successes_in_reach=0, within_reach=float("nan"))
+    assert reach_rows(ceiling, no_reach)[0][7:9] == ["", ""]
