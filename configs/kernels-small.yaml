@@ -1,6 +1,6 @@
 # The small grid of configs/kernels.yaml (issue 19): its structure (both suites, local and global, under the
 # squared, truncated c = 0.3 m and likelihood kernels; bnb and the three strongest methods) on 10 instances per
-# suite (query seed 0: the first 10 of the benchmark's 30) and 3 seeds: 1,200 runs instead of 16,560, for a
+# suite (query seed 0: all 10 are among the benchmark's 30) and 3 seeds: 1,200 runs instead of 16,560, for a
 # first reading of which kernel makes global localisation best posed. configs/kernels.yaml is the full grid.
 #   slambench run configs/kernels-small.yaml        -> results/kernels-small/
 name: kernels-small
