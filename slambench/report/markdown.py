@@ -12,6 +12,7 @@ from slambench.analysis.load import CELL
 from slambench.analysis.ranking import OUTCOME_COLUMNS
 from slambench.analysis.tables import Report
 from slambench.errors import ResultsError
+from slambench.report.ceiling_tables import CEILING_HEADERS, CEILING_NOTES, REACH_HEADERS, ceiling_rows, reach_rows
 from slambench.store.run_files import read_grid
 
 MARKDOWN_NOTES = """\
@@ -250,7 +251,7 @@ def to_markdown(report: Report) -> str:
         f"# slambench summary: {results.folder.name}",
         "",
         f"{len(runs)} runs ({len(runs) - failed} ok, {failed} failed) in {report.ranking.groupby(CELL).ngroups} "
-        f"(map, problem) cells; objective: {objective}; success target: within {report.success.name}.",
+        f"{cell_names(report)} cells; objective: {objective}; success target: within {report.success.name}.",
         "",
         BENCHMARK_NOTES.format(
             success=f"{report.success.translation_m:g} m and {report.success.rotation_deg:g} degrees",
@@ -289,6 +290,7 @@ def to_markdown(report: Report) -> str:
         if map_name in suites:
             lines += ["### Success per instance (successes/ok runs)", ""]
             lines += _markdown_table(*instance_matrix(report, map_name, problem, order), first_left=0)
+    lines += ceiling_markdown(report)
     return "\n".join(lines)
 
 
@@ -313,6 +315,24 @@ def truth_lines(runs: pd.DataFrame) -> list[str]:
             f"{group['truth_offset_m'].median():.3f} m / {np.degrees(group['truth_offset_rad'].median()):.2f} deg."
         )
     return lines + [""] if lines else []
+
+
+def cell_names(report: Report) -> str:
+    """What a cell of this report is: (map, problem), or (map, problem, kernel) under several kernels."""
+    return "(map, problem, kernel)" if report.kernel_labels else "(map, problem)"
+
+
+def ceiling_markdown(report: Report) -> list[str]:
+    """The ceiling section (report.ceiling_tables): after the cells, where a certified optimum is known."""
+    if report.ceiling.empty:
+        return []
+    success = f"{report.success.translation_m:g} m and {report.success.rotation_deg:g} degrees"
+    lines = ["## The ceiling of each objective: how often its certified optimum is the truth", ""]
+    lines += [CEILING_NOTES.format(success=success)]
+    lines += _markdown_table(list(CEILING_HEADERS), ceiling_rows(report.ceiling), first_left=0)
+    lines += ["### Success against the ceiling, and success within reach", ""]
+    lines += _markdown_table(list(REACH_HEADERS), reach_rows(report.ceiling, report.within_reach), first_left=0)
+    return lines
 
 
 def _markdown_table(headers: list[str], rows: list[list[str]], *, first_left: int) -> list[str]:
