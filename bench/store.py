@@ -38,6 +38,7 @@ def build(folder: Path, runs: int, generations: int, direct: bool = False) -> fl
     """A results folder of `runs` synthetic runs through the real writer; the seconds it took."""
     from slambench.engine import runner
     from slambench.engine.config import Grid, expand
+    from slambench.engine.hitting import target_columns
     from slambench.engine.one_run import Generation, _generations, _run_row
     from slambench.store import lock, run_files, schema, segments
 
@@ -61,16 +62,18 @@ def build(folder: Path, runs: int, generations: int, direct: bool = False) -> fl
         run_files.write_grid(folder, grid.to_yaml())
         writer = segments.SegmentWriter(folder, every_runs=runner.SEGMENT_EVERY_RUNS, every_s=runner.SEGMENT_EVERY_S)
         for spec in specs:
-            errors = np.sort(rng.exponential(0.05, generations))[::-1]
+            errors = np.sort(rng.exponential(0.3, generations))[::-1]
             rows = [
-                Generation(g + 1, 10 * (g + 1), e, e, 2 * e, e, e / 10, 0.01 * (g + 1), 1.0, 2.0, 0.1)
+                Generation(g + 1, 10 * (g + 1), e, e, 2 * e, e, e / 10, 0.01 * (g + 1), 0.005 * (g + 1), 1.0, 2.0, 0.1)
                 for g, e in enumerate(errors.tolist())
             ]
             best = float(errors[-1])
             outcome = {"status": "ok", "message": "", "generations_run": generations, "best_error": best,
                        "exact_best_error": best, "truth_error": 0.0, "x": 1.0, "y": 2.0, "alpha": 0.1,
-                       "translation_error_m": best, "rotation_error_rad": best / 10, "success": best < 0.05,
-                       "evaluations": 10 * generations, "elapsed_s": 0.01 * generations}  # fmt: skip
+                       "translation_error_m": best, "rotation_error_rad": best / 10,
+                       "success": bool(best <= 0.2 and best / 10 <= math.radians(2.0)),
+                       "evaluations": 10 * generations, "elapsed_s": 0.01 * generations,
+                       "cpu_s": 0.005 * generations, **target_columns(rows, spec_success(spec), None)}  # fmt: skip
             if direct:
                 batch.append((_run_row(spec, outcome), _generations(spec, rows)))
                 if len(batch) == runner.SEGMENT_EVERY_RUNS:
@@ -81,6 +84,13 @@ def build(folder: Path, runs: int, generations: int, direct: bool = False) -> fl
         writer.flush()
         publish(batch)
     return time.perf_counter() - started
+
+
+def spec_success(spec):
+    """The run's success thresholds as the worker judges them (engine.one_run)."""
+    from slambench.store.targets import PoseTarget
+
+    return PoseTarget(spec.success.translation_m, spec.success.rotation_deg)
 
 
 def timed_command(*args: str) -> tuple[float, int]:

@@ -22,6 +22,7 @@ from slambench.analysis.targets import (
     PoseTarget,
     Target,
     all_targets,
+    carries_target_columns,
     ert_table,
     fixed_budget_table,
     hitting_times,
@@ -67,24 +68,30 @@ def build_report(folder: Path) -> Report:
     """Every table of the folder's report. ResultsError (one line) for a damaged store: an ok run without
     generation rows while others have them (a finished ok run always has at least one), which the success rate
     would count and the hitting times could not."""
-    results = load_results(Path(folder), require_generations=False)
+    results = load_results(Path(folder), generations=False)
     grid = _grid(results.folder)
     success = success_target(grid)
     targets = all_targets(success)
-    runs = results.runs
-    generations = results.generations
-    if generations.empty or "rotation_error_rad" not in generations.columns:
-        hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "failed", "success",
-                                     "hit", "spent", "logrank_evaluations", "spent_s"])  # fmt: skip
-        erts = pd.DataFrame(columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS])
-        budgets = pd.DataFrame(columns=[*GROUP, "budget", "evaluations", "runs", "successes", "success_rate"])
-        success_hits = None
-    else:
-        _refuse_ok_runs_without_generations(results)
-        hits = hitting_times(generations, runs, targets)
-        erts = ert_table(hits, targets)
-        budgets = fixed_budget_table(generations, runs, success, FIXED_BUDGETS)
+    if carries_target_columns(results.runs, success) and len(results.ok_runs):
+        # one row per run: the worker stored each run's hitting times and fixed-budget values (store.targets)
+        hits, erts, budgets = _target_tables(None, results.runs, success, targets)
         success_hits = hits[hits["target"] == success.name]
+    else:  # runs stored before the target columns: the same tables from their generations
+        results = load_results(Path(folder), require_generations=False)
+        generations = results.generations
+        if generations.empty or "rotation_error_rad" not in generations.columns:
+            hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "failed", "success",
+                                         "hit", "spent", "logrank_evaluations", "spent_s"])  # fmt: skip
+            erts = pd.DataFrame(
+                columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS]
+            )
+            budgets = pd.DataFrame(columns=[*GROUP, "budget", "evaluations", "runs", "successes", "success_rate"])
+            success_hits = None
+        else:
+            _refuse_ok_runs_without_generations(results)
+            hits, erts, budgets = _target_tables(generations, results.runs, success, targets)
+            success_hits = hits[hits["target"] == success.name]
+    runs = results.runs
     success_erts = erts[erts["target"] == success.name]
     ranking = ranking_table(runs, success_erts, success_hits)
     pairwise = pairwise_tests(ranking, hits[hits["target"] == success.name])
@@ -92,6 +99,14 @@ def build_report(folder: Path) -> Report:
         results=results, success=success, targets=targets, errors=summary_table(results.runs), ranking=ranking,
         pairwise=pairwise, hits=hits, erts=erts, budgets=budgets, instances=instance_table(results.runs),
     )  # fmt: skip
+
+
+def _target_tables(
+    generations: pd.DataFrame | None, runs: pd.DataFrame, success: PoseTarget, targets: tuple[Target, ...]
+) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """The hitting times, the ERTs and the fixed-budget table, from the generations or (None) the run rows."""
+    hits = hitting_times(generations, runs, targets)
+    return hits, ert_table(hits, targets), fixed_budget_table(generations, runs, success, FIXED_BUDGETS)
 
 
 def _refuse_ok_runs_without_generations(results: Results) -> None:

@@ -19,49 +19,28 @@ approximates the exact E within its grid resolution, so a run near E* may meet o
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pandas as pd
 
 from slambench.analysis.stats import ert_interval, expected_running_time
+from slambench.store.targets import (
+    DEFAULT_SUCCESS,
+    ERROR_TARGETS,
+    FIXED_BUDGETS,
+    POSE_TARGETS,
+    SUCCESS_KEY,
+    SUCCESS_THRESHOLD_COLUMNS,
+    ErrorTarget,
+    PoseTarget,
+    Target,
+    budget_columns,
+    hit_columns,
+)
+
+__all__ = ["DEFAULT_SUCCESS", "ERROR_TARGETS", "FIXED_BUDGETS", "POSE_TARGETS", "ErrorTarget", "PoseTarget", "Target"]
 
 GROUP = ["map", "problem", "algorithm"]
 SECONDS_COLUMNS = ("ert_s", "ert_s_low", "ert_s_high", "hit_median_s")  # ert_table's columns in CPU seconds
-
-
-@dataclass(frozen=True)
-class PoseTarget:
-    translation_m: float
-    rotation_deg: float
-
-    @property
-    def name(self) -> str:
-        return f"{self.translation_m:g} m, {self.rotation_deg:g} deg"
-
-    def met(self, translation_m: np.ndarray, rotation_rad: np.ndarray, error: np.ndarray, optimum: np.ndarray):
-        # <=, as the runner judges `success`; NaN errors (no pose) never meet a target.
-        return (translation_m <= self.translation_m) & (rotation_rad <= np.radians(self.rotation_deg))
-
-
-@dataclass(frozen=True)
-class ErrorTarget:
-    eps: float
-
-    @property
-    def name(self) -> str:
-        return f"E <= E* (1 + {self.eps:g})"
-
-    def met(self, translation_m: np.ndarray, rotation_rad: np.ndarray, error: np.ndarray, optimum: np.ndarray):
-        return error <= optimum * (1.0 + self.eps)  # NaN optimum (unknown E*): never, and such rows are dropped
-
-
-Target = PoseTarget | ErrorTarget
-
-POSE_TARGETS = (PoseTarget(1.0, 10.0), PoseTarget(0.5, 5.0), PoseTarget(0.2, 2.0), PoseTarget(0.05, 1.0))
-ERROR_TARGETS = (ErrorTarget(1.0), ErrorTarget(0.1), ErrorTarget(0.01))
-FIXED_BUDGETS = (100, 1000)  # and each cell's full budget
-DEFAULT_SUCCESS = PoseTarget(0.2, 2.0)
 
 
 def success_target(grid: dict | None) -> PoseTarget:
@@ -98,18 +77,8 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
     """
     keys = ["run_id", "map", "problem", "algorithm", "instance", "seed"]
     ok = runs[runs["status"] == "ok"]
-    table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(["run_id", "evaluations"], kind="stable")
-    if "cpu_s" not in table.columns:
-        table = table.assign(cpu_s=np.nan)
-    optimum = table["run_id"].map(ok.set_index("run_id")["optimum_error"]).to_numpy(dtype=float)
-    end = table.groupby("run_id", sort=True)["evaluations"].max().astype(float)
-    end_s = table.groupby("run_id", sort=True)["cpu_s"].max().astype(float).reindex(end.index).to_numpy()
-    columns = (
-        table["translation_error_m"].to_numpy(dtype=float),
-        table["rotation_error_rad"].to_numpy(dtype=float),
-        table["best_so_far_error"].to_numpy(dtype=float),
-        optimum,
-    )
+    per_run = _RowHits(ok, runs) if generations is None else _GenerationHits(generations, ok)
+    end, end_s = per_run.end, per_run.end_s
     budget = full_budgets(runs, generations)
     base = ok[keys].set_index("run_id").loc[end.index].reset_index()
     base_budget = _cell_values(base, budget)
@@ -129,15 +98,10 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
     failed_known = failed.set_index(["map", "instance", "problem"]).index.map(instance_optimum).notna()
     frames = []
     for target in targets:
-        met = target.met(*columns)
-        first = table.loc[met].groupby("run_id", sort=True)["evaluations"].min().astype(float)
-        hitting = base["run_id"].map(first).to_numpy(dtype=float)
         # A hit is a generation that met the target; its evaluations are NaN for a method that counts none
         # (Algorithm.counts_evaluations), so that its ERT in evaluations is unknown, not infinite.
-        hit = base["run_id"].isin(table.loc[met, "run_id"]).to_numpy()
+        hit, hitting, hitting_s = per_run.first_hits(target, base["run_id"])
         spent = np.where(hit, hitting, end.to_numpy())
-        first_s = table.loc[met].groupby("run_id", sort=True)["cpu_s"].min().astype(float)  # grows with evaluations
-        hitting_s = np.where(hit, base["run_id"].map(first_s).to_numpy(dtype=float), np.nan)
         frame = base.assign(
             hit=hit,
             hitting_evaluations=hitting,
@@ -154,6 +118,75 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
     order = [*keys, "target", "kind", "failed", "success", "hit", "hitting_evaluations", "end_evaluations", "spent",
              "logrank_evaluations", "hitting_cpu_s", "end_cpu_s", "spent_s"]  # fmt: skip
     return pd.concat(frames, ignore_index=True)[order]
+
+
+class _GenerationHits:
+    """The ok runs' first hits, computed from their generation rows (folders stored without the target columns)."""
+
+    def __init__(self, generations: pd.DataFrame, ok: pd.DataFrame) -> None:
+        table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(
+            ["run_id", "evaluations"], kind="stable"
+        )
+        if "cpu_s" not in table.columns:
+            table = table.assign(cpu_s=np.nan)
+        optimum = table["run_id"].map(ok.set_index("run_id")["optimum_error"]).to_numpy(dtype=float)
+        self.end = table.groupby("run_id", sort=True)["evaluations"].max().astype(float)  # indexed by run_id, sorted
+        self.end_s = table.groupby("run_id", sort=True)["cpu_s"].max().astype(float).reindex(self.end.index).to_numpy()
+        self._table = table
+        self._columns = (
+            table["translation_error_m"].to_numpy(dtype=float),
+            table["rotation_error_rad"].to_numpy(dtype=float),
+            table["best_so_far_error"].to_numpy(dtype=float),
+            optimum,
+        )
+
+    def first_hits(self, target: Target, run_ids: pd.Series) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per run of run_ids: hit, hitting evaluations and hitting CPU seconds (NaN without a hit)."""
+        met = self._table.loc[target.met(*self._columns)]
+        first = met.groupby("run_id", sort=True)["evaluations"].min().astype(float)
+        hit = run_ids.isin(met["run_id"]).to_numpy()
+        first_s = met.groupby("run_id", sort=True)["cpu_s"].min().astype(float)  # grows with evaluations
+        return (
+            hit,
+            run_ids.map(first).to_numpy(dtype=float),
+            np.where(hit, run_ids.map(first_s).to_numpy(float), np.nan),
+        )
+
+
+class _RowHits:
+    """The ok runs' first hits, read from their run rows' target columns (store.targets), as the worker stored
+    them: the same values _GenerationHits computes (tests/analysis/test_targets_from_rows.py)."""
+
+    def __init__(self, ok: pd.DataFrame, runs: pd.DataFrame) -> None:
+        self._ok = ok.set_index("run_id").sort_index(kind="stable")
+        self.end = self._ok["evaluations"].astype(float)
+        self.end_s = self._ok["cpu_s"].astype(float).to_numpy()
+
+    def first_hits(self, target: Target, run_ids: pd.Series) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        columns = hit_columns(_stored_key(target))
+        rows = self._ok.loc[run_ids.to_numpy()]
+        hit = rows[columns.generation].notna().to_numpy()
+        return hit, rows[columns.evaluations].to_numpy(dtype=float), rows[columns.cpu_s].to_numpy(dtype=float)
+
+
+def _stored_key(target: Target) -> str:
+    """The column key of a standard target; any other pose target is the grid's success target (the caller
+    checked with carries_target_columns that the rows were judged by it)."""
+    if target in POSE_TARGETS or target in ERROR_TARGETS:
+        return target.column_key
+    if isinstance(target, PoseTarget):
+        return SUCCESS_KEY
+    raise ValueError(f"no stored columns for target {target.name}")
+
+
+def carries_target_columns(runs: pd.DataFrame, success: PoseTarget) -> bool:
+    """Whether every ok run of `runs` carries the target columns (store.targets) judged by `success`: then the
+    analysis reads them and needs no generation rows (runs stored before them have null thresholds)."""
+    if not set(SUCCESS_THRESHOLD_COLUMNS) <= set(runs.columns):
+        return False
+    ok = runs[runs["status"] == "ok"]
+    translation, rotation = (ok[column].astype(float) for column in SUCCESS_THRESHOLD_COLUMNS)
+    return bool((translation == success.translation_m).all() and (rotation == success.rotation_deg).all())
 
 
 def _cell_values(rows: pd.DataFrame, per_cell: pd.Series) -> np.ndarray:
@@ -194,50 +227,106 @@ def ert_table(hits: pd.DataFrame, targets: tuple[Target, ...]) -> pd.DataFrame:
     return table.sort_values([*GROUP, "target_order"], kind="stable").drop(columns="target_order")
 
 
-def full_budgets(runs: pd.DataFrame, generations: pd.DataFrame) -> pd.Series:
+def full_budgets(runs: pd.DataFrame, generations: pd.DataFrame | None) -> pd.Series:
     """Each (map, problem) cell's full budget: the grid's budget where the runs carry one, else the most
-    evaluations any run of the cell spent."""
-    spent = generations.groupby(["map", "problem"])["evaluations"].max().astype(float)
+    evaluations any run of the cell spent (from its generations, or None: from the ok runs' rows)."""
+    spent = _most_spent(runs, generations)
     budget = runs.groupby(["map", "problem"])["budget"].max().astype(float)
     return budget.fillna(spent.reindex(budget.index))
 
 
+def _most_spent(runs: pd.DataFrame, generations: pd.DataFrame | None) -> pd.Series:
+    """Per (map, problem) cell with ok runs: the most evaluations one of them spent (a run row's evaluations are
+    its last generation's, and they are cumulative)."""
+    if generations is None:
+        ok = runs[runs["status"] == "ok"]
+        return ok.groupby(["map", "problem"])["evaluations"].max().astype(float)
+    ok_generations = generations[generations["run_id"].isin(runs.loc[runs["status"] == "ok", "run_id"])]
+    return ok_generations.groupby(["map", "problem"])["evaluations"].max().astype(float)
+
+
 def fixed_budget_table(
-    generations: pd.DataFrame, runs: pd.DataFrame, success: PoseTarget, budgets: tuple[int, ...] = FIXED_BUDGETS
+    generations: pd.DataFrame | None,
+    runs: pd.DataFrame,
+    success: PoseTarget,
+    budgets: tuple[int, ...] = FIXED_BUDGETS,
 ) -> pd.DataFrame:
     """Per (map, problem, algorithm, budget): runs (every stored run: a failed one has no pose and counts as
     unsuccessful), the success rate at that budget (the best-so-far pose of the last generation within the
     budget meets the success target; a run with no generation within it has no pose yet and counts as a
     failure) and the median translation error there (over the runs with a pose). A run that ended before the
     budget keeps its final pose. `budget` is "full" for the most evaluations a run of the cell actually spent,
-    so that the full column is every run's final pose, as the ranking's success."""
+    so that the full column is every run's final pose, as the ranking's success.
+
+    generations None: from the ok runs' rows (their values at FIXED_BUDGETS, store.targets; see
+    carries_target_columns), which gives the same table."""
     ok = runs[runs["status"] == "ok"]
-    table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(["run_id", "evaluations"], kind="stable")
-    spent = table.groupby(["map", "problem"])["evaluations"].max().astype(float)
+    poses = _RowPoses(ok, success) if generations is None else _GenerationPoses(generations, ok, success)
+    spent = _most_spent(runs, generations)
     rows = []
     for (map_name, problem), cell in runs.groupby(["map", "problem"], sort=True):
         if (map_name, problem) not in spent.index:
-            continue  # no generation rows in the cell: nothing to measure
+            continue  # no ok run in the cell: nothing to measure
         full = float(spent[(map_name, problem)])
         cell_budgets = [(str(b), float(b)) for b in budgets if b < full]
         cell_budgets.append(("full", full))
-        cell_rows = table[(table["map"] == map_name) & (table["problem"] == problem)]
         for algorithm, group_runs in cell.groupby("algorithm", sort=True):
-            group = cell_rows[cell_rows["algorithm"] == algorithm]
+            group = poses.group(map_name, problem, algorithm)
             for label, budget in cell_budgets:
-                within = group[group["evaluations"] <= budget]
-                last = within.groupby("run_id", sort=True).tail(1)
-                met = success.met(
-                    last["translation_error_m"].to_numpy(dtype=float),
-                    last["rotation_error_rad"].to_numpy(dtype=float), None, None,
-                )  # fmt: skip
+                met, translation = poses.at(group, label, budget)
                 rows.append(
                     {
                         "map": map_name, "problem": problem, "algorithm": algorithm, "budget": label,
                         "evaluations": budget, "runs": len(group_runs), "successes": int(met.sum()),
                         "success_rate": met.sum() / len(group_runs),
-                        "translation_error_median_m": float(last["translation_error_m"].median())
-                        if len(last) else float("nan"),
+                        "translation_error_median_m": float(np.median(translation))
+                        if len(translation) else float("nan"),
                     }
                 )  # fmt: skip
     return pd.DataFrame(rows)
+
+
+class _GenerationPoses:
+    """The ok runs' best-so-far poses at a budget, from their generation rows."""
+
+    def __init__(self, generations: pd.DataFrame, ok: pd.DataFrame, success: PoseTarget) -> None:
+        self._table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(
+            ["run_id", "evaluations"], kind="stable"
+        )
+        self._success = success
+
+    def group(self, map_name: str, problem: str, algorithm: str) -> pd.DataFrame:
+        table = self._table
+        return table[(table["map"] == map_name) & (table["problem"] == problem) & (table["algorithm"] == algorithm)]
+
+    def at(self, group: pd.DataFrame, label: str, budget: float) -> tuple[np.ndarray, np.ndarray]:
+        """Of each run with a pose within `budget`: whether it meets the success target, and its translation
+        error (NaN ones left out, as a median skips them)."""
+        last = group[group["evaluations"] <= budget].groupby("run_id", sort=True).tail(1)
+        translation = last["translation_error_m"].to_numpy(dtype=float)
+        met = self._success.met(translation, last["rotation_error_rad"].to_numpy(dtype=float), None, None)
+        return met, translation[~np.isnan(translation)]
+
+
+class _RowPoses:
+    """The same, from the ok runs' rows: their values at FIXED_BUDGETS, and at the full budget their own pose."""
+
+    def __init__(self, ok: pd.DataFrame, success: PoseTarget) -> None:
+        self._groups = {key: group for key, group in ok.groupby(GROUP, sort=False)}
+        self._empty = ok.iloc[:0]
+        self._success = success
+
+    def group(self, map_name: str, problem: str, algorithm: str) -> pd.DataFrame:
+        return self._groups.get((map_name, problem, algorithm), self._empty)
+
+    def at(self, group: pd.DataFrame, label: str, budget: float) -> tuple[np.ndarray, np.ndarray]:
+        if label == "full":  # every run whose evaluations are counted is within the most any run spent
+            posed = group[group["evaluations"].astype(float) <= budget]
+            translation = posed["translation_error_m"].to_numpy(dtype=float)
+            met = self._success.met(translation, posed["rotation_error_rad"].to_numpy(dtype=float), None, None)
+        else:
+            columns = budget_columns(int(label))
+            posed = group[group[columns.success].notna()]
+            translation = posed[columns.translation_error_m].to_numpy(dtype=float)
+            met = posed[columns.success].astype(bool).to_numpy()
+        return met, translation[~np.isnan(translation)]

@@ -36,9 +36,12 @@ import pyarrow as pa
 from slambench import __version__
 from slambench.engine.config import RunSpec, canonical_json
 from slambench.engine.cpu_time import SearchClock
+from slambench.engine.hitting import no_target_columns, target_columns
 from slambench.engine.loop import iterate
 from slambench.geometry import pose_errors
 from slambench.store import run_files
+from slambench.store.schema import TARGET_COLUMNS
+from slambench.store.targets import PoseTarget
 
 Executed = tuple[dict[str, Any], run_files.EncodedRun]  # a run row, and the row and generations encoded as Parquet
 
@@ -205,8 +208,10 @@ def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: An
             spec.success.translation_m,
             rotation_threshold,
         )
+    success_target = PoseTarget(spec.success.translation_m, spec.success.rotation_deg)
     return {
         **known,
+        **target_columns(rows, success_target, known.get("optimum_error")),
         "status": "ok",
         "message": "",
         "generations_run": len(rows),
@@ -248,6 +253,7 @@ def _failed(spec: RunSpec, message: str, started: float, clock: SearchClock) -> 
         "elapsed_s": time.perf_counter() - started,
         "cpu_s": clock.search_s,
         "setup_s": clock.setup_s,
+        **no_target_columns(PoseTarget(spec.success.translation_m, spec.success.rotation_deg)),
     }
     return RunResult(run=_run_row(spec, outcome), generations=_generations(spec, []))
 
@@ -292,6 +298,8 @@ _NUMERIC_OUTCOME += ("translation_error_m", "rotation_error_rad")
 # Filled where known (the instance's degeneracy, its certified optimum); null otherwise.
 _INSTANCE_OUTCOME = ("degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha")
 _INSTANCE_OUTCOME += ("optimum_translation_m", "optimum_rotation_rad", "outcome")
+# The standard targets' columns (engine.hitting): null but where the run met a target.
+_TARGET_OUTCOME = TARGET_COLUMNS
 _VERSIONS = {
     "slambench_version": __version__,
     "python_version": platform.python_version(),
@@ -311,7 +319,7 @@ def _run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
         "generations": spec.generations,
         "budget": spec.budget,
         "time_budget_s": spec.time_budget_s,
-        **dict.fromkeys(_NUMERIC_OUTCOME + _INSTANCE_OUTCOME),
+        **dict.fromkeys(_NUMERIC_OUTCOME + _INSTANCE_OUTCOME + _TARGET_OUTCOME),
         **outcome,
         **_VERSIONS,
         "created_at": datetime.now(UTC),

@@ -13,6 +13,15 @@ from __future__ import annotations
 
 import pyarrow as pa
 
+from slambench.store.targets import (
+    FIXED_BUDGETS,
+    HIT_CPU_COLUMNS,
+    STORED_TARGET_KEYS,
+    SUCCESS_THRESHOLD_COLUMNS,
+    budget_columns,
+    hit_columns,
+)
+
 GENERATION_SCHEMA = pa.schema(
     [
         ("run_id", pa.string()),
@@ -36,6 +45,30 @@ GENERATION_SCHEMA = pa.schema(
         ("best_alpha", pa.float64()),
     ]
 )
+
+# Each run's first hitting time of each standard target, from its generation rows (store.targets says which
+# columns and what they mean): the report reads these, one row per run, not the generations.
+TARGET_FIELDS = [
+    *((name, pa.float64()) for name in SUCCESS_THRESHOLD_COLUMNS),
+    *(
+        field
+        for key in STORED_TARGET_KEYS
+        for field in (
+            (hit_columns(key).generation, pa.int64()),
+            (hit_columns(key).evaluations, pa.int64()),
+            (hit_columns(key).cpu_s, pa.float64()),
+        )
+    ),
+    *(
+        field
+        for budget in FIXED_BUDGETS
+        for field in (
+            (budget_columns(budget).success, pa.bool_()),
+            (budget_columns(budget).translation_error_m, pa.float64()),
+        )
+    ),
+]
+TARGET_COLUMNS = tuple(name for name, _ in TARGET_FIELDS)
 
 RUN_SCHEMA = pa.schema(
     [
@@ -84,12 +117,13 @@ RUN_SCHEMA = pa.schema(
         ("python_version", pa.string()),
         ("numpy_version", pa.string()),
         ("created_at", pa.timestamp("us", tz="UTC")),
+        *TARGET_FIELDS,
     ]
 )
 
 DEFAULT_KERNEL = "squared"  # the `kernel` of rows stored before there was one (slambench.search.kernels)
 # The only columns that may differ between identical runs (of the runs and of the generations tables).
-TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at")
+TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at", *HIT_CPU_COLUMNS)
 
 GRID_FILE = "grid.yaml"
 RUNS_DIR = "runs"

@@ -180,10 +180,21 @@ def test_the_notes_say_how_intervals_and_ties_are_built(report):
         assert phrase in markdown, phrase
 
 
-def test_an_ok_run_without_generation_rows_is_a_damaged_store(scripted_folder, tmp_path):
-    import shutil
+def test_the_engines_run_rows_give_the_tables_the_generations_give(scripted_folder, report, tmp_path):
+    from target_columns import rewritten
+    from test_targets_from_rows import assert_same_tables
 
-    folder = Path(shutil.copytree(scripted_folder, tmp_path / "damaged"))
+    assert report.results.generations.empty  # the engine stored the target columns: one row per run
+    older = build_report(rewritten(scripted_folder, tmp_path / "older", success=None))
+    assert not older.results.generations.empty
+    assert_same_tables(report, older)
+
+
+def test_an_ok_run_without_generation_rows_is_a_damaged_store(scripted_folder, tmp_path):
+    from target_columns import rewritten
+
+    # A folder stored before the target columns, whose report needs the generations (with them it reads none).
+    folder = rewritten(scripted_folder, tmp_path / "damaged", success=None)
     runs = pd.read_parquet(folder / "runs")
     victim = runs.loc[(runs["algorithm"] == "steady") & (runs["seed"] == 0), "run_id"].item()
     # The victim's generation rows lost from the segment that holds them (or from its own file, in an older folder).

@@ -1,0 +1,52 @@
+"""Rewrite a results folder's run rows with or without the target columns (store.targets), so that the same runs
+can be analysed both ways: from one row per run, and from their generations (as folders stored before)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from slambench.engine.hitting import target_columns
+from slambench.engine.one_run import Generation
+from slambench.store import segments
+from slambench.store.schema import GENERATIONS_DIR, RUNS_DIR, TARGET_COLUMNS
+from slambench.store.targets import PoseTarget
+
+
+def rewritten(folder: Path, out: Path, *, success: PoseTarget | None) -> Path:
+    """A copy of `folder` as one segment whose run rows carry the target columns computed by the worker's own
+    function from the stored generations (success given), or none of them (success None: an older folder)."""
+    shutil.copytree(folder, out)
+    runs = segments.read_runs(out).to_pylist()
+    generations = segments.read_generations(out)
+    by_run = generations.to_pandas().sort_values(["run_id", "generation"]).groupby("run_id")
+    for row in runs:
+        row.update(dict.fromkeys(TARGET_COLUMNS))
+        if success is None or row["status"] != "ok":
+            continue
+        rows = [
+            Generation(
+                int(g.generation),
+                None if np.isnan(g.evaluations) else int(g.evaluations),
+                g.best_error,
+                g.best_so_far_error,
+                g.mean_error,
+                g.translation_error_m,
+                g.rotation_error_rad,
+                g.elapsed_s,
+                g.cpu_s,
+                g.best_x,
+                g.best_y,
+                g.best_alpha,
+            )  # fmt: skip
+            for g in by_run.get_group(row["run_id"]).itertuples()
+        ]
+        optimum = row.get("optimum_error")
+        row.update(target_columns(rows, success, None if optimum is None or np.isnan(optimum) else optimum))
+    for table in (RUNS_DIR, GENERATIONS_DIR):
+        shutil.rmtree(out / table)
+    segments.write_segment(out, pa.Table.from_pylist(runs), generations)
+    return out
