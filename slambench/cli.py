@@ -263,6 +263,7 @@ class PlotKind(StrEnum):
     boxplot = "boxplot"
     ecdf = "ecdf"
     poses = "poses"
+    comparisons = "comparisons"
 
 
 class ExportFormat(StrEnum):
@@ -301,7 +302,8 @@ def plot(
         typer.Option(
             "--kind",
             help="curves (mean curves), boxplot (final results), ecdf (runtime ECDFs over instances, seeds and "
-            "targets), poses (final poses on the map) [default: curves and box plots].",
+            "targets), poses (final poses on the map), comparisons (p-value matrix of the pairwise tests and "
+            "critical-difference diagram) [default: curves and box plots].",
             show_default=False,
         ),
     ] = None,

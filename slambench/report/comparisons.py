@@ -3,6 +3,8 @@ critical-difference diagram over instances."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 from matplotlib.colors import Normalize
@@ -99,3 +101,46 @@ def critical_difference_figure(result: CriticalDifference) -> Figure:
         fontsize=9,
     )
     return figure
+
+
+# ------------------------------------------------------------------------------- the report's comparison figures
+
+
+@dataclass(frozen=True)
+class CellComparisons:
+    """A cell's comparison figures (each a file stem under plots/ and its figure) and its critical difference."""
+
+    figures: list[tuple[str, str, Figure]]  # (file stem, caption, figure)
+    critical: CriticalDifference | None
+
+
+def comparison_figures(report) -> dict[tuple[str, str], CellComparisons]:
+    """Per (map, problem) cell of an analysis.tables.Report: the p-value matrix of its pairwise tests (cells of
+    two methods or more) and the critical-difference diagram (cells of 3 methods or more and 2 instances or
+    more: analysis.critical_difference). Stems <map>_<problem>_pairwise and <map>_<problem>_critical_difference."""
+    from slambench.analysis.critical_difference import critical_differences
+    from slambench.report.style import file_slug
+
+    criticals = {(result.map, result.problem): result for result in critical_differences(report.results.runs)}
+    cells = {}
+    for (map_name, problem), cell in report.ranking.groupby(["map", "problem"], sort=True):
+        stem = f"{file_slug(map_name)}_{file_slug(problem)}"
+        pairs = report.pairwise[(report.pairwise["map"] == map_name) & (report.pairwise["problem"] == problem)]
+        figures = []
+        if len(pairs):
+            title = f"{map_name} map, {problem} problem: pairwise tests of the success target"
+            figure = pairwise_matrix_figure(pairs, list(cell["algorithm"]), title)
+            figures.append((f"{stem}_pairwise", "Pairwise tests (p-values, Holm-corrected)", figure))
+        critical = criticals.get((str(map_name), str(problem)))
+        if critical is not None:
+            caption = "Critical-difference diagram over instances (Friedman, Nemenyi)"
+            figures.append((f"{stem}_critical_difference", caption, critical_difference_figure(critical)))
+        cells[(map_name, problem)] = CellComparisons(figures, critical)
+    return cells
+
+
+def significant_pairs(pairs: pd.DataFrame) -> pd.DataFrame:
+    """The pairs whose Fisher or log-rank p-value (Holm-corrected) is below SIGNIFICANCE."""
+    if pairs.empty:
+        return pairs
+    return pairs[(pairs["p_success_holm"] < SIGNIFICANCE) | (pairs["p_hitting_holm"] < SIGNIFICANCE)]

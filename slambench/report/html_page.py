@@ -8,6 +8,7 @@ import html
 import io
 import re
 
+import pandas as pd
 from matplotlib.figure import Figure
 
 from slambench.analysis.load import CELL
@@ -24,6 +25,7 @@ from slambench.report.markdown import (
     pairwise_rows,
     ranking_rows,
 )
+from slambench.report.style import file_slug
 
 HTML_DPI = 90  # enough on screen, and keeps the page small
 
@@ -41,7 +43,12 @@ nav a { margin-right: 1em; }
 """
 
 
-def to_html(report: Report) -> str:
+def to_html(report: Report, comparisons: dict | None = None) -> str:
+    """The page. `comparisons`: report.comparisons.comparison_figures of the report (computed here if None)."""
+    if comparisons is None:
+        from slambench.report.comparisons import comparison_figures
+
+        comparisons = comparison_figures(report)
     results, runs = report.results, report.results.runs
     objective = ", ".join(sorted(runs["objective"].dropna().unique()))
     failed = int((runs["status"] != "ok").sum())
@@ -62,16 +69,16 @@ def to_html(report: Report) -> str:
         parts.append("<h3>Ranking: success, then ERT to the success target</h3>")
         parts.append(_table([h for h, _, _ in RANKING_COLUMNS], ranking_rows(cell), left=1))
         pairs = report.pairwise[(report.pairwise["map"] == map_name) & (report.pairwise["problem"] == problem)]
-        if not pairs.empty:
-            parts.append("<h3>Pairwise tests (all pairs, Holm-corrected)</h3>")
-            parts.append(_table(list(PAIRWISE_HEADERS), pairwise_rows(pairs), left=0))
+        parts += _comparisons_html(pairs, comparisons.get((map_name, problem)))
         if not report.erts.empty:
             parts.append("<h3>ERT per target: evaluations (hits/runs)</h3>")
             parts.append(_table(*ert_matrix(report, map_name, problem, order), left=0))
             parts.append("<h3>Fixed budgets: successes/runs, median translation error</h3>")
             parts.append(_table(*budget_matrix(report, map_name, problem, order), left=0))
         for caption, figure in figures.get((map_name, problem), []):
-            parts.append(f"<h3>{_e(caption)}</h3>{_img(figure, caption)}")
+            parts.append(
+                f"<h3>{_e(caption)}</h3>" + (_links(figure) if caption == _POSES_LINKS else _img(figure, caption))
+            )
         errors = report.errors[(report.errors["map"] == map_name) & (report.errors["problem"] == problem)]
         parts.append("<h3>Final E (the paper's measure, over the ok runs)</h3>")
         parts.append(_table(headers, error_rows(errors, headers), left=headers.index("algorithm")))
@@ -96,6 +103,10 @@ def _figures(report: Report) -> dict:
     from slambench.store.run_files import read_grid
 
     results = report.results
+    if results.generations.empty:  # build_report read one row per run: the curves need the generations
+        from slambench.analysis.load import load_results
+
+        results = load_results(results.folder, require_generations=False)
     figures: dict = {}
     if results.generations.empty:
         return figures
@@ -117,17 +128,80 @@ def _figures(report: Report) -> dict:
         grid = read_grid(results.folder)
     except Exception:  # noqa: BLE001 - an unreadable grid only loses the map under the poses
         grid = None
-    for stem, figure in poses_figures(results.ok_runs, grid, results.folder):
+    shown, linked = worst_solved_instances(results.runs)
+    for stem, figure in poses_figures(results.ok_runs[shown], grid, results.folder):
         key = next(((m, p) for m, p in cell_keys if stem.startswith(f"{m}_") and stem.endswith(f"_{p}_poses")), "all")
         figures.setdefault(key, []).append(("Final poses on the map: " + figure.get_suptitle().split("\n")[0], figure))
+    for key, stems in linked.items():
+        figures.setdefault(key, []).append((_POSES_LINKS, stems))
     return figures
 
 
+POSES_SHOWN = 3  # pose figures on the page per cell: its worst-solved instances; the others are linked
+_POSES_LINKS = "Final poses of the other instances"
+
+
+def worst_solved_instances(runs) -> tuple:
+    """Which ok runs' pose figures the page shows: those of the POSES_SHOWN instances of each (map, problem) with
+    the lowest success rate over all their runs (ties: by instance id); and per cell the file stems of the
+    others' pose figures (report.poses' names, which `slambench plot --kind poses` writes under plots/)."""
+    rate = runs.assign(_success=(runs["status"] == "ok") & runs["success"].fillna(False).astype(bool))
+    rates = rate.groupby(["map", "problem", "instance"], sort=True)["_success"].mean().reset_index()
+    rates = rates.sort_values(["map", "problem", "_success", "instance"], kind="stable")
+    chosen = rates.groupby(["map", "problem"], sort=False).head(POSES_SHOWN)
+    keys = set(zip(chosen["map"], chosen["problem"], chosen["instance"], strict=True))
+    shown = [key in keys for key in zip(runs["map"], runs["problem"], runs["instance"], strict=True)]
+    shown = pd.Series(shown, index=runs.index).reindex(runs.index[runs["status"] == "ok"]).to_numpy()
+    linked: dict = {}
+    for row in rates.itertuples():
+        if (row.map, row.problem, row.instance) not in keys:
+            stem = f"{row.map}_{row.instance}_{row.problem}" if row.instance != row.map else f"{row.map}_{row.problem}"
+            linked.setdefault((row.map, row.problem), []).append(file_slug(stem + "_poses"))
+    return shown, linked
+
+
+def _comparisons_html(pairs, comparisons) -> list[str]:
+    """A cell's p-value matrix and critical-difference diagram, and the table of its significant pairs."""
+    from slambench.report.comparisons import SIGNIFICANCE, significant_pairs
+
+    parts = []
+    for _, caption, figure in comparisons.figures if comparisons is not None else []:
+        parts.append(f"<h3>{_e(caption)}</h3>{_img(figure, caption)}")
+    if not pairs.empty:
+        significant = significant_pairs(pairs)
+        parts.append(
+            f"<h3>Pairwise tests: the {len(significant)} of {len(pairs)} pairs with a Holm-corrected p &lt; "
+            f"{SIGNIFICANCE:g} (every pair: pairwise.csv)</h3>"
+        )
+        if len(significant):
+            parts.append(_table(list(PAIRWISE_HEADERS), pairwise_rows(significant), left=0))
+    return parts
+
+
 def _img(figure: Figure, caption: str) -> str:
+    data = base64.b64encode(compressed_png(figure)).decode("ascii")
+    return f'<img alt="{_e(caption)}" src="data:image/png;base64,{data}">'
+
+
+def compressed_png(figure: Figure) -> bytes:
+    """The figure as a palette PNG (256 colours, optimised) at HTML_DPI: a quarter of the RGBA PNG's bytes for
+    line plots, which use a handful of colours, with no visible loss."""
+    from PIL import Image
+
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=HTML_DPI)
-    data = base64.b64encode(buffer.getvalue()).decode("ascii")
-    return f'<img alt="{_e(caption)}" src="data:image/png;base64,{data}">'
+    image = (
+        Image.open(io.BytesIO(buffer.getvalue())).convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    )
+    out = io.BytesIO()
+    image.save(out, format="png", optimize=True)
+    return out.getvalue()
+
+
+def _links(stems: list[str]) -> str:
+    """Links to pose figures in plots/ (written by `slambench plot --kind poses`)."""
+    links = ", ".join(f'<a href="plots/{_e(stem)}.png">{_e(stem)}</a>' for stem in stems)
+    return f"<p>{len(stems)} more, in plots/ once <code>slambench plot --kind poses</code> has drawn them: {links}</p>"
 
 
 def _table(headers: list[str], rows: list[list[str]], *, left: int) -> str:

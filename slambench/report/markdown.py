@@ -242,7 +242,9 @@ def error_headers(errors: pd.DataFrame) -> list[str]:
     return [header for header, (column, _) in MARKDOWN_COLUMNS.items() if column in errors.columns]
 
 
-def to_markdown(report: Report) -> str:
+def to_markdown(report: Report, comparisons: dict | None = None) -> str:
+    """The report as Markdown. `comparisons`: report.comparisons.comparison_figures of the report, whose files
+    report.summary wrote under plots/ (linked as images, with the critical difference's ranks as a table)."""
     results, runs = report.results, report.results.runs
     failed = int((runs["status"] != "ok").sum())
     objective = ", ".join(sorted(runs["objective"].dropna().unique()))
@@ -274,9 +276,7 @@ def to_markdown(report: Report) -> str:
         ]
         lines += _markdown_table([h for h, _, _ in RANKING_COLUMNS], ranking_rows(cell), first_left=1)
         pairs = report.pairwise[(report.pairwise["map"] == map_name) & (report.pairwise["problem"] == problem)]
-        if not pairs.empty:
-            lines += ["### Pairwise tests (all pairs, Holm-corrected)", ""]
-            lines += _markdown_table(list(PAIRWISE_HEADERS), pairwise_rows(pairs), first_left=0)
+        lines += comparison_lines(pairs, (comparisons or {}).get((map_name, problem)))
         if not report.erts.empty:
             lines += ["### ERT per target: evaluations (hits/runs)", ""]
             lines += _markdown_table(*ert_matrix(report, map_name, problem, order), first_left=0)
@@ -289,6 +289,35 @@ def to_markdown(report: Report) -> str:
             lines += ["### Success per instance (successes/ok runs)", ""]
             lines += _markdown_table(*instance_matrix(report, map_name, problem, order), first_left=0)
     return "\n".join(lines)
+
+
+def comparison_lines(pairs: pd.DataFrame, comparisons) -> list[str]:
+    """A cell's comparisons in Markdown: its figures as image links (plots/), the critical difference's Friedman
+    p and average ranks, and the pairwise tests of the significant pairs only (all pairs: pairwise.csv)."""
+    from slambench.report.comparisons import SIGNIFICANCE, significant_pairs
+
+    lines = []
+    for stem, caption, _ in comparisons.figures if comparisons is not None else []:
+        lines += [f"![{caption}](plots/{stem}.png)", ""]
+    critical = comparisons.critical if comparisons is not None else None
+    if critical is not None:
+        lines += [
+            f"Average ranks over {critical.instances} instances (success rate, then median final E; 1 = best): "
+            f"Friedman p = {critical.friedman_p:.2g}, Nemenyi critical difference {critical.critical_difference:.2f}.",
+            "",
+        ]
+        rows = [[name, f"{rank:.2f}"] for name, rank in zip(critical.algorithms, critical.average_ranks, strict=True)]
+        lines += _markdown_table(["algorithm", "average rank"], rows, first_left=0)
+    if not pairs.empty:
+        significant = significant_pairs(pairs)
+        lines += [
+            f"### Pairwise tests: the {len(significant)} of {len(pairs)} pairs with a Holm-corrected p < "
+            f"{SIGNIFICANCE:g} (every pair: pairwise.csv)",
+            "",
+        ]
+        if len(significant):
+            lines += _markdown_table(list(PAIRWISE_HEADERS), pairwise_rows(significant), first_left=0)
+    return lines
 
 
 def _markdown_table(headers: list[str], rows: list[list[str]], *, first_left: int) -> list[str]:

@@ -40,7 +40,7 @@ METRIC_TITLES = {
 }
 
 
-KINDS = ("curves", "boxplot", "ecdf", "poses")
+KINDS = ("curves", "boxplot", "ecdf", "poses", "comparisons")
 
 
 def plot_folder(
@@ -59,7 +59,9 @@ def plot_folder(
     "ecdf": <map>_<problem>_ecdf.<fmt> per cell and all_ecdf.<fmt> (slambench.report.ecdf) against evaluations,
     or with x "seconds" <map>_<problem>_ecdf_seconds.<fmt> and all_ecdf_seconds.<fmt> against CPU seconds; "poses":
     <map>_<instance>_<problem>_poses.<fmt> per (map, instance, problem), <map>_<problem>_poses.<fmt> where the
-    map entry is its only instance (slambench.report.poses).
+    map entry is its only instance (slambench.report.poses); "comparisons": <map>_<problem>_pairwise.<fmt> (the
+    p-value matrix of the pairwise tests) and <map>_<problem>_critical_difference.<fmt> (Demšar's diagram) per
+    cell, the figures `slambench report` also writes as PNG (slambench.report.comparisons).
     """
     check_option(x, X_AXES, "--x")
     check_option(metric, METRICS, "--metric")
@@ -67,7 +69,8 @@ def plot_folder(
     if kind is not None:
         check_option(kind, KINDS, "--kind")
     folder = Path(folder)
-    results = load_results(folder)
+    # the ECDFs read one row per run (analysis.tables.build_report): no generations unless they are needed
+    results = load_results(folder, generations=kind not in ("ecdf", "comparisons"))
     plots = folder / "plots"
     figures = []
     if kind in (None, "curves"):
@@ -81,6 +84,12 @@ def plot_folder(
         report = build_report(folder)
         ecdf_x = "seconds" if x == "seconds" else "evaluations"  # the ECDF's axes: --x seconds, else evaluations
         figures += ecdf_figures(report.hits, [target.name for target in report.targets], ecdf_x)
+    if kind == "comparisons":
+        from slambench.analysis.tables import build_report
+        from slambench.report.comparisons import comparison_figures
+
+        cells = comparison_figures(build_report(folder)).values()
+        figures += [(stem, figure) for cell in cells for stem, _, figure in cell.figures]
     if kind == "poses":
         from slambench.report.poses import poses_figures
         from slambench.store.run_files import read_grid

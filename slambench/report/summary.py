@@ -1,7 +1,9 @@
 """`slambench report`: writes summary.md, summary.csv (one row per (map, problem, algorithm) with `rank`,
 `success_rate` and `ert`, names fixed, over every run: `runs`, `runs_ok`, `runs_failed`, `hit_then_left`, `rank_tied`,
 ...; then the final-E statistics over the ok runs; `error_rank` is the cell's rank by median final E) and, for
---format html, report.html."""
+--format html, report.html; pairwise.csv (every pair's tests, ranking.pairwise_tests); and the comparison figures
+of each cell under plots/ (<map>_<problem>_pairwise.png, <map>_<problem>_critical_difference.png), which
+summary.md links to."""
 
 from __future__ import annotations
 
@@ -9,11 +11,15 @@ from pathlib import Path
 
 from slambench.analysis.load import check_option
 from slambench.analysis.tables import build_report
+from slambench.report.comparisons import comparison_figures
 from slambench.report.markdown import to_markdown
+from slambench.report.style import save_figure
 from slambench.store.atomic import write_text_atomically
 
 REPORT_FORMATS = ("md", "csv", "html")
 HTML_FILE = "report.html"
+PAIRWISE_FILE = "pairwise.csv"
+PLOTS_DIR = "plots"
 
 
 def report_folder(folder: Path, fmt: str = "md") -> str:
@@ -21,12 +27,19 @@ def report_folder(folder: Path, fmt: str = "md") -> str:
     return the text of the requested format."""
     check_option(fmt, REPORT_FORMATS, "--format")
     report = build_report(Path(folder))
-    texts = {"md": to_markdown(report), "csv": report.summary.to_csv(index=False)}
+    comparisons = comparison_figures(report)
+    plots = report.results.folder / PLOTS_DIR
+    plots.mkdir(exist_ok=True)
+    for cell in comparisons.values():
+        for stem, _, figure in cell.figures:
+            save_figure(figure, plots / f"{stem}.png")
+    texts = {"md": to_markdown(report, comparisons), "csv": report.summary.to_csv(index=False)}
     if fmt == "html":
         from slambench.report.html_page import to_html
 
-        texts["html"] = to_html(report)
+        texts["html"] = to_html(report, comparisons)
     for kind, text in texts.items():
         name = HTML_FILE if kind == "html" else f"summary.{kind}"
         write_text_atomically(report.results.folder / name, text)
+    write_text_atomically(report.results.folder / PAIRWISE_FILE, report.pairwise.to_csv(index=False))
     return texts[fmt]
