@@ -628,50 +628,58 @@ def expand(grid: Grid) -> list[RunSpec]:
                         computation["budget"] = grid.budget
                     stream_key = int.from_bytes(_digest(computation)[:16], "little")
                     version = algorithm_version(algorithm.name)
+                    params = canonical_params(algorithm.name, algorithm.params)  # the same for every seed
+                    first: RunSpec | None = None
+                    run = {
+                        **computation,
+                        "map": identity,
+                        "params": params,
+                        "algorithm_version": version,
+                        "instance": instance.id,
+                        "label": algorithm.label,
+                        "seed": _SEED_MARK,
+                        "generations": grid.generations,
+                        "success": grid.success.model_dump(),
+                    }
+                    if not grid.optimum:  # absent by default, so that the ids of grids that have it keep
+                        run["optimum"] = False
+                    if kernel["name"] != DEFAULT_KERNEL:  # absent for squared: today's ids are kept
+                        run["kernel"] = kernel
+                    if grid.time_budget_s is not None:  # it changes the result; absent, ids stay as they were
+                        run["time_budget_s"] = grid.time_budget_s
+                    seeded = _SeededDigest(run)
                     for seed in algorithm.seeds or grid.seeds:
-                        run = {
-                            **computation,
-                            "map": identity,
-                            "params": canonical_params(algorithm.name, algorithm.params),
-                            "algorithm_version": version,
-                            "instance": instance.id,
-                            "label": algorithm.label,
-                            "seed": seed,
-                            "generations": grid.generations,
-                            "success": grid.success.model_dump(),
-                        }
-                        if not grid.optimum:  # absent by default, so that the ids of grids that have it keep
-                            run["optimum"] = False
-                        if kernel["name"] != DEFAULT_KERNEL:  # absent for squared: today's ids are kept
-                            run["kernel"] = kernel
-                        if grid.time_budget_s is not None:  # it changes the result; absent, ids stay as they were
-                            run["time_budget_s"] = grid.time_budget_s
-                        specs.append(
-                            RunSpec(
-                                run_id=_digest(run).hex()[:16],
-                                stream_key=stream_key,
-                                grid_name=grid.name,
-                                map_label=str(map_entry["name"]),
-                                instance=instance.id,
-                                map_entry=instance.entry,
-                                base_dir=grid.base_dir,
-                                problem=problem,
-                                algorithm=algorithm.name,
-                                algorithm_version=version,
-                                label=algorithm.label,
-                                params=algorithm.params,
-                                seed=seed,
-                                population=grid.population,
-                                generations=grid.generations,
-                                budget=grid.budget,
-                                time_budget_s=grid.time_budget_s,
-                                timeout_s=grid.timeout_s,
-                                optimum=grid.optimum,
-                                objective=grid.objective,
-                                success=grid.success,
-                                kernel=kernel,
-                            )
+                        run_id = seeded.digest(seed).hex()[:16]
+                        if first is not None:
+                            # The seeds of an entry differ in run_id and seed only (both already validated):
+                            # a copy, not a validation per run, which made `status` of 20,000 runs take a second.
+                            specs.append(first.model_copy(update={"run_id": run_id, "seed": seed}))
+                            continue
+                        first = RunSpec(
+                            run_id=run_id,
+                            stream_key=stream_key,
+                            grid_name=grid.name,
+                            map_label=str(map_entry["name"]),
+                            instance=instance.id,
+                            map_entry=instance.entry,
+                            base_dir=grid.base_dir,
+                            problem=problem,
+                            algorithm=algorithm.name,
+                            algorithm_version=version,
+                            label=algorithm.label,
+                            params=algorithm.params,
+                            seed=seed,
+                            population=grid.population,
+                            generations=grid.generations,
+                            budget=grid.budget,
+                            time_budget_s=grid.time_budget_s,
+                            timeout_s=grid.timeout_s,
+                            optimum=grid.optimum,
+                            objective=grid.objective,
+                            success=grid.success,
+                            kernel=kernel,
                         )
+                        specs.append(first)
     return specs
 
 
@@ -714,3 +722,23 @@ def canonical_json(value: Any) -> str:
 
 def _digest(value: Any) -> bytes:
     return hashlib.sha256(canonical_json(value).encode()).digest()
+
+
+_SEED_MARK = "\x00seed\x00"  # stands for the seed in a run's identity while its canonical JSON is made
+
+
+class _SeededDigest:
+    """_digest of a run's identity for each seed, from one canonical JSON text: the identities of an entry's
+    seeds differ in the seed only, and an int's JSON is its decimal text (tests pin the ids this gives)."""
+
+    def __init__(self, run: dict[str, Any]) -> None:
+        mark = json.dumps(_SEED_MARK)
+        head, *rest = canonical_json(run).split(mark)
+        if len(rest) != 1:
+            raise ValueError("the seed mark must occur once in a run's identity")
+        self._head, self._tail = head, rest[0]
+
+    def digest(self, seed: int) -> bytes:
+        if type(seed) is not int:  # bool is an int whose JSON is not its decimal text
+            raise TypeError(f"a seed is an int, not {type(seed).__name__}")
+        return hashlib.sha256(f"{self._head}{seed}{self._tail}".encode()).digest()
