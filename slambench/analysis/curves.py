@@ -36,14 +36,7 @@ def curves(results: Results, *, metric: str = "best", x: str = "generation") -> 
     for cell_key, cell in results.generations.groupby(CELL, sort=True):
         grid = _common_grid(cell[x_column].to_numpy(dtype=float), integral=(x == "generation"))
         for algorithm, rows in cell.groupby("algorithm", sort=True):
-            per_run = [run for _, run in rows.sort_values(x_column).groupby("run_id", sort=True)]
-            matrix = np.stack(
-                [
-                    _step_values(run[x_column].to_numpy(dtype=float), run[column].to_numpy(dtype=float), grid)
-                    for run in per_run
-                ]
-            )
-            last_x = np.array([run[x_column].iloc[-1] for run in per_run], dtype=float)
+            matrix, last_x = _step_matrix(rows, x_column, column, grid)
             mean, low, high = bootstrap_mean_band(matrix)
             frames.append(
                 pd.DataFrame(
@@ -70,6 +63,32 @@ def _common_grid(x_values: np.ndarray, *, integral: bool) -> np.ndarray:
     if unique.size <= MAX_GRID_POINTS:
         return unique
     return np.linspace(unique[0], unique[-1], MAX_GRID_POINTS)
+
+
+def _step_matrix(rows: pd.DataFrame, x_column: str, column: str, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every run's _step_values on `grid`, one row per run in run_id order, and each run's last x; computed for
+    all runs at once (one Python step per run took 40 s for 20,000 runs): each record goes to the first grid
+    point at or after its x (the last record wins where several do), then values are carried forward."""
+    rows = rows.sort_values(["run_id", x_column], kind="stable")
+    run_ids, run_index = np.unique(rows["run_id"].to_numpy(), return_inverse=True)
+    x_values = rows[x_column].to_numpy(dtype=float)
+    point = np.searchsorted(grid, x_values, side="left")
+    inside = point < grid.size  # a record past the grid's last point is never shown
+    slot = run_index[inside] * grid.size + point[inside]
+    values = rows[column].to_numpy(dtype=float)[inside]
+    # the last record per slot (records are in x order within a run)
+    last = np.flatnonzero(np.append(slot[1:] != slot[:-1], True))
+    flat = np.full(run_ids.size * grid.size, np.nan)
+    filled = np.zeros(run_ids.size * grid.size, dtype=bool)
+    flat[slot[last]], filled[slot[last]] = values[last], True
+    matrix, filled = flat.reshape(run_ids.size, grid.size), filled.reshape(run_ids.size, grid.size)
+    # carry forward: each point takes the value of the last filled point at or before it
+    source = np.where(filled, np.arange(grid.size)[None, :], -1)
+    source = np.maximum.accumulate(source, axis=1)
+    carried = np.take_along_axis(matrix, np.maximum(source, 0), axis=1)
+    last_x = np.full(run_ids.size, -np.inf)
+    np.maximum.at(last_x, run_index, x_values)
+    return np.where(source >= 0, carried, np.nan), last_x
 
 
 def _step_values(x_values: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from slambench.errors import SlambenchError
@@ -50,10 +51,12 @@ def poses_figure(runs: pd.DataFrame, map_data, title: str) -> Figure:
             x, y, alpha = (rows[c].to_numpy(dtype=float) for c in ("x", "y", "alpha"))
             label = f"{algorithm} (n={len(rows)}, successes {int(rows['success'].astype(bool).sum())})"
             axes.scatter(x, y, s=22, color=color, edgecolor="white", linewidth=0.4, zorder=3, label=label)
-            axes.plot(
-                np.stack([x, x + tick * np.cos(alpha)]), np.stack([y, y + tick * np.sin(alpha)]), color=color, lw=1.0,
-                zorder=3,
-            )  # fmt: skip
+            # one collection of heading ticks, not a line per run: 10,000 runs' lines took 27 s to draw
+            ticks = np.stack(
+                [np.stack([x, y], axis=1), np.stack([x + tick * np.cos(alpha), y + tick * np.sin(alpha)], axis=1)],
+                axis=1,
+            )
+            axes.add_collection(LineCollection(ticks, colors=color, linewidths=1.0, zorder=3))
         if truth is not None:
             # Hollow, under the runs, so that the successful runs' poses stay visible on it.
             axes.scatter(*truth[:2], marker="*", s=320, facecolor="none", edgecolor="black", linewidth=1.3, zorder=2,

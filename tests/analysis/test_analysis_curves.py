@@ -97,3 +97,29 @@ def test_unknown_metric_or_axis(results):
         curves(results, metric="worst")
     with pytest.raises(SlambenchError, match="--x"):
         curves(results, x="iterations")
+
+
+def test_the_vectorised_step_matrix_equals_each_runs_step_values():
+    """curves' all-runs-at-once step matrix is the stack of the per-run reference, _step_values, in run order."""
+    import numpy as np
+    import pandas as pd
+
+    from slambench.analysis.curves import _common_grid, _step_matrix, _step_values
+
+    rng = np.random.default_rng(7)
+    frames = []
+    for run in range(40):
+        n = int(rng.integers(1, 12))
+        x = np.sort(rng.choice(np.arange(1.0, 60.0), size=n, replace=False)) * (1 + run % 3)
+        frames.append(pd.DataFrame({"run_id": f"r{run:02d}", "x": x, "v": rng.normal(size=n)}))
+    rows = pd.concat(frames).sample(frac=1.0, random_state=1)  # any order
+    for integral in (True, False):
+        grid = _common_grid(rows["x"].to_numpy(), integral=integral)
+        grid = grid if integral else grid[::3]  # a coarser grid: several records per point, some past its end
+        matrix, last_x = _step_matrix(rows, "x", "v", grid)
+        expected = [
+            _step_values(run["x"].to_numpy(), run["v"].to_numpy(), grid)
+            for _, run in rows.sort_values("x").groupby("run_id", sort=True)
+        ]
+        np.testing.assert_array_equal(matrix, np.stack(expected))
+        np.testing.assert_array_equal(last_x, rows.groupby("run_id", sort=True)["x"].max().to_numpy())
