@@ -264,6 +264,7 @@ class PlotKind(StrEnum):
     ecdf = "ecdf"
     poses = "poses"
     ceiling = "ceiling"
+    comparisons = "comparisons"
 
 
 class ExportFormat(StrEnum):
@@ -303,7 +304,8 @@ def plot(
             "--kind",
             help="curves (mean curves), boxplot (final results), ecdf (runtime ECDFs over instances, seeds and "
             "targets), poses (final poses on the map), ceiling (each kernel's ceiling and each method's success "
-            "against it) [default: curves and box plots].",
+            "against it), comparisons (p-value matrix of the pairwise tests and critical-difference diagram) "
+            "[default: curves and box plots].",
             show_default=False,
         ),
     ] = None,

@@ -41,7 +41,7 @@ METRIC_TITLES = {
 }
 
 
-KINDS = ("curves", "boxplot", "ecdf", "poses", "ceiling")
+KINDS = ("curves", "boxplot", "ecdf", "poses", "ceiling", "comparisons")
 
 
 def plot_folder(
@@ -61,8 +61,11 @@ def plot_folder(
     or with x "seconds" <map>_<problem>_ecdf_seconds.<fmt> and all_ecdf_seconds.<fmt> against CPU seconds; "poses":
     <map>_<instance>_<problem>_poses.<fmt> per (map, instance, problem), <map>_<problem>_poses.<fmt> where the
     map entry is its only instance (slambench.report.poses); "ceiling": ceiling.<fmt>, the ceiling of each kernel
-    and each method's success against it (slambench.report.ceiling; none without a certified optimum). With
-    several kernels each <problem> is "<problem> (<kernel>)" (analysis.kernel_cells).
+    and each method's success against it (slambench.report.ceiling; none without a certified optimum);
+    "comparisons": <map>_<problem>_pairwise.<fmt> (the p-value matrix of the pairwise tests) and
+    <map>_<problem>_critical_difference.<fmt> (Demšar's diagram) per cell, the figures `slambench report` also
+    writes as PNG (slambench.report.comparisons). With several kernels each <problem> is "<problem> (<kernel>)"
+    (analysis.kernel_cells).
     """
     check_option(x, X_AXES, "--x")
     check_option(metric, METRICS, "--metric")
@@ -70,7 +73,8 @@ def plot_folder(
     if kind is not None:
         check_option(kind, KINDS, "--kind")
     folder = Path(folder)
-    results = split_by_kernel(load_results(folder))
+    # the ECDFs read one row per run (analysis.tables.build_report): no generations unless they are needed
+    results = split_by_kernel(load_results(folder, generations=kind not in ("ecdf", "comparisons")))
     plots = folder / "plots"
     figures = []
     if kind in (None, "curves"):
@@ -84,6 +88,12 @@ def plot_folder(
         report = build_report(folder)
         ecdf_x = "seconds" if x == "seconds" else "evaluations"  # the ECDF's axes: --x seconds, else evaluations
         figures += ecdf_figures(report.hits, [target.name for target in report.targets], ecdf_x)
+    if kind == "comparisons":
+        from slambench.analysis.tables import build_report
+        from slambench.report.comparisons import comparison_figures
+
+        cells = comparison_figures(build_report(folder)).values()
+        figures += [(stem, figure) for cell in cells for stem, _, figure in cell.figures]
     if kind == "poses":
         from slambench.report.poses import poses_figures
         from slambench.store.run_files import read_grid
