@@ -25,7 +25,7 @@ reproduce: $(STAMP)
 	$(BIN)/slambench plot results/paper && \
 	$(BIN)/slambench plot results/paper --x evaluations --log && \
 	$(BIN)/slambench report results/paper --claims && \
-	end=$$(date +%s.%N); \
+	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make reproduce: %.1f s wall-clock (run + plot + report)\n", e - s }'
 
 reproduce-original: $(STAMP)
@@ -54,7 +54,7 @@ benchmark: $(STAMP)
 	$(BIN)/slambench plot results/benchmark --x evaluations --log && \
 	$(BIN)/slambench report results/benchmark --format html && \
 	$(BIN)/slambench report results/benchmark && \
-	end=$$(date +%s.%N); \
+	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make benchmark: %.1f s wall-clock (run + plot + report)\n", e - s }'
 
 test: $(STAMP)

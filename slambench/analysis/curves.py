@@ -28,12 +28,15 @@ def curves(results: Results, *, metric: str = "best", x: str = "generation") -> 
       generation, the others a population; wall time varies), so each run is interpolated onto a common grid
       (the union of the recorded x values, or MAX_GRID_POINTS evenly spaced ones when that is larger), again
       stepwise and carried forward after the run ends. Before a run's first record it has no value, and the
-      algorithm's mean starts where all its runs have one.
+      algorithm's mean starts where all its runs have one. Rows without an x (the evaluations of a method that
+      counts none) are left out.
     """
     column = check_option(metric, METRICS, "--metric")
     x_column = check_option(x, X_AXES, "--x")
     frames = []
-    for cell_key, cell in results.generations.groupby(CELL, sort=True):
+    # A method that counts no evaluations (Algorithm.counts_evaluations) has none to plot against: no curve there.
+    generations = results.generations[results.generations[x_column].notna()]
+    for cell_key, cell in generations.groupby(CELL, sort=True):
         grid = _common_grid(cell[x_column].to_numpy(dtype=float), integral=(x == "generation"))
         for algorithm, rows in cell.groupby("algorithm", sort=True):
             matrix, last_x = _step_matrix(rows, x_column, column, grid)

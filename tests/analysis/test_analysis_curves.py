@@ -123,3 +123,22 @@ def test_the_vectorised_step_matrix_equals_each_runs_step_values():
         ]
         np.testing.assert_array_equal(matrix, np.stack(expected))
         np.testing.assert_array_equal(last_x, rows.groupby("run_id", sort=True)["x"].max().to_numpy())
+
+
+def test_a_method_that_counts_no_evaluations_has_no_curve_against_them_and_the_others_are_unchanged(results):
+    import dataclasses
+
+    uncounted = "pso"  # as if it were an open3d method: its generation rows carry no evaluations
+    generations = results.generations.copy()
+    generations["evaluations"] = generations["evaluations"].astype(float)
+    generations.loc[generations["algorithm"] == uncounted, "evaluations"] = np.nan
+    changed = dataclasses.replace(results, generations=generations)
+    table = curves(changed, metric="best", x="evaluations")
+    assert uncounted not in set(table["algorithm"]) and len(table)
+    others = curves(
+        dataclasses.replace(results, generations=results.generations[results.generations["algorithm"] != uncounted]),
+        metric="best",
+        x="evaluations",
+    )
+    pd.testing.assert_frame_equal(table.reset_index(drop=True), others.reset_index(drop=True))
+    assert uncounted in set(curves(changed, metric="best", x="generation")["algorithm"])  # generations still plot
