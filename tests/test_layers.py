@@ -117,7 +117,7 @@ def test_no_import_circle_between_modules():
 
 @pytest.mark.parametrize("module", MODULES)
 def test_every_module_imports(module):
-    importlib.import_module(module)
+    assert importlib.import_module(module).__name__ == module
 
 
 def test_every_subpackage_says_what_it_owns_and_may_import():

@@ -129,7 +129,8 @@ def test_a_budget_that_is_not_whole_populations_is_refused_in_one_line(make_grid
 
 @pytest.mark.parametrize("config", sorted(p.name for p in CONFIGS.glob("*.yaml")))
 def test_every_shipped_grid_has_a_budget_of_whole_populations(config, doubles):
-    load_grid(CONFIGS / config)  # the refusal above never fires on a shipped grid
+    grid = load_grid(CONFIGS / config)  # the refusal above never fires on a shipped grid
+    assert grid.budget is None or grid.budget % grid.population == 0
 
 
 @pytest.mark.parametrize(
