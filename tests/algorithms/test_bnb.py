@@ -134,13 +134,10 @@ def _random_poses_of(node: np.ndarray, count: int, rng: np.random.Generator) -> 
     return np.concatenate([corners, inside])
 
 
-@pytest.mark.parametrize(("name", "cell"), [("real", 0.05), ("artificial", 0.1)])
-def test_the_lower_bound_never_exceeds_the_exact_e_in_its_node(name, cell, embedded_problems):
-    problem = small_instance(embedded_problems[name], 0)  # a fourth of the scan: 10,000 exact E per node stay cheap
-    if name == "artificial":  # 16,000 map points, 208 scan points: half of those, and fewer nodes
-        problem = dataclasses.replace(problem, scan_points=problem.scan_points[::2])
-        problem = dataclasses.replace(problem, exact=ExactObjective(problem.map_points, problem.scan_points))
-    energy = ExactEnergy(problem, bound_grids.grids_for(problem.map_points, cell)[0])
+def assert_node_bounds_hold(problem: Problem, energy: ExactEnergy, *, few: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes from the finest to wider than the top window (fewer with `few`): each node's lower bound is at most the
+    exact E at 10,000 poses of it (its corners included), its centre's upper bound at least the E there, and the
+    finest node's bound not trivially loose. Returns the nodes and their lower bounds."""
     low, high = problem.map_points.min(axis=0), problem.map_points.max(axis=0)
     truth = problem.truth
     nodes = np.array(
@@ -155,7 +152,7 @@ def test_the_lower_bound_never_exceeds_the_exact_e_in_its_node(name, cell, embed
             [*(0.5 * (low + high)), 0.0, 12.0, 12.0, math.pi],  # wider than the top window
         ]
     )
-    if name == "artificial":
+    if few:
         nodes = nodes[[0, 1, 4, 5, 6]]
     lower, upper, _ = energy.bounds(nodes)
     rng = np.random.default_rng(0)
@@ -164,6 +161,17 @@ def test_the_lower_bound_never_exceeds_the_exact_e_in_its_node(name, cell, embed
         assert bound <= values.min(), node
         assert centre_upper >= problem.exact_error(node[:3])[0] * (1 - 1e-12)
     assert lower[0] > 0.5 * problem.exact_error(truth)[0]  # the finest node's bound is not trivially loose
+    return nodes, lower
+
+
+@pytest.mark.parametrize(("name", "cell"), [("real", 0.05), ("artificial", 0.1)])
+def test_the_lower_bound_never_exceeds_the_exact_e_in_its_node(name, cell, embedded_problems):
+    problem = small_instance(embedded_problems[name], 0)  # a fourth of the scan: 10,000 exact E per node stay cheap
+    if name == "artificial":  # 16,000 map points, 208 scan points: half of those, and fewer nodes
+        problem = dataclasses.replace(problem, scan_points=problem.scan_points[::2])
+        problem = dataclasses.replace(problem, exact=ExactObjective(problem.map_points, problem.scan_points))
+    energy = ExactEnergy(problem, bound_grids.grids_for(problem.map_points, cell)[0])
+    nodes, lower = assert_node_bounds_hold(problem, energy, few=name == "artificial")
     stopped, _, _ = energy.bounds(nodes, threshold=1e-3)  # a node that stops early still gives a bound
     assert np.all(stopped <= lower + 1e-12)
 

@@ -5,11 +5,10 @@ rho never exceeds the exact kernel E at 10,000 poses per node; and its certifica
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
-from test_bnb import BOXES_PER_MAP, _random_poses_of, assert_matches_the_dense_search, certify
+from test_bnb import BOXES_PER_MAP, assert_matches_the_dense_search, assert_node_bounds_hold, certify
 from test_bnb import small_instance as squared_small_instance
 
 import slambench
@@ -65,29 +64,7 @@ def test_the_lower_bound_of_rho_never_exceeds_the_exact_kernel_e(name, cell, spe
     if name == "artificial":  # as test_bnb.py: half the scan, fewer nodes
         problem = under(dataclasses.replace(problem, scan_points=problem.scan_points[::2]), problem.kernel)
     energy = ExactEnergy(problem, bound_grids.grids_for(problem.map_points, cell)[0])
-    low, high = problem.map_points.min(axis=0), problem.map_points.max(axis=0)
-    truth = problem.truth
-    nodes = np.array(
-        [
-            [*truth[:2], truth[2], 0.002, 0.002, 0.0001],
-            [*(truth[:2] + 0.01), truth[2] - 0.003, 0.01, 0.012, 0.002],
-            [*(truth[:2] + 0.03), truth[2] + 0.01, 0.02, 0.03, 0.005],
-            [*truth[:2], truth[2], 0.4, 0.3, 0.05],
-            [*(0.5 * (low + high)), 0.0, 3.2, 3.2, 0.4],
-            [*(low + 0.2), 1.0, 1.5, 1.5, 0.3],
-            [*(high + 1.5), -2.0, 1.0, 1.0, 0.1],
-            [*(0.5 * (low + high)), 0.0, 12.0, 12.0, math.pi],
-        ]
-    )
-    if name == "artificial":
-        nodes = nodes[[0, 1, 4, 5, 6]]
-    lower, upper, _ = energy.bounds(nodes)
-    rng = np.random.default_rng(0)
-    for node, bound, centre_upper in zip(nodes, lower, upper, strict=True):
-        values = problem.exact_error(_random_poses_of(node, 10_000, rng))
-        assert bound <= values.min(), node
-        assert centre_upper >= problem.exact_error(node[:3])[0] * (1 - 1e-12)
-    assert lower[0] > 0.5 * problem.exact_error(truth)[0]  # the finest node's bound is not trivially loose
+    nodes, _ = assert_node_bounds_hold(problem, energy, few=name == "artificial")
     np.testing.assert_allclose(energy(nodes[:, :3]), problem.exact_error(nodes[:, :3]), rtol=1e-9)
 
 
