@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PAPER_DATA ?= ../shared/paper-data
 
-.PHONY: install reproduce reproduce-original references benchmark test bench lint clean
+.PHONY: install reproduce reproduce-original references benchmark buildings test bench lint clean
 
 install: $(STAMP)
 
@@ -56,6 +56,18 @@ benchmark: $(STAMP)
 	$(BIN)/slambench report results/benchmark && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make benchmark: %.1f s wall-clock (run + plot + report)\n", e - s }'
+
+# The buildings benchmark: the nine standard corrected logs and Killian, checked truth, the benchmark's
+# methods; fetches the logs first (a no-op where SLAMBENCH_DATA or the cache holds them): results/buildings/.
+buildings: $(STAMP)
+	@start=$$(date +%s.%N); \
+	$(BIN)/slambench data fetch all && \
+	$(BIN)/slambench run configs/buildings.yaml --out results/buildings && \
+	$(BIN)/slambench plot results/buildings --kind ecdf && \
+	$(BIN)/slambench report results/buildings --format html && \
+	$(BIN)/slambench report results/buildings && \
+	end=$$(date +%s.%N) && \
+	awk -v s=$$start -v e=$$end 'BEGIN { printf "make buildings: %.1f s wall-clock (fetch + run + plot + report)\n", e - s }'
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
