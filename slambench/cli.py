@@ -314,6 +314,7 @@ def plot(
     plots of the final results; --kind picks one kind."""
     from slambench.report.plots import plot_folder
 
+    _register_truth_check()
     for each in results_folders(folder):
         paths = plot_folder(
             each, x=x.value, metric=metric.value, fmt=fmt.value, log=log, kind=None if kind is None else kind.value
@@ -338,6 +339,7 @@ def report(
     from slambench.analysis.claims import claims_folder
     from slambench.report.summary import report_folder
 
+    _register_truth_check()
     folders = results_folders(folder)
     for each in folders:
         text = report_folder(each, fmt.value)
@@ -346,6 +348,12 @@ def report(
         typer.echo(str(each / "report.html") if fmt is ReportFormat.html else text)
         if claims:
             typer.echo(claims_folder(each))
+
+
+def _register_truth_check() -> None:
+    """The report draws a `truth: checked` suite's own instances (those its runs were made on): the check lives in
+    engine.truth, which the report's layer may not import, and registers itself with maps.suites on import."""
+    import slambench.engine.truth  # noqa: F401
 
 
 # -------------------------------------------------------------------------------------------------- export
@@ -437,6 +445,7 @@ def maps_show(
     from slambench.maps.suites import is_suite
     from slambench.report.maps import draw_map, draw_suite
 
+    _register_truth_check()
     entry = _map_entry(name)
     if queries is not None:
         entry["queries"] = queries

@@ -47,7 +47,6 @@ from typing import Literal
 
 import numpy as np
 from pydantic import Field
-from scipy.optimize import minimize
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.search import bound_grids
@@ -329,6 +328,8 @@ class BranchAndBound(Algorithm):
         steps = np.array([min(max(node[3], 1e-3), 0.05), min(max(node[4], 1e-3), 0.05), min(max(node[5], 1e-4), 0.02)])
         simplex = np.vstack([pose, pose + np.diag(steps)])
         simplex = np.clip(simplex, self.lower, self.upper)
+        from scipy.optimize import minimize  # imported on use: `slambench status` imports every algorithm
+
         result = minimize(
             energy,
             pose,

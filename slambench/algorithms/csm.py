@@ -38,7 +38,6 @@ import time
 
 import numpy as np
 from pydantic import Field
-from scipy.optimize import minimize
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.geometry import rotation, transform_points
@@ -239,6 +238,8 @@ class CorrelativeScanMatcher(Algorithm):
         r = self.grid.resolution
         steps = np.array([r, r, max(r / max(1e-9, float(np.hypot(*scan.T).mean())), 1e-4)])
         simplex = np.clip(np.vstack([start, start + np.diag(steps)]), self.lower, self.upper)
+        from scipy.optimize import minimize  # imported on use: `slambench status` imports every algorithm
+
         result = minimize(
             cost,
             start,

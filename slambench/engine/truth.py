@@ -32,7 +32,7 @@ import numpy as np
 
 from slambench.errors import InputError
 from slambench.geometry import pose_errors
-from slambench.maps.suites import TRUTH_MAX_OFFSET_M, TRUTH_MAX_OFFSET_RAD, truth_refused
+from slambench.maps.suites import TRUTH_MAX_OFFSET_M, TRUTH_MAX_OFFSET_RAD, register_truth_check, truth_refused
 from slambench.search.kernels import Kernel, parse_kernel
 
 REFERENCE_KERNEL: Kernel = parse_kernel({"name": "truncated", "c": 0.3})
@@ -93,6 +93,11 @@ class CheckedTruth:
 
     def __call__(self, entry: dict[str, Any], base_dir: str | Path) -> bool:
         return not check_instance(entry, base_dir).refused
+
+
+# Every caller that gives no check (the report's figures, `slambench maps show`) then sees a checked suite's own
+# instances, as the runs were made on them.
+register_truth_check(CheckedTruth())
 
 
 def refuse_explicit(name: str, entry: dict[str, Any], base_dir: str | Path) -> None:

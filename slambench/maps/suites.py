@@ -27,7 +27,9 @@ A log's entry (real, a registered dataset, `log:`, `bag:`) may say `truth: log` 
 (`truth_mode`; the default: `log` for real and `log:`, `checked` for datasets and bags). `instances` strips it
 from the instances' entries (they load as before, their run ids unchanged) and, for a checked suite, takes
 an instance check (engine.truth.CheckedTruth: maps cannot solve for a reference pose) that step 3 asks too:
-refused candidates are skipped like unusable ones. Without a check a checked entry gives log's suite.
+refused candidates are skipped like unusable ones. A caller that gives no check gets the one engine.truth
+registers on import (`register_truth_check`: the report draws a checked suite's own instances); with none
+registered, a checked entry gives log's suite.
 
 Both rules take the first N of one seeded sequence, so a larger N extends a smaller one. A suite is
 built once and cached on disk (cache.py) by the content of its definition and of the log it reads;
@@ -45,7 +47,6 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from slambench.errors import InputError
 from slambench.geometry import transform_points
@@ -126,12 +127,22 @@ class Instance:
     entry: dict[str, Any]
 
 
+_REGISTERED_CHECKS: list[InstanceCheck] = []
+
+
+def register_truth_check(check: InstanceCheck) -> None:
+    """The check a `truth: checked` suite is built with when the caller gives none (engine.truth's, on import)."""
+    _REGISTERED_CHECKS[:] = [check]
+
+
 def instances(
     entry: Mapping[str, Any], base_dir: str | Path = ".", check: InstanceCheck | None = None
 ) -> list[Instance]:
     """The instances of a (resolved) map entry, in a stable order; `check` applies to a `truth: checked` suite."""
     if truth_mode(entry) != "checked" or not is_suite(entry):
         check = None
+    elif check is None and _REGISTERED_CHECKS:
+        check = _REGISTERED_CHECKS[0]
     entry_json = json.dumps(without_truth_mode(entry), sort_keys=True, default=str)
     return [Instance(i, json.loads(e)) for i, e in _instances(entry_json, str(Path(base_dir).resolve()), check)]
 
@@ -361,6 +372,8 @@ def usable_regional_map(graph: Any, options: dict[str, Any]) -> dict[str, np.nda
     if len(arrays["map_points"]) < MIN_MAP_POINTS:
         return None
     world = transform_points(arrays["truth"], arrays["scan_points"])[0]
+    from scipy.spatial import cKDTree  # imported on use: scipy is slow to import (`slambench status`)
+
     distances, _ = cKDTree(arrays["map_points"]).query(world, distance_upper_bound=COVERAGE_M)
     return arrays if np.mean(np.isfinite(distances)) >= MIN_COVERAGE else None
 
@@ -402,6 +415,8 @@ def robot_can_stand(scene: Any, points: np.ndarray) -> np.ndarray:
     on_street = np.zeros(len(points), dtype=bool)
     for street in scene.streets:
         on_street |= street.distance(points) <= street.width / 2 + SIDEWALK
+    from scipy.spatial import cKDTree  # imported on use: scipy is slow to import (`slambench status`)
+
     route_gap = cKDTree(scene.route[:, :2]).query(points)[0]
     clearance = segment_distances(points, scene.segments).min(axis=1)
     inside = np.zeros(len(points), dtype=bool)

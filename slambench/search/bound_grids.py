@@ -29,14 +29,17 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from filelock import FileLock
 from numba import njit
-from scipy.spatial import cKDTree
 
 from slambench.search.kernels import rho_at
 from slambench.store import cache
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 BNB_GRID_VERSION = 4
 MARGIN_M = 1.0  # the area covers the map's bounding box grown by this much
@@ -132,6 +135,9 @@ def default_cell(map_points: np.ndarray, tree: cKDTree | None = None) -> float:
     """
     if len(map_points) < 2:
         return CELL_LIMITS[1]
+    # imported on use: scipy is slow to import, and `slambench status` imports every algorithm module
+    from scipy.spatial import cKDTree
+
     spacing, _ = (cKDTree(map_points) if tree is None else tree).query(map_points, k=2)
     return float(np.clip(CELL_PER_SPACING * np.median(spacing[:, 1]), *CELL_LIMITS))
 
@@ -214,6 +220,9 @@ def build_grids(map_points: np.ndarray, cell: float) -> BoundGrids:
     xs = origin[0] + cell * (np.arange(nx) + 0.5)
     ys = origin[1] + cell * (np.arange(ny) + 0.5)
     gx, gy = np.meshgrid(xs, ys)
+    # imported on use: scipy is slow to import, and `slambench status` imports every algorithm module
+    from scipy.spatial import cKDTree
+
     tree = cKDTree(map_points)
     distance, nearest = tree.query(np.column_stack([gx.ravel(), gy.ravel()]), workers=-1)
     distance = distance.reshape(ny, nx)

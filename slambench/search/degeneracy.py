@@ -19,10 +19,14 @@ instances with scans of different sizes compare.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.spatial import cKDTree
 
 from slambench.geometry import transform_points
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 NEIGHBOURHOOD_M = 0.3
 NEIGHBOURS = 64
@@ -34,6 +38,9 @@ def information_matrix(
     """H (3, 3) of the module docstring, coordinates (x, y, rho alpha)."""
     truth = np.asarray(truth, dtype=float)
     world = transform_points(truth, np.asarray(scan_points, dtype=float))[0]
+    # imported on use: scipy is slow to import, and `slambench status` imports every algorithm module
+    from scipy.spatial import cKDTree
+
     tree = cKDTree(map_points) if tree is None else tree
     count = min(NEIGHBOURS, len(map_points))
     distances, indices = tree.query(world, k=count, distance_upper_bound=NEIGHBOURHOOD_M)

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy import ndimage
 
 from slambench.store import cache
 
@@ -63,11 +62,15 @@ class ProbabilityGrid:
 
     def spline(self) -> np.ndarray:
         """Cubic B-spline coefficients of values[0] (scipy.ndimage.spline_filter), for `smooth`."""
+        from scipy import ndimage  # imported on use, like scipy everywhere on `slambench status`'s path
+
         return ndimage.spline_filter(self.values[0], order=3, mode="nearest")
 
     def smooth(self, coefficients: np.ndarray, world: np.ndarray) -> np.ndarray:
         """The bicubic (B-spline) interpolation of values[0] at world points (k, 2), cell centres at the nodes."""
         coordinates = ((world - self.origin) / self.resolution - 0.5)[:, ::-1].T  # (row = y, column = x)
+        from scipy import ndimage
+
         return ndimage.map_coordinates(coefficients, coordinates, order=3, mode="nearest", prefilter=False)
 
 
@@ -81,6 +84,8 @@ def build(map_points: np.ndarray, resolution: float, levels: int, sigma: float) 
     hits = np.zeros((shape_xy[1], shape_xy[0]), dtype=bool)
     cells = np.floor((map_points - origin) / resolution).astype(np.int64)
     hits[cells[:, 1], cells[:, 0]] = True
+    from scipy import ndimage
+
     distance = ndimage.distance_transform_edt(~hits, sampling=resolution)
     values = np.empty((levels, *hits.shape))
     values[0] = P_MIN + (P_MAX - P_MIN) * np.exp(-np.square(distance) / (2.0 * sigma * sigma))

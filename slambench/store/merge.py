@@ -88,7 +88,7 @@ def merged_grid(grids: Sequence[dict[str, Any]], sources: Sequence[Path]) -> dic
 def _check_conflicts(runs: Sequence[pa.Table], sources: Sequence[Path]) -> None:
     """A ResultsError naming the first run id stored in two sources with rows that differ (but in timing)."""
     compared = [name for name in RUN_SCHEMA.names if name not in TIMING_COLUMNS]
-    known, origin = RUN_SCHEMA.empty_table().select(compared), {}
+    known, origin = segments.empty_table(RUN_SCHEMA, compared), {}
     for table, source in zip(runs, sources, strict=True):
         table = table.select(compared)
         shared = table.filter(pc.is_in(table.column("run_id"), value_set=known.column("run_id")))
@@ -122,7 +122,7 @@ def _pairs(folder: Path):
         generations = (
             segments.read_generations_of(generations_path, ids)
             if generations_path.is_file()
-            else GENERATION_SCHEMA.empty_table()
+            else segments.empty_table(GENERATION_SCHEMA)
         )
         yield runs, generations
     loose = segments.loose_paths(folder, RUNS_DIR)

@@ -104,10 +104,29 @@ def _schema_of(table: str) -> pa.Schema:
 # ------------------------------------------------------------------------------------------------ reading
 
 
-def _dataset(source, **options):
-    import pyarrow.dataset  # here: it imports pandas (0.3 s), which storing a run does not need
+def _read_file(path: Path, columns: list[str], schema: pa.Schema) -> pa.Table:
+    """The `columns` of one Parquet file, cast to `schema`'s types, null where the file lacks a column (a file of
+    an older version). pyarrow.dataset does the same, but imports pandas (0.3 s of every `slambench status`)."""
+    with pq.ParquetFile(path) as parquet:
+        present = set(parquet.schema_arrow.names)
+        table = parquet.read(columns=[column for column in columns if column in present])
+        rows = parquet.metadata.num_rows
+    fields = [schema.field(column) for column in columns]
+    arrays = [
+        table.column(field.name).cast(field.type) if field.name in present else pa.nulls(rows, field.type)
+        for field in fields
+    ]
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
-    return pyarrow.dataset.dataset(source, **options)
+
+def empty_table(schema: pa.Schema, columns: list[str] | None = None) -> pa.Table:
+    """No rows, the `columns` of `schema` (all by default). Schema.empty_table and pa.array import pandas (0.3 s)."""
+    fields = [schema.field(column) for column in (schema.names if columns is None else columns)]
+    return pa.Table.from_arrays([pa.nulls(0, field.type) for field in fields], schema=pa.schema(fields))
+
+
+def _read_all(paths: list[Path], columns: list[str], schema: pa.Schema) -> pa.Table:
+    return pa.concat_tables([_read_file(path, columns, schema) for path in paths])
 
 
 def read_runs(folder: Path, columns: list[str] | None = None) -> pa.Table:
@@ -155,11 +174,11 @@ def read_generations(folder: Path, columns: list[str] | None = None) -> pa.Table
 
 def _read_files(paths: list[Path], columns: list[str], schema: pa.Schema, *, row_check: bool = False) -> pa.Table:
     """The `columns` of `paths` as one table (in one read when all are readable, else one by one, skipping)."""
-    empty = schema.empty_table().select(columns)
+    empty = empty_table(schema, columns)
     if not paths:
         return empty
     with contextlib.suppress(*_READ_ERRORS):
-        table = _dataset([str(path) for path in paths], schema=schema, format="parquet").to_table(columns=columns)
+        table = _read_all(paths, columns, schema)
         if not row_check or table.column("run_id").null_count == 0:  # else: some file is no run row
             return table
     tables = []
@@ -167,7 +186,7 @@ def _read_files(paths: list[Path], columns: list[str], schema: pa.Schema, *, row
         if row_check and file_problem(path) is not None:
             continue
         with contextlib.suppress(*_READ_ERRORS):
-            tables.append(_dataset(str(path), schema=schema, format="parquet").to_table(columns=columns))
+            tables.append(_read_file(path, columns, schema))
     return pa.concat_tables(tables) if tables else empty
 
 
@@ -313,7 +332,7 @@ def remove_runs(folder: Path, run_ids: Iterable[str]) -> None:
             continue
         runs = pq.read_table(runs_path)
         runs = runs.filter(pc.invert(pc.is_in(runs.column("run_id"), value_set=value_set)))
-        kept = GENERATION_SCHEMA.empty_table()
+        kept = empty_table(GENERATION_SCHEMA)
         if generations_path.is_file():
             kept = read_generations_of(generations_path, runs.column("run_id").combine_chunks())
         write_segment(folder, runs, kept, name=runs_path.name)
@@ -370,7 +389,7 @@ def repair_segments(folder: Path) -> None:
 
 def read_segment(path: Path, schema: pa.Schema) -> pa.Table:
     """A whole segment (or per-run file) with the columns of `schema` (null where the file lacks one)."""
-    return _dataset(str(path), schema=schema, format="parquet").to_table()
+    return _read_file(path, schema.names, schema)
 
 
 def read_generations_of(generations_path: Path, run_ids: pa.Array) -> pa.Table:

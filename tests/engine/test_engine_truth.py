@@ -92,7 +92,7 @@ def test_truth_log_keeps_the_run_ids_and_checked_refuses_an_explicit_scan_in_one
     assert raised.value.key == "maps.0.truth"
 
 
-def test_a_checked_suite_skips_a_refused_candidate_and_takes_the_next_one(tmp_path):
+def test_a_checked_suite_skips_a_refused_candidate_and_takes_the_next_one(tmp_path, monkeypatch):
     # Scan 0 is the log's first candidate; moved 0.8 m it is refused, the rest of the ring is exact.
     log = moved_log(tmp_path, np.array([0.8, 0.0, 0.0]), scan=0)
     base = {"name": "ring", "log": str(log)}
@@ -104,9 +104,27 @@ def test_a_checked_suite_skips_a_refused_candidate_and_takes_the_next_one(tmp_pa
     checked = instances(checked_entry, ".", CheckedTruth())
     assert {i.id for i in checked} == logged - {"scan-0"}
     assert all("truth" not in i.entry for i in checked)
-    # Without a check (maps alone cannot solve for a reference pose) a checked entry is log's suite.
+    # A caller that gives no check (the report's figures) gets the one engine.truth registered on import, so a
+    # figure shows the instances the runs were made on; with none registered (maps alone cannot solve for a
+    # reference pose) a checked entry is log's suite.
+    assert {i.id for i in instances(checked_entry)} == logged - {"scan-0"}
+    from slambench.maps import suites
+
+    monkeypatch.setattr(suites, "_REGISTERED_CHECKS", [])
     assert "scan-0" in {i.id for i in instances(checked_entry)}
     assert MAX_OFFSET_M < 0.8
+
+
+def test_the_pose_figures_load_a_checked_suites_own_instances(tmp_path):
+    from slambench.report.poses import instance_maps
+
+    log = moved_log(tmp_path, np.array([0.8, 0.0, 0.0]), scan=0)
+    base = {"name": "ring", "log": str(log)}
+    seed = next(s for s in range(20) if "scan-0" in {i.id for i in instances({**base, "queries": 2, "query_seed": s})})
+    entry = {**base, "queries": 2, "query_seed": seed, "truth": "checked"}
+    ran = {spec.instance for spec in expand(load_grid(grid_file(tmp_path, entry)))}
+    drawn = instance_maps({"maps": [entry]}, tmp_path)
+    assert "scan-0" not in ran and set(drawn) == {("ring", instance) for instance in ran}
 
 
 def test_run_rows_carry_the_offset_of_a_log_instance_and_zero_elsewhere(tmp_path):
