@@ -4,10 +4,12 @@
 # the squared distance truncated at 0.3 m, and AMCL's likelihood field (Nav2's defaults, the map's range).
 # bnb certifies the optimum of every kernel (the ceiling: how often that optimum is the truth); the three
 # strongest methods of the benchmark optimise each kernel (ICP's local stages reweighted by it: IRLS).
-# The squared runs are configs/benchmark.yaml's own runs for these methods (same ids, same numbers).
+# 5 seeds (the benchmark's first five): the ceiling is a property of each instance, and 150 runs a method per
+# (map, problem, kernel) measure its success to +-8 points; the squared runs are configs/benchmark.yaml's own
+# runs for these methods and seeds (same ids, same numbers).
 #   slambench run configs/kernels.yaml        -> results/kernels/
 name: kernels
-seeds: 15
+seeds: 5
 budget: 3900
 population: 30
 objective: field

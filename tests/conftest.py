@@ -35,8 +35,15 @@ PAPER_ENTRIES = _paper_entries()
 def _isolated_cache(tmp_path_factory: pytest.TempPathFactory):
     # Tests never read or write the user's cache of distance fields and maps: a user's SLAMBENCH_CACHE is
     # replaced (not kept, as setdefault would) for the session and given back afterwards.
+    # Under pytest-xdist the workers share one (their session's base folder's parent): a suite or a bound grid
+    # built by one is read by the others, as on a user's machine; every cache file is written atomically.
     previous = os.environ.get("SLAMBENCH_CACHE")
-    os.environ["SLAMBENCH_CACHE"] = str(tmp_path_factory.mktemp("slambench-cache"))
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        shared = tmp_path_factory.getbasetemp().parent / "slambench-cache"
+        shared.mkdir(exist_ok=True)
+        os.environ["SLAMBENCH_CACHE"] = str(shared)
+    else:
+        os.environ["SLAMBENCH_CACHE"] = str(tmp_path_factory.mktemp("slambench-cache"))
     yield
     if previous is None:
         os.environ.pop("SLAMBENCH_CACHE", None)

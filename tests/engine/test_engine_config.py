@@ -7,9 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from engine_support import write_room
 
-from slambench.engine.config import expand, load_grid
+from slambench.engine.config import Grid, expand, load_grid
 from slambench.errors import InputError
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -127,9 +128,22 @@ def test_a_budget_that_is_not_whole_populations_is_refused_in_one_line(make_grid
     assert "budget 100 is not a multiple of the population 30" in message and "give 90 or 120" in message
 
 
+def _names_a_dataset(config: str) -> bool:
+    from slambench.maps.datasets import DATASETS
+
+    entries = yaml.safe_load((CONFIGS / config).read_text())["maps"]
+    return any((entry if isinstance(entry, str) else entry.get("name")) in DATASETS for entry in entries)
+
+
 @pytest.mark.parametrize("config", sorted(p.name for p in CONFIGS.glob("*.yaml")))
 def test_every_shipped_grid_has_a_budget_of_whole_populations(config, doubles):
-    grid = load_grid(CONFIGS / config)  # the refusal above never fires on a shipped grid
+    if _names_a_dataset(config):
+        # Loading it would fetch the nine logs and check every candidate's truth (minutes): its model and
+        # budget are checked here; the datasets' suites are tested in tests/maps, and `make buildings` loads it whole.
+        data = yaml.safe_load((CONFIGS / config).read_text())
+        grid = Grid.model_validate(data)
+    else:
+        grid = load_grid(CONFIGS / config)  # the refusal above never fires on a shipped grid
     assert grid.budget is None or grid.budget % grid.population == 0
 
 
