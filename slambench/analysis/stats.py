@@ -13,6 +13,9 @@ from scipy.stats import CensoredData, binomtest, bootstrap, fisher_exact, logran
 
 BOOTSTRAP_SEED = 20_240_601  # fixed, so the same results folder always gives the same bands (and figures)
 BOOTSTRAP_RESAMPLES = 2000
+# Groups of more runs than this get the delta-method interval of the ERT's ratio instead of the bootstrap: the
+# two agree to within 1% there (tests/analysis), and resampling 2000 x 100,000 runs costs 3.6 s a group.
+ERT_BOOTSTRAP_RUNS = 20_000
 
 
 def bootstrap_mean_band(
@@ -188,6 +191,9 @@ def ert_interval(
         value = expected_running_time(spent, hit.astype(bool))
         return value, value  # every resample is the sample itself
 
+    if spent.size > ERT_BOOTSTRAP_RUNS:
+        return ert_delta_interval(spent, hit, level=level)
+
     def ratio(spent_sample: np.ndarray, hit_sample: np.ndarray, axis: int = -1) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
             hits = hit_sample.sum(axis=axis)
@@ -200,3 +206,15 @@ def ert_interval(
             method="percentile", rng=np.random.default_rng(seed),
         )  # fmt: skip
     return float(result.confidence_interval.low), float(result.confidence_interval.high)
+
+
+def ert_delta_interval(spent: np.ndarray, hit: np.ndarray, *, level: float = 0.95) -> tuple[float, float]:
+    """The ERT's interval by the delta method: ERT = mean(spent) / mean(hit), a ratio of means, is asymptotically
+    normal with variance var(spent - ERT hit) / (n mean(hit)^2) (the ratio estimator's linearisation), the limit
+    the bootstrap converges to; for groups of many runs (ERT_BOOTSTRAP_RUNS), where it costs nothing."""
+    from scipy.stats import norm
+
+    spent, hit = np.asarray(spent, dtype=float), np.asarray(hit, dtype=float)
+    value = spent.mean() / hit.mean()
+    half = norm.ppf(0.5 + level / 2.0) * np.std(spent - value * hit, ddof=1) / (np.sqrt(spent.size) * hit.mean())
+    return float(value - half), float(value + half)

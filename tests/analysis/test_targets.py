@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import norm
 
+from slambench.analysis import stats
 from slambench.analysis.stats import ert_interval, expected_running_time
 from slambench.analysis.targets import (
     ERROR_TARGETS,
@@ -183,6 +184,21 @@ def test_ert_and_its_interval_edge_cases():
     low, high = ert_interval(spent, hit)
     assert low <= expected_running_time(spent, hit) <= high and high == math.inf  # resamples without a hit
     assert ert_interval(spent, hit) == (low, high)  # fixed seed: deterministic
+
+
+@pytest.mark.parametrize("success", [0.8, 0.5, 0.05])
+def test_large_groups_get_the_delta_method_interval_which_the_bootstrap_agrees_with(success):
+    # Runs like a benchmark cell's: an unsuccessful run spends the whole budget, a successful one part of it.
+    rng = np.random.default_rng(3)
+    runs = stats.ERT_BOOTSTRAP_RUNS
+    hit = rng.random(runs + 1) < success
+    spent = np.where(hit, rng.integers(30, 3900, runs + 1), 3900).astype(float)
+    bootstrap = ert_interval(spent[:runs], hit[:runs])  # at the threshold: still the bootstrap
+    delta = stats.ert_delta_interval(spent[:runs], hit[:runs])
+    assert delta == pytest.approx(bootstrap, rel=0.01)
+    assert ert_interval(spent, hit) == stats.ert_delta_interval(spent, hit)  # above it: the delta method
+    low, high = ert_interval(spent, hit)
+    assert low < expected_running_time(spent, hit) < high
 
 
 @pytest.mark.parametrize("eps", [1.0, 0.1, 0.01])
