@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -93,15 +94,20 @@ def spec_success(spec):
     return PoseTarget(spec.success.translation_m, spec.success.rotation_deg)
 
 
-def timed_command(*args: str) -> tuple[float, int]:
+def timed_command(*args: str) -> str:
+    """`slambench ARGS` as its own process: "wall s (CPU s CPU)", the CPU of the process and its children (on a
+    shared machine the wall time is an upper bound, the CPU time what the command itself costs)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
     completed = subprocess.run(
         [sys.executable, "-m", "slambench.cli", *args], capture_output=True, text=True, cwd=ROOT, env=os.environ
     )
     elapsed = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     if completed.returncode not in (0, 1):
         print(f"    {' '.join(args[:1])} failed ({completed.returncode}): {completed.stderr.strip()[-300:]}")
-    return elapsed, completed.returncode
+    return f"{elapsed:.1f} s ({cpu:.1f} s CPU)"
 
 
 def read_runs_table(folder: Path) -> tuple[float, int]:
@@ -139,14 +145,13 @@ def main() -> None:
         from slambench.store import segments
 
         count = len(segments.segment_paths(folder))
-        status = timed_command("status", str(folder))[0] if "status" not in options.skip else math.nan
-        report = timed_command("report", str(folder))[0] if "report" not in options.skip else math.nan
-        ecdf = timed_command("plot", str(folder), "--kind", "ecdf")[0] if "ecdf" not in options.skip else math.nan
+        status = timed_command("status", str(folder)) if "status" not in options.skip else "-"
+        report = timed_command("report", str(folder)) if "report" not in options.skip else "-"
+        ecdf = timed_command("plot", str(folder), "--kind", "ecdf") if "ecdf" not in options.skip else "-"
         read, rows = read_runs_table(folder) if "read" not in options.skip else (math.nan, 0)
         print(
             f"| {runs:,} | {runs * options.generations:,} | {write_s:.0f} s{' (direct)' * direct} | {count} |"
-            f" {status:.1f} s | "
-            f"{report:.1f} s | {ecdf:.1f} s | {read:.2f} s ({rows:,} rows) |",
+            f" {status} | {report} | {ecdf} | {read:.2f} s ({rows:,} rows) |",
             flush=True,
         )
         if not options.keep:
