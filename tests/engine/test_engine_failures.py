@@ -114,15 +114,15 @@ def test_a_run_file_vanishing_while_read_is_skipped(make_grid, room, doubles, mo
     monkeypatch.setattr(segments.SegmentWriter, "flush", lambda self: None)  # the runs stay pending
     assert invoke("run", make_grid(), "--out", out, "--workers", "1").exit_code == 0
     victim = sorted((out / schema.PENDING_DIR / schema.RUNS_DIR).glob("*.parquet"))[0]
-    real_dataset = segments._dataset
+    real_read_file = segments._read_file
 
-    def vanishing(source, **options):
-        if isinstance(source, list) and str(victim) in source and victim.exists():  # listed, then removed mid-read
+    def vanishing(path, columns, schema):
+        if Path(path) == victim and victim.exists():  # listed, then removed mid-read
             victim.unlink()
             raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(victim))
-        return real_dataset(source, **options)
+        return real_read_file(path, columns, schema)
 
-    monkeypatch.setattr(segments, "_dataset", vanishing)
+    monkeypatch.setattr(segments, "_read_file", vanishing)
     result = invoke("status", out)
     assert result.exit_code == 1 and "8 runs: 7 done, 0 failed, 1 missing" in result.stdout, result.output
     assert result.stderr == ""
