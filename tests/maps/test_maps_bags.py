@@ -226,8 +226,11 @@ def test_a_map_server_map_or_an_occupancy_grid_topic_is_the_map(ring, tmp_path):
     folder, poses, _ = ring
     resolution = 0.05
     cells = np.zeros((1240, 1240), dtype=np.int8)  # 62 x 62 m from (-1, -1): the ring's walls occupied
-    centres = (np.indices(cells.shape)[::-1].reshape(2, -1).T + 0.5) * resolution - 1.0
-    cells.reshape(-1)[wall_distance(centres) < resolution * 0.75] = 100
+    for x0, y0, x1, y1 in WALLS:  # every cell a wall crosses (sampled at a quarter cell), rows for y
+        along = np.linspace(0.0, 1.0, int(np.hypot(x1 - x0, y1 - y0) / (resolution / 4)) + 2)
+        columns = np.floor((x0 + along * (x1 - x0) + 1.0) / resolution).astype(int)
+        rows = np.floor((y0 + along * (y1 - y0) + 1.0) / resolution).astype(int)
+        cells[rows, columns] = 100
 
     def grid(writer, store, serialize):
         t = store.types
