@@ -185,7 +185,11 @@ def test_a_segment_missing_a_newer_column_reads_it_as_null(tmp_path):
     (older,) = segments.segment_paths(tmp_path)
     pq.write_table(pq.read_table(older).drop_columns(["outcome"]), older)  # as a slambench before `outcome` wrote it
     segments.write_segment(tmp_path, newest, no_generations)
-    readers = (pd.read_parquet(tmp_path / "runs"), segments.read_runs(tmp_path).to_pandas(), duckdb_table(tmp_path, "runs"))
+    readers = (
+        pd.read_parquet(tmp_path / "runs"),
+        segments.read_runs(tmp_path).to_pandas(),
+        duckdb_table(tmp_path, "runs"),
+    )
     for frame in readers:
         outcome = frame.set_index("run_id")["outcome"]
         assert outcome["new"] == "solved" and pd.isna(outcome["old"])
@@ -208,4 +212,3 @@ def test_duckdb_reads_the_runs_and_generations_with_a_glob_as_pandas_does(refere
         assert sorted(seen["run_id"]) == sorted(frame["run_id"])
     best = duckdb_table(folder, "runs").set_index("run_id")["best_error"].sort_index()
     pd.testing.assert_series_equal(best, runs.set_index("run_id")["best_error"].sort_index(), check_dtype=False)
-
