@@ -312,7 +312,9 @@ def truth_lines(runs: pd.DataFrame) -> list[str]:
         )
         lines.append(
             f"- Truth check, {map_name}: {len(group)} instances checked, {refused} refused by the rule; median offset "
-            f"{group['truth_offset_m'].median():.3f} m / {np.degrees(group['truth_offset_rad'].median()):.2f} deg."
+            f"{group['truth_offset_m'].median():.3f} m / {np.degrees(group['truth_offset_rad'].median()):.2f} deg"
+            " (a `truth: checked` suite skips the candidates the rule refuses before they become instances: "
+            "`slambench maps --truth` counts those per log)."
         )
     return lines + [""] if lines else []
 

@@ -22,7 +22,9 @@ def test_one_line_per_checked_map_counting_each_instance_once():
     ]
     lines = truth_lines(pd.DataFrame(rows))
     assert lines == [
-        "- Truth check, intel: 3 instances checked, 2 refused by the rule; median offset 0.060 m / 0.20 deg.",
+        "- Truth check, intel: 3 instances checked, 2 refused by the rule; median offset 0.060 m / 0.20 deg (a "
+        "`truth: checked` suite skips the candidates the rule refuses before they become instances: `slambench "
+        "maps --truth` counts those per log).",
         "",
     ]
 
