@@ -131,7 +131,8 @@ def log_truth(entry: dict[str, Any], base_dir: str | Path = ".") -> LogTruth:
     largest = capacity(base, base_dir) or 0
     if largest == 0:
         return LogTruth(0, 0, math.nan, math.nan)
-    checks = [check_instance(i.entry, base_dir) for i in instances({**base, "queries": largest}, base_dir)]
+    every = instances({**base, "queries": largest, "truth": "log"}, base_dir)  # every candidate, none skipped
+    checks = [check_instance(i.entry, base_dir) for i in every]
     return LogTruth(
         len(checks),
         sum(check.refused for check in checks),
