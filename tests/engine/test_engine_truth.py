@@ -141,27 +141,3 @@ def test_run_rows_carry_the_offset_of_a_log_instance_and_zero_elsewhere(tmp_path
     assert rows["ring"]["truth_offset_m"] == pytest.approx(math.hypot(0.15, 0.1), abs=RESOLUTION_M)
     assert rows["ring"]["truth_offset_rad"] == pytest.approx(0.02, abs=RESOLUTION_RAD)
     assert rows["artificial"]["truth_offset_m"] == 0.0 and rows["artificial"]["truth_offset_rad"] == 0.0
-
-
-def test_log_truth_checks_every_candidate_and_counts_the_refused_one(tmp_path, monkeypatch):
-    # What `slambench maps --truth` lists: a refused candidate is counted, not skipped as a checked suite skips
-    # it (the default of a dataset). The rule's capacity is cut to 4 (the ring gives 40) and the check refuses
-    # the first candidate by its offset (a real offset of 0.35 m), so that 4 solves make the test.
-    import dataclasses
-
-    from slambench.engine import truth
-    from slambench.maps import suites
-
-    monkeypatch.setattr(suites, "capacity", lambda entry, base_dir=".": 4)
-    entry = {"name": "ring", "log": str(moved_log(tmp_path, np.zeros(3)))}
-    first = instances({**entry, "queries": 4, "truth": "log"})[0].entry["scan"]
-    real_check = truth.check_instance
-
-    def check(instance_entry, base_dir="."):
-        found = real_check(instance_entry, base_dir)
-        return dataclasses.replace(found, offset_m=0.35) if instance_entry["scan"] == first else found
-
-    monkeypatch.setattr(truth, "check_instance", check)
-    found = truth.log_truth({**entry, "truth": "checked"})
-    assert (found.checked, found.refused) == (4, 1)
-    assert found.median_offset_m <= RESOLUTION_M

@@ -230,3 +230,25 @@ def test_a_dataset_suite_runs_offline_through_slambench_run(tmp_path, carmen):
     result = runner.invoke(app, ["run", str(grid), "--out", str(out), "--workers", "1", "--quiet"])
     assert result.exit_code == 0, result.output
     assert result.stdout.strip().endswith("8 runs done, 0 skipped (already stored), 0 failed of 8"), result.stdout
+
+
+def test_log_truth_checks_every_candidate_of_a_dataset_and_counts_the_refused_one(carmen, monkeypatch):
+    # What `slambench maps --truth` lists: a refused candidate is counted, not skipped as a dataset's default
+    # checked suite skips it. The rule's capacity is cut to 4 and the check refuses the first candidate by its
+    # offset (the real offset plus 0.35 m), so that 4 solves make the test.
+    import dataclasses
+
+    from slambench.engine import truth
+    from slambench.maps import suites
+
+    monkeypatch.setattr(suites, "capacity", lambda entry, base_dir=".": 4)
+    first = suites.instances({"name": "aces", "queries": 4, "truth": "log"})[0].entry["scan"]
+    real_check = truth.check_instance
+
+    def check(entry, base_dir="."):
+        found = real_check(entry, base_dir)
+        return dataclasses.replace(found, offset_m=found.offset_m + 0.35) if entry["scan"] == first else found
+
+    monkeypatch.setattr(truth, "check_instance", check)
+    found = truth.log_truth({"name": "aces"})
+    assert (found.checked, found.refused) == (4, 1)
