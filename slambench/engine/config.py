@@ -45,7 +45,8 @@ import importlib
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -608,11 +609,43 @@ def expand(grid: Grid) -> list[RunSpec]:
 
     An algorithm entry's own `seeds` replace the grid's for it. Kernels nest between problems and algorithms.
     """
+    specs = []
+    for block in _run_blocks(grid):
+        first: RunSpec | None = None
+        for seed in block.seeds:
+            run_id = block.run_id(seed)
+            if first is None:
+                first = RunSpec(run_id=run_id, seed=seed, **block.fields)
+                specs.append(first)
+            else:
+                # The seeds of an entry differ in run_id and seed only (both already validated): a copy, not a
+                # validation per run, which made `status` of 20,000 runs take a second.
+                specs.append(first.model_copy(update={"run_id": run_id, "seed": seed}))
+    return specs
+
+
+def run_ids(grid: Grid) -> list[str]:
+    """The run ids of `expand(grid)`, in its order, without building the RunSpecs (`slambench status`)."""
+    return [block.run_id(seed) for block in _run_blocks(grid) for seed in block.seeds]
+
+
+@dataclass(frozen=True)
+class _RunBlock:
+    """The runs of one (instance, problem, kernel, algorithm entry): its seeds, which alone tell its runs apart."""
+
+    seeded: _SeededDigest
+    seeds: list[int]
+    fields: dict[str, Any]  # every RunSpec field but run_id and seed
+
+    def run_id(self, seed: int) -> str:
+        return self.seeded.digest(seed).hex()[:16]
+
+
+def _run_blocks(grid: Grid) -> Iterator[_RunBlock]:
     from slambench.algorithms.base import algorithm_version, canonical_params, explicit_params
     from slambench.engine.truth import CheckedTruth
     from slambench.maps.suites import instances
 
-    specs = []
     for map_entry in grid.maps:
         for instance in instances(map_entry, grid.base_dir, CheckedTruth()):
             computed_map = _map_contents(instance.entry)
@@ -633,7 +666,6 @@ def expand(grid: Grid) -> list[RunSpec]:
                     stream_key = int.from_bytes(_digest(computation)[:16], "little")
                     version = algorithm_version(algorithm.name)
                     params = canonical_params(algorithm.name, algorithm.params)  # the same for every seed
-                    first: RunSpec | None = None
                     run = {
                         **computation,
                         "map": identity,
@@ -651,40 +683,29 @@ def expand(grid: Grid) -> list[RunSpec]:
                         run["kernel"] = kernel
                     if grid.time_budget_s is not None:  # it changes the result; absent, ids stay as they were
                         run["time_budget_s"] = grid.time_budget_s
-                    seeded = _SeededDigest(run)
-                    for seed in algorithm.seeds or grid.seeds:
-                        run_id = seeded.digest(seed).hex()[:16]
-                        if first is not None:
-                            # The seeds of an entry differ in run_id and seed only (both already validated):
-                            # a copy, not a validation per run, which made `status` of 20,000 runs take a second.
-                            specs.append(first.model_copy(update={"run_id": run_id, "seed": seed}))
-                            continue
-                        first = RunSpec(
-                            run_id=run_id,
-                            stream_key=stream_key,
-                            grid_name=grid.name,
-                            map_label=str(map_entry["name"]),
-                            instance=instance.id,
-                            map_entry=instance.entry,
-                            base_dir=grid.base_dir,
-                            problem=problem,
-                            algorithm=algorithm.name,
-                            algorithm_version=version,
-                            label=algorithm.label,
-                            params=algorithm.params,
-                            seed=seed,
-                            population=grid.population,
-                            generations=grid.generations,
-                            budget=grid.budget,
-                            time_budget_s=grid.time_budget_s,
-                            timeout_s=grid.timeout_s,
-                            optimum=grid.optimum,
-                            objective=grid.objective,
-                            success=grid.success,
-                            kernel=kernel,
-                        )
-                        specs.append(first)
-    return specs
+                    fields = {
+                        "stream_key": stream_key,
+                        "grid_name": grid.name,
+                        "map_label": str(map_entry["name"]),
+                        "instance": instance.id,
+                        "map_entry": instance.entry,
+                        "base_dir": grid.base_dir,
+                        "problem": problem,
+                        "algorithm": algorithm.name,
+                        "algorithm_version": version,
+                        "label": algorithm.label,
+                        "params": algorithm.params,
+                        "population": grid.population,
+                        "generations": grid.generations,
+                        "budget": grid.budget,
+                        "time_budget_s": grid.time_budget_s,
+                        "timeout_s": grid.timeout_s,
+                        "optimum": grid.optimum,
+                        "objective": grid.objective,
+                        "success": grid.success,
+                        "kernel": kernel,
+                    }
+                    yield _RunBlock(_SeededDigest(run), list(algorithm.seeds or grid.seeds), fields)
 
 
 def map_identity(entry: Mapping[str, Any]) -> dict[str, Any]:

@@ -8,6 +8,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import pyarrow as pa
+import pyarrow.compute as pc
+
 from slambench.errors import SlambenchError
 from slambench.store import run_files
 from slambench.store.lock import FolderLock
@@ -69,18 +72,22 @@ def folder_status(folder: Path) -> FolderStatus:
     if grid is None:
         raise SlambenchError("no grid.yaml: not a slambench results folder", source=folder)
     columns = ["run_id", "status", "algorithm", "algorithm_version", "slambench_version"]
-    rows = run_files.read_run_columns(folder, columns).to_pylist()
+    rows = run_files.read_run_columns(folder, columns)
     wanted, note = _wanted_run_ids(grid, folder)
+    # Counted in Arrow, not over Python rows: a million stored runs are a million dicts otherwise.
     if wanted is None:
         total, in_grid = _axes_product(grid, folder), rows
     else:
-        total, in_grid = len(wanted), [row for row in rows if row["run_id"] in wanted]
-    done = sum(row["status"] == "ok" for row in in_grid)
-    failed = sum(row["status"] == "failed" for row in in_grid)
-    versions = Counter(
-        (row["slambench_version"] or "unknown", row["algorithm"], row["algorithm_version"] or "unversioned")
-        for row in rows
-    )
+        total = len(set(wanted))
+        in_grid = rows.filter(pc.is_in(rows.column("run_id"), value_set=pa.array(wanted, type=pa.string())))
+    status = in_grid.column("status")
+    done = pc.sum(pc.equal(status, "ok")).as_py() or 0
+    failed = pc.sum(pc.equal(status, "failed")).as_py() or 0
+    versions = Counter()
+    made_by = rows.select(["slambench_version", "algorithm", "algorithm_version"])
+    for group in made_by.group_by(made_by.column_names, use_threads=False).aggregate([([], "count_all")]).to_pylist():
+        key = (group["slambench_version"] or "unknown", group["algorithm"], group["algorithm_version"] or "unversioned")
+        versions[key] += group["count_all"]
     lock = FolderLock(folder)
     return FolderStatus(
         folder=str(folder),
@@ -89,7 +96,7 @@ def folder_status(folder: Path) -> FolderStatus:
         done=done,
         failed=failed,
         missing=max(total - done - failed, 0),
-        stale=len(rows) - len(in_grid),
+        stale=rows.num_rows - in_grid.num_rows,
         unreadable={str(path): why for path, why in run_files.unreadable_run_files(folder).items()},
         versions=[
             {"slambench": slambench, "algorithm": algorithm, "version": version, "runs": count}
@@ -100,16 +107,16 @@ def folder_status(folder: Path) -> FolderStatus:
     )
 
 
-def _wanted_run_ids(grid: dict[str, Any], folder: Path) -> tuple[set[str] | None, str]:
+def _wanted_run_ids(grid: dict[str, Any], folder: Path) -> tuple[list[str] | None, str]:
     """The run ids of the stored grid as this slambench computes them (None, and why, when it cannot)."""
-    from slambench.engine.config import Grid, expand, import_plugins
+    from slambench.engine.config import Grid, import_plugins, run_ids
 
     data = dict(grid)
     if data.get("budget") is not None:
         data.pop("generations", None)  # grid.yaml holds both; the model derives one from the other
     try:
         import_plugins()
-        return {spec.run_id for spec in expand(Grid.model_validate(data))}, ""
+        return run_ids(Grid.model_validate(data)), ""
     except (SlambenchError, OSError, ValueError, TypeError) as error:  # pydantic's ValidationError is a ValueError
         reason = " ".join(str(error).split())[:200]
         return None, f"counts against the grid's axes only: its runs cannot be listed here ({reason})"
