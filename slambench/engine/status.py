@@ -123,7 +123,13 @@ def _wanted_run_ids(grid: dict[str, Any], folder: Path) -> tuple[list[str] | Non
 
 
 def _axes_product(grid: dict[str, Any], folder: Path) -> int:
+    """An estimate when the runs cannot be listed: one instance per map entry (a suite has more), every kernel,
+    each algorithm entry on its own seeds or the grid's."""
     try:
-        return len(grid["maps"]) * len(grid["problems"]) * len(grid["algorithms"]) * len(grid["seeds"])
-    except (KeyError, TypeError):
+        seeds = [
+            len(entry.get("seeds") or grid["seeds"]) if isinstance(entry, dict) else len(grid["seeds"])
+            for entry in grid["algorithms"]
+        ]
+        return len(grid["maps"]) * len(grid["problems"]) * len(grid.get("kernels") or [None]) * sum(seeds)
+    except (KeyError, TypeError, AttributeError):
         raise SlambenchError("grid.yaml lacks maps, problems, algorithms or seeds", source=folder) from None
