@@ -20,7 +20,9 @@ compared in time only; its rows report E (the run's objective, uncounted) at its
 downsampled cloud and features are computed in `setup`, per map, as a robot would once.
 
 Randomness: Open3D's RANSAC draws from its global generator, seeded (o3d.utility.random.seed) from the run's
-Generator before each run, so that a run is a function of its seed.
+Generator before each run. That is not enough for a run to be a function of its seed: Open3D runs the RANSAC
+iterations in parallel threads, and two runs of configs/benchmark.yaml gave different results on 19 of 300
+open3d-ransac runs (README, "Benchmark results"). The other methods are reproducible bit for bit.
 Open3D is the optional extra `field` (pip install "slambench[field]"); without it both are refused in one line.
 """
 
