@@ -9,7 +9,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy.stats import CensoredData, binomtest, bootstrap, fisher_exact, logrank, mannwhitneyu, rankdata
+from scipy.stats import CensoredData, binomtest, bootstrap, fisher_exact, logrank, mannwhitneyu, norm, rankdata
 
 BOOTSTRAP_SEED = 20_240_601  # fixed, so the same results folder always gives the same bands (and figures)
 BOOTSTRAP_RESAMPLES = 2000
@@ -212,8 +212,6 @@ def ert_delta_interval(spent: np.ndarray, hit: np.ndarray, *, level: float = 0.9
     """The ERT's interval by the delta method: ERT = mean(spent) / mean(hit), a ratio of means, is asymptotically
     normal with variance var(spent - ERT hit) / (n mean(hit)^2) (the ratio estimator's linearisation), the limit
     the bootstrap converges to; for groups of many runs (ERT_BOOTSTRAP_RUNS), where it costs nothing."""
-    from scipy.stats import norm
-
     spent, hit = np.asarray(spent, dtype=float), np.asarray(hit, dtype=float)
     value = spent.mean() / hit.mean()
     half = norm.ppf(0.5 + level / 2.0) * np.std(spent - value * hit, ddof=1) / (np.sqrt(spent.size) * hit.mean())

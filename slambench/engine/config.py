@@ -619,7 +619,7 @@ def expand(grid: Grid) -> list[RunSpec]:
                 specs.append(first)
             else:
                 # The seeds of an entry differ in run_id and seed only (both already validated): a copy, not a
-                # validation per run, which made `status` of 20,000 runs take a second.
+                # validation per run (a second per 20,000 runs).
                 specs.append(first.model_copy(update={"run_id": run_id, "seed": seed}))
     return specs
 
