@@ -12,7 +12,8 @@ import yaml
 from slambench import maps
 from slambench.algorithms import registered
 from slambench.algorithms.base import Algorithm
-from slambench.engine.config import _map_contents, expand, load_grid, map_identity
+from slambench.engine.config import expand, load_grid
+from slambench.engine.grid_maps import map_contents, map_identity
 from slambench.maps import base as map_base
 from slambench.store import run_files
 
@@ -58,11 +59,11 @@ def test_a_map_generator_version_is_in_the_id_of_built_in_maps_only(monkeypatch,
 
     artificial = {"name": "artificial"}
     assert map_identity(artificial)["source_version"] == scene.GENERATOR_VERSION
-    assert "source_version" not in _map_contents(artificial)  # the stream's view: no versions
+    assert "source_version" not in map_contents(artificial)  # the stream's view: no versions
     before = map_identity(artificial)
     source = maps._SOURCES["artificial"]
     monkeypatch.setitem(maps._SOURCES, "artificial", map_base._Source(source.build, source.description, "scene-next"))
-    assert map_identity(artificial) != before and _map_contents(artificial) == _map_contents({"name": "artificial"})
+    assert map_identity(artificial) != before and map_contents(artificial) == map_contents({"name": "artificial"})
     files = {"name": "room", "map": str(room / "room.txt"), "scan": str(room / "room-scan.txt")}
     assert "source_version" not in map_identity(files) and map_identity(files)["map"].startswith("sha256:")
 

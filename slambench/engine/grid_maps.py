@@ -1,0 +1,133 @@
+"""The grid's map entries resolved: unique names, absolute file paths, each entry loaded once to prove it usable;
+and what a run's identity knows of a map (file contents hashed, a built-in source's generator version).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import yaml
+
+from slambench.engine.grid_yaml import grid_error
+from slambench.errors import SlambenchError
+
+if TYPE_CHECKING:
+    from slambench.engine.grid import Grid
+
+FILE_KEYS = ("map", "scan", "log", "poses")  # the options of a file map or log entry that are paths
+
+
+def resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path) -> list[dict[str, Any]]:
+    """The map entries with absolute file paths, each loaded once to prove it usable."""
+    from slambench.engine.truth import CheckedTruth, refuse_explicit
+    from slambench.maps.suites import instances, is_suite, truth_mode
+    from slambench.search.problem import load_problem
+
+    resolved: list[dict[str, Any]] = []
+    names: dict[str, int] = {}
+    for index, entry in enumerate(grid.maps):
+        where = ("maps", index)
+        name = entry.get("name")
+        if not isinstance(name, str) or not name:
+            raise grid_error("a map entry needs a 'name'", path, root, where, f"maps.{index}")
+        if name in names:
+            raise grid_error(
+                f"map name {name!r} is already used by maps.{names[name]}; map names must be unique",
+                path,
+                root,
+                where,
+                f"maps.{index}.name",
+            )
+        names[name] = index
+        entry = _absolute_paths(entry, base_dir)
+        try:
+            # The exact objective only builds a KD-tree: this proves each instance's map and scan usable,
+            # cheaply, and leaves the parsed maps in load_problem's per-process cache for the runs. A suite
+            # is built here (or read from the disk cache) once.
+            for instance in instances(entry, base_dir, CheckedTruth()):
+                load_problem(instance.entry, grid.problems[0], objective="exact", base_dir=base_dir)
+            if truth_mode(entry) == "checked" and not is_suite(entry):
+                refuse_explicit(name, instance.entry, base_dir)
+        except SlambenchError as error:
+            if error.source is not None:
+                raise
+            key = f"maps.{index}" if error.key in (None, "maps") else error.key
+            key = _entry_key(key, name, index)
+            raise grid_error(error.message, path, root, where, key, kind=type(error)) from None
+        except (ValueError, TypeError, OSError) as error:
+            message = f"cannot load map {name!r}: {type(error).__name__}: {error}"
+            raise grid_error(message, path, root, where, f"maps.{index}") from None
+        resolved.append(entry)
+    return resolved
+
+
+def _entry_key(key: str, name: str, index: int) -> str:
+    """A source's key (maps.real.queries, maps.NAME.log) as the grid's (maps.0.queries)."""
+    from slambench.maps import builtin_maps
+
+    for prefix in {name, *builtin_maps()}:
+        if key == f"maps.{prefix}" or key.startswith(f"maps.{prefix}."):
+            return f"maps.{index}" + key[len(f"maps.{prefix}") :]
+    return key
+
+
+def _path_keys(entry: Mapping[str, Any]) -> tuple[str, ...]:
+    """The keys of a map entry whose values are paths: a file map's or a log's FILE_KEYS; a bag and, when it is a
+    map_server file rather than an OccupancyGrid topic, its `map` (maps.bags' rule: a .yaml or .yml name)."""
+    if "bag" in entry:
+        is_file = isinstance(entry.get("map"), str) and entry["map"].endswith((".yaml", ".yml"))
+        return ("bag", "map") if is_file else ("bag",)
+    return FILE_KEYS if "map" in entry or "log" in entry else ()
+
+
+def _absolute_paths(entry: dict[str, Any], base_dir: Path) -> dict[str, Any]:
+    keys = _path_keys(entry)
+    if not keys:
+        return dict(entry)
+    entry = dict(entry)
+
+    def absolute(value: str) -> str:
+        return str((base_dir / Path(value).expanduser()).resolve())
+
+    for key in keys:
+        if isinstance(entry.get(key), str):
+            entry[key] = absolute(entry[key])
+    if isinstance(entry.get("scans"), list):
+        entry["scans"] = [absolute(scan) if isinstance(scan, str) else scan for scan in entry["scans"]]
+    return entry
+
+
+def map_identity(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """What a run id knows of its map: the entry with file contents hashed and, for a built-in source, the
+    generator version (`register_source(..., version=)`): a new generator gives new ids, as an edited file does."""
+    from slambench.maps import source_version
+
+    identity = map_contents(entry)
+    if "map" not in entry:
+        version = source_version(str(entry.get("name")))
+        if version is not None:
+            identity["source_version"] = version
+    return identity
+
+
+def map_contents(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """The map entry with each file path replaced by the sha256 of the file's bytes (the random stream's view)."""
+    identity = dict(entry)
+    for key in _path_keys(entry):
+        if isinstance(entry.get(key), str):
+            identity[key] = "sha256:" + _content_sha256(Path(entry[key]))
+    return identity
+
+
+def _content_sha256(path: Path) -> str:
+    """A file's sha256; a folder's (a ROS 2 bag) over its files' relative names and bytes, in name order."""
+    digest = hashlib.sha256()
+    if not path.is_dir():
+        digest.update(path.read_bytes())
+        return digest.hexdigest()
+    for member in sorted(p for p in path.rglob("*") if p.is_file()):
+        digest.update(member.relative_to(path).as_posix().encode() + b"\0" + member.read_bytes())
+    return digest.hexdigest()
