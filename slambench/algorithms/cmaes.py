@@ -5,18 +5,6 @@ The search runs in u in [0, 1]^3, pose = lower + u * (upper - lower), with pycma
 CMA_stds keeps pycma's own defaults (bounds, tolerances such as tolx) meaningful on axes whose units
 differ by orders of magnitude (a 100 m map against 2 pi radians), and every pose pycma returns lies
 in the box.
-
-One `step()` is one ask/tell generation. When pycma stops (its tolerances, stagnation, flat fitness)
-and budget remains, it restarts from a new uniform point of the box with the population multiplied
-by `popsize_factor` (IPOP, Auger and Hansen 2005; 2 by default). The first population is the grid's.
-A generation that would end more than a population past the budget is not started: the last step
-instead asks the current distribution for exactly what is left, evaluates it and does not tell
-(the run ends there), so a run spends its budget exactly whenever a restart grew past the grid's population.
-
-Randomness: each start draws an integer from the run's Generator, passes it as pycma's `seed` and
-seeds with it the private Generator that pycma samples with (its `randn` option). With pycma's
-default sampler that seed would go to numpy's global state, which two runs in one process share;
-given a `randn`, pycma records the seed and samples only through it.
 """
 
 from __future__ import annotations
@@ -35,6 +23,21 @@ QUIET = {"verbose": -9, "verb_log": 0, "verb_disp": 0}
 
 @register("cmaes")
 class CmaEs(Algorithm):
+    """One `step()` is one ask/tell generation of pycma, restarted (IPOP) while budget remains.
+
+    When pycma stops (its tolerances, stagnation, flat fitness) and budget remains, it restarts from a new
+    uniform point of the box with the population multiplied by `popsize_factor` (IPOP, Auger and Hansen 2005;
+    2 by default). The first population is the grid's. A generation that would end more than a population
+    past the budget is not started: the last step instead asks the current distribution for exactly what is
+    left, evaluates it and does not tell (the run ends there), so a run spends its budget exactly whenever a
+    restart grew past the grid's population.
+
+    Randomness: each start draws an integer from the run's Generator, passes it as pycma's `seed` and seeds
+    with it the private Generator that pycma samples with (its `randn` option). With pycma's default sampler
+    that seed would go to numpy's global state, which two runs in one process share; given a `randn`, pycma
+    records the seed and samples only through it.
+    """
+
     version = "1"  # bump when a run with the same parameters and seed could change
 
     class Params(AlgorithmParams):

@@ -3,25 +3,7 @@
 Such a library calls the objective itself. `Driven` runs it in a helper thread and hands every
 population it asks for to the calling thread, which evaluates it and answers; so `step()` keeps its
 contract (one population, evaluated by `problem.error` in the caller's thread) and the library is
-used unmodified.
-
-The contract, in order:
-- `Driven(solve)`: `solve(objective)` runs the library with `objective(poses (n, 3)) -> errors (n,)`
-  and returns its result. Nothing runs until `next_request()`.
-- `next_request()` starts the helper on its first call, then waits until the library asks for a
-  population (returns it) or returns (gives None; its result is in `result`). An exception raised
-  by the library is raised here.
-- `answer(errors)` hands the errors of the population last returned back to the library.
-- `close()` ends the helper: a library waiting for errors gets `Aborted` raised from its objective
-  (a BaseException, so no library's `except Exception` swallows it) and the thread is joined.
-  Idempotent. A Driven dropped without `close()` is closed when it is garbage-collected, and the
-  helper is a daemon thread, so a run stopped in any way leaves no thread blocked.
-
-Between `answer` and the next request only the helper runs; between a request and its answer only
-the caller does: the two threads never compute at the same time.
-
-`helper_cpu_s` is the helper thread's CPU time so far (its `time.thread_time`, written by the helper just
-before each hand-over), for a clock that counts only the caller's thread (engine.cpu_time, on Dask).
+used unmodified. The two threads take turns and never compute at the same time.
 """
 
 from __future__ import annotations
@@ -44,6 +26,25 @@ class Aborted(BaseException):
 
 
 class Driven:
+    """A library's loop in a helper thread, asked for one population at a time.
+
+    - `Driven(solve)`: `solve(objective)` runs the library with `objective(poses (n, 3)) -> errors (n,)`
+      and returns its result. Nothing runs until `next_request()`.
+    - `next_request()` starts the helper on its first call, then waits until the library asks for a
+      population (returns it) or returns (gives None; its result is in `result`). An exception raised
+      by the library is raised here.
+    - `answer(errors)` hands the errors of the population last returned back to the library.
+    - `close()` ends the helper: a library waiting for errors gets `Aborted` raised from its objective
+      (a BaseException, so no library's `except Exception` swallows it) and the thread is joined.
+      Idempotent. A Driven dropped without `close()` is closed when it is garbage-collected, and the
+      helper is a daemon thread, so a run stopped in any way leaves no thread blocked.
+
+    Between `answer` and the next request only the helper runs; between a request and its answer only
+    the caller does. `helper_cpu_s` is the helper thread's CPU time so far (its `time.thread_time`, written
+    by the helper just before each hand-over), for a clock that counts only the caller's thread
+    (engine.cpu_time, on Dask).
+    """
+
     def __init__(self, solve: Callable[[Objective], Any], name: str = "slambench-driven") -> None:
         self.requests: queue.SimpleQueue = queue.SimpleQueue()  # helper -> caller: ("ask" | "done" | "error", value)
         self.answers: queue.SimpleQueue = queue.SimpleQueue()  # caller -> helper: ("errors" | "abort", value)

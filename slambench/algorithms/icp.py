@@ -1,19 +1,15 @@
 """Point-to-point ICP, the paper's analytic baseline, from a uniformly random pose in the box.
 
-Each iteration pairs every transformed scan point with its nearest map point (exact: ExactObjective.nearest), solves
-the rigid alignment of the pairs in closed form with their means, and updates the pose. The error
-reported for an iteration is the configured objective at the pose the pairs were found for: one
-`problem.error` call and one nearest-neighbour pass over the scan, counted as two evaluations per
-iteration (DESIGN.md: the pass costs what an evaluation of E costs). It stops (`finished`) when two successive
-errors differ by less than the tolerance.
+Each iteration pairs every transformed scan point with its nearest map point (exact: ExactObjective.nearest),
+solves the rigid alignment of the pairs in closed form with their means, and updates the pose. It reports the
+configured objective at the pose the pairs were found for and counts two evaluations: the `problem.error` call
+and the nearest-neighbour pass, which costs what an evaluation of E costs. It stops (`finished`) when two
+successive errors differ by less than the tolerance. Under a kernel other than `squared` (slambench.search.kernels)
+each pair is weighted by the kernel's IRLS weight rho'(d) / (2 d), once per iteration (the textbook robust ICP);
+under `squared` the unweighted alignment runs, so a squared run is plain ICP to the bit.
 
-Under a kernel other than `squared` (slambench.search.kernels) the pairs are found as before and weighted
-by the kernel's IRLS weight rho'(d) / (2 d) at their distance (iteratively reweighted least squares, the
-textbook robust ICP: one reweighting per iteration, the weights of the pose the pairs were found at). With
-`squared` every weight is 1 and the unweighted alignment runs, so today's numbers are kept to the bit.
-
-`variant: paper` adds the increments to the pose (alpha += theta, (x, y) += t), as the authors'
-binary does, which is exact only as theta -> 0; `variant: standard` composes them correctly.
+`variant: paper` adds the increments to the pose (alpha += theta, (x, y) += t), as the authors' binary does,
+which is exact only as theta -> 0; `variant: standard` composes them correctly.
 """
 
 from __future__ import annotations
@@ -31,7 +27,7 @@ from slambench.search.problem import Problem
 def align(scan: np.ndarray, matched: np.ndarray) -> tuple[float, np.ndarray]:
     """The rotation theta and translation t minimising sum |R(theta) scan_i + t - matched_i|^2.
 
-    The seed's equations (6) to (8) print sums where the means belong; t needs the means.
+    The paper's equations (6) to (8) print sums where the means belong; t needs the means.
     """
     scan_mean, matched_mean = scan.mean(axis=0), matched.mean(axis=0)
     d, m = scan - scan_mean, matched - matched_mean

@@ -1,29 +1,7 @@
 """Monte Carlo localisation from one scan: AMCL's global localisation (Thrun, Burgard and Fox, Probabilistic
-Robotics, ch. 8; the likelihood field model of section 6.4, as ROS's and Nav2's amcl compute it).
-
-- Start: `population` particles uniform in the search box (amcl's `global_localization` spreads them over the
-  map's free space; the box is what the benchmark knows of it).
-- One generation = one sensor update: every particle is scored by the likelihood field model on at most
-  `max_beams` of the scan's points (amcl's subsampling: every ((m - 1) // (max_beams - 1))-th point). Per beam,
-  d is the distance of its end point to the nearest map point (capped at `likelihood_max_dist`), and
-  pz = z_hit exp(-d^2 / (2 sigma_hit^2)) + z_rand / max_range. amcl combines the beams by its ad hoc
-  p = 1 + sum pz^3 (`combine: amcl`, the default, as Nav2 runs it); `combine: product` is the textbook
-  prod pz (computed in logs). With amcl's resample_interval 1 the weights are those of the last update.
-- Then low-variance resampling (Thrun's Table 4.4, `low_variance_indices`) and, since the robot does not move
-  and amcl's motion noise is zero without motion, roughening (Gordon, Salmond and Smith 1993, section 4.3 of
-  Probabilistic Robotics): each resampled particle gets Gaussian noise of standard deviation
-  K E_j N^(-1/3) in dimension j, E_j the range of the resampled set in j, N the particles, K = `roughening`
-  (0.2, Gordon's); never less than `min_sigma_m` / `min_sigma_deg`, so that a set collapsed to copies of one
-  particle still explores around it. Roughened particles are clipped to the box.
-
-Nav2's defaults (configuring-amcl): z_hit 0.5, z_rand 0.5, sigma_hit 0.2 m, laser_likelihood_max_dist 2.0 m,
-laser_max_range 100 m, max_beams 60. The particle count is the grid's population (Nav2 runs 500 to 2000).
-
-Evaluations: one per particle scored (its grid lookups, like bnb's bounds). Each scored particle's E (the
-run's objective, `Problem.error`) is what the rows report: the generation's best and mean over the particles,
-and the best so far, the lowest-E particle scored so far (what every method reports). amcl's own estimate,
-the particle of the largest weight at the last update, is `estimate` (with `estimate_error`, its E).
-The distances of the sensor model come from the same objective (`Problem.map_distances`).
+Robotics, ch. 8; the likelihood field model of section 6.4, as ROS's and Nav2's amcl compute it), with Nav2's
+defaults, low-variance resampling and roughening (the robot does not move, so resampling alone would collapse
+the set). The rows report E of the particles, as every method does; amcl's own estimate is kept beside them.
 """
 
 from __future__ import annotations
@@ -61,6 +39,34 @@ def low_variance_indices(weights: np.ndarray, r: float) -> np.ndarray:
 
 @register("mcl")
 class MonteCarloLocalisation(Algorithm):
+    """AMCL's global localisation from one scan, one sensor update per generation.
+
+    - Start: `population` particles uniform in the search box (amcl's `global_localization` spreads them over
+      the map's free space; the box is what the benchmark knows of it).
+    - One generation = one sensor update: every particle is scored by the likelihood field model on at most
+      `max_beams` of the scan's points (amcl's subsampling: every ((m - 1) // (max_beams - 1))-th point). Per
+      beam, d is the distance of its end point to the nearest map point (capped at `likelihood_max_dist`), and
+      pz = z_hit exp(-d^2 / (2 sigma_hit^2)) + z_rand / max_range. amcl combines the beams by its ad hoc
+      p = 1 + sum pz^3 (`combine: amcl`, the default, as Nav2 runs it); `combine: product` is the textbook
+      prod pz (computed in logs). With amcl's resample_interval 1 the weights are those of the last update.
+    - Then low-variance resampling (Thrun's Table 4.4, `low_variance_indices`) and, since the robot does not
+      move and amcl's motion noise is zero without motion, roughening (Gordon, Salmond and Smith 1993, section
+      4.3 of Probabilistic Robotics): each resampled particle gets Gaussian noise of standard deviation
+      K E_j N^(-1/3) in dimension j, E_j the range of the resampled set in j, N the particles, K = `roughening`
+      (0.2, Gordon's); never less than `min_sigma_m` / `min_sigma_deg`, so that a set collapsed to copies of
+      one particle still explores around it. Roughened particles are clipped to the box.
+
+    Nav2's defaults (configuring-amcl): z_hit 0.5, z_rand 0.5, sigma_hit 0.2 m, laser_likelihood_max_dist
+    2.0 m, laser_max_range 100 m, max_beams 60. The particle count is the grid's population (Nav2 runs 500 to
+    2000).
+
+    Evaluations: one per particle scored (its grid lookups, like bnb's bounds). Each scored particle's E (the
+    run's objective, `Problem.error`) is what the rows report: the generation's best and mean over the
+    particles, and the best so far, the lowest-E particle scored so far (what every method reports). amcl's
+    own estimate, the particle of the largest weight at the last update, is `estimate` (with `estimate_error`,
+    its E). The distances of the sensor model come from the same objective (`Problem.map_distances`).
+    """
+
     class Params(AlgorithmParams):
         z_hit: float = Field(0.5, ge=0.0, description="weight of the hit Gaussian (Nav2: 0.5)")
         z_rand: float = Field(0.5, ge=0.0, description="weight of random measurements (Nav2: 0.5)")

@@ -1,29 +1,12 @@
-"""Open3D's feature-based global registration (open3d.pipelines.registration), as its tutorial runs it.
+"""Open3D's feature-based global registration (open3d.pipelines.registration), as its tutorial runs it:
+`open3d-ransac` (RANSAC on FPFH correspondences) and `open3d-fgr` (Fast Global Registration, Zhou, Park and
+Koltun 2016), each refined by point-to-plane ICP. Neither evaluates E, so they are compared in time only.
+Open3D is the optional extra `field` (pip install "slambench[field]"); without it both are refused
+in one line.
 
-The scan and the map become 3D point clouds at z = 0, each voxel-downsampled at `voxel` with its normals
-estimated in the plane (the normal of the line through each point's neighbours within 2 x voxel, at most 30:
-Open3D's own estimate_normals would return the z axis for points in a plane, which makes FPFH blind); scan
-normals face the sensor, map normals the centre of the map's extent. FPFH features (radius 5 x voxel, at most
-100 neighbours), then
-- `open3d-ransac`: RANSAC on feature correspondences (mutual filter, point-to-point estimation, 3 points,
-  edge-length 0.9 and distance checkers, at most 100 000 iterations, confidence 0.999), distance threshold
-  1.5 x voxel;
-- `open3d-fgr`: Fast Global Registration (Zhou, Park and Koltun 2016), maximum correspondence distance
-  0.5 x voxel;
-and both a point-to-plane ICP refinement (distance threshold 0.4 x voxel), as in Open3D's pipeline.
-`voxel` is Open3D's `voxel_size` (its tutorial: 0.05 m), here scaled to the map's resolution: `voxel_factor`
-times the median distance between neighbouring map points, unless `voxel_m` gives it.
-
-The 3D transformation is read as a 2D pose (its translation's x, y and the rotation's angle about z). One step
-runs the whole pipeline and the method finishes. It never evaluates E: its `evaluations` are null and it is
-compared in time only; its rows report E (the run's objective, uncounted) at its final pose. The map's
-downsampled cloud and features are computed in `setup`, per map, as a robot would once.
-
-Randomness: Open3D's RANSAC draws from its global generator, seeded (o3d.utility.random.seed) from the run's
-Generator before each run. That is not enough for a run to be a function of its seed: Open3D runs the RANSAC
-iterations in parallel threads, and two runs of configs/benchmark.yaml gave different results on 19 of 300
-open3d-ransac runs (README, "Benchmark results"). The other methods are reproducible bit for bit.
-Open3D is the optional extra `field` (pip install "slambench[field]"); without it both are refused in one line.
+open3d-ransac is not a function of its seed: Open3D runs the RANSAC iterations in parallel threads, and two
+runs of configs/benchmark.yaml gave different results on 19 of 300 open3d-ransac runs. The other methods are
+reproducible bit for bit.
 """
 
 from __future__ import annotations
@@ -111,7 +94,27 @@ def pose_of(transformation: np.ndarray) -> np.ndarray:
 
 
 class Open3DRegistration(Algorithm):
-    """The shared pipeline; subclasses choose the global stage (`global_stage`)."""
+    """The shared pipeline; subclasses choose the global stage (`global_stage`).
+
+    The scan and the map become 3D point clouds at z = 0, each voxel-downsampled at `voxel` with its normals
+    estimated in the plane (the normal of the line through each point's neighbours within 2 x voxel, at most
+    30: Open3D's own estimate_normals would return the z axis for points in a plane, which makes FPFH blind);
+    scan normals face the sensor, map normals the centre of the map's extent. FPFH features (radius 5 x voxel,
+    at most 100 neighbours), then
+    - `open3d-ransac`: RANSAC on feature correspondences (mutual filter, point-to-point estimation, 3 points,
+      edge-length 0.9 and distance checkers, at most 100 000 iterations, confidence 0.999), distance threshold
+      1.5 x voxel;
+    - `open3d-fgr`: Fast Global Registration, maximum correspondence distance 0.5 x voxel;
+    and both a point-to-plane ICP refinement (distance threshold 0.4 x voxel), as in Open3D's pipeline.
+    `voxel` is Open3D's `voxel_size` (its tutorial: 0.05 m), here scaled to the map's resolution:
+    `voxel_factor` times the median distance between neighbouring map points, unless `voxel_m` gives it.
+
+    The 3D transformation is read as a 2D pose (its translation's x, y and the rotation's angle about z). One
+    step runs the whole pipeline and the method finishes. Its `evaluations` are null; its rows report E (the
+    run's objective, uncounted) at its final pose. The map's downsampled cloud and features are computed in
+    `setup`, per map, as a robot would once. Open3D's RANSAC draws from its global generator, seeded
+    (o3d.utility.random.seed) from the run's Generator before each run.
+    """
 
     class Params(AlgorithmParams):
         voxel_m: float | None = Field(None, gt=0.0, description="Open3D's voxel_size (default: from the map)")

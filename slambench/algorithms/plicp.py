@@ -1,19 +1,12 @@
 """Point-to-line ICP (Censi 2008, "An ICP variant using a point-to-line metric"), from a uniformly random pose.
 
-Each iteration pairs every transformed scan point w_i with the line through its two nearest map points (Censi's
+Each iteration pairs every transformed scan point with the line through its two nearest map points (Censi's
 j1, j2; one KD-tree pass, counted as one evaluation as icp's nearest-neighbour pass is), then moves the pose by
-the rigid motion (R, t) minimising sum_i (n_i . (R w_i + t - m_i))^2, n_i the line's unit normal and m_i its
-first point. The minimisation is Censi's exact closed form, not the linearised least squares: with
-x = (t_x, t_y, cos theta, sin theta) the cost is a quadratic form in x under the constraint cos^2 + sin^2 = 1;
-eliminating t leaves a quadratic on the unit circle, whose stationary points are the real roots of a quartic
-(here in tan(theta / 2), plus theta = pi; Censi writes the same quartic in the Lagrange multiplier). The root
-of least cost is the global minimiser, so one iteration lands exactly on a pose that puts every scan point on
-its line.
-
-Everything else is icp's `variant: standard` (slambench.algorithms.icp): the random start, the two evaluations
-per iteration (E at the pose, the pairing pass), the composed pose update and the stopping rule (two successive
-errors of E differ by less than `tolerance`). Censi's trimming of the worst correspondences is not applied (the
-paper's ICP trims nothing either).
+the rigid motion minimising the squared point-to-line distances in Censi's exact closed form
+(`point_to_line_motion`), not the linearised least squares: one iteration lands exactly on a pose that puts
+every scan point on its line. Everything else is icp's `variant: standard` (slambench.algorithms.icp): the
+random start, the two evaluations per iteration, the composed pose update and the stopping rule. Censi's
+trimming of the worst correspondences is not applied (the paper's ICP trims nothing either).
 """
 
 from __future__ import annotations
@@ -50,8 +43,10 @@ def line_normals(world: np.ndarray, first: np.ndarray, second: np.ndarray) -> np
 def point_to_line_motion(world: np.ndarray, points: np.ndarray, normals: np.ndarray) -> tuple[float, np.ndarray]:
     """The rotation theta and translation t minimising sum_i (normals_i . (R(theta) world_i + t - points_i))^2.
 
-    Exact (Censi 2008): the cost is x^T M x + g^T x + c in x = (t_x, t_y, cos, sin); t is eliminated in closed
-    form and the remaining quadratic on the unit circle is minimised over its stationary points.
+    Exact (Censi 2008): the cost is x^T M x + g^T x + c in x = (t_x, t_y, cos, sin) under the constraint
+    cos^2 + sin^2 = 1; t is eliminated in closed form, which leaves a quadratic on the unit circle whose
+    stationary points are the real roots of a quartic (here in tan(theta / 2), plus theta = pi; Censi writes
+    the same quartic in the Lagrange multiplier). The root of least cost is the global minimiser.
     """
     wx, wy, nx, ny = world[:, 0], world[:, 1], normals[:, 0], normals[:, 1]
     # n . (R w + t) = a . x with a = (nx, ny, nx wx + ny wy, ny wx - nx wy); the target is b = n . m
