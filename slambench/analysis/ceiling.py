@@ -1,5 +1,5 @@
-"""The ceiling of an objective (issue 19, section 3): how often its certified optimum is the truth, and how close
-each method comes within that reach.
+"""The ceiling of an objective: how often its certified optimum is the truth, and how close each method comes
+within that reach.
 
 - The **ceiling** of (map, problem, kernel): the share of its instances whose certified optimum E* (the run rows'
   optimum_* columns, one value per instance) lies within the success thresholds of the ground truth, with a
@@ -9,8 +9,9 @@ each method comes within that reach.
   its runs on the instances where the ceiling holds), each with a Wilson interval, and its outcome counts
   (solved / optimum-elsewhere / not-converged).
 
-Pure functions over a runs DataFrame (slambench.analysis.load: `kernel` is filled for older folders); ok runs
-with a certified optimum only. The thresholds are the grid's (`success:`; the defaults are 0.2 m and 2 degrees).
+Pure functions over a runs DataFrame (slambench.analysis.load; a folder without a `kernel` column is read as
+`squared`); ok runs with a certified optimum only. The thresholds are the grid's (`success:`; the defaults are
+0.2 m and 2 degrees).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import pandas as pd
 
 from slambench.analysis.stats import wilson_interval
 
-DEFAULT_TRANSLATION_M = 0.2  # slambench.engine.config.SuccessThresholds' defaults
+DEFAULT_TRANSLATION_M = 0.2  # the grid's default success thresholds (SuccessThresholds)
 DEFAULT_ROTATION_DEG = 2.0
 CEILING_CELL = ["map", "problem", "kernel"]
 OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")

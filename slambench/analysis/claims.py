@@ -1,4 +1,4 @@
-"""The paper's claims (end of ALGORITHMS.md), checked one by one against a results folder.
+"""The paper's claims, checked one by one against a results folder.
 
 Each claim is judged on the paper's own measure: the best error of the generation, averaged over the runs
 (a run that stopped early, ICP, keeps its last value), at the generation the claim names (the last one

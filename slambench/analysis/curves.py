@@ -20,11 +20,11 @@ def curves(results: Results, *, metric: str = "best", x: str = "generation") -> 
     Every run's curve is first put on a grid common to its (map, problem) cell, stepwise: the value at a grid
     point is the run's value at its last record at or before that point, so that seeds (and algorithms) are
     averaged at the same x.
-    - x = generation: the grid is 1 .. the cell's largest generation. ICP stops early (its error no longer
-      changes) and so has fewer generations; its last value is carried forward to the common horizon, because
+    - x = generation: the grid is 1 .. the cell's largest generation. ICP stops early (once its error stops
+      changing) and so has fewer generations; its last value is carried forward to the common horizon, because
       that pose is what the run delivers at every later generation, and because averaging only the seeds still
       running would make the mean jump each time one stops.
-    - x = evaluations or seconds: the records of different runs fall at different x (ICP spends 1 evaluation per
+    - x = evaluations or seconds: the records of different runs fall at different x (ICP spends 2 evaluations per
       generation, the others a population; wall time varies), so each run is interpolated onto a common grid
       (the union of the recorded x values, or MAX_GRID_POINTS evenly spaced ones when that is larger), again
       stepwise and carried forward after the run ends. Before a run's first record it has no value, and the
@@ -70,8 +70,8 @@ def _common_grid(x_values: np.ndarray, *, integral: bool) -> np.ndarray:
 
 def _step_matrix(rows: pd.DataFrame, x_column: str, column: str, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every run's _step_values on `grid`, one row per run in run_id order, and each run's last x; computed for
-    all runs at once (one Python step per run took 40 s for 20,000 runs): each record goes to the first grid
-    point at or after its x (the last record wins where several do), then values are carried forward."""
+    all runs at once (a Python loop over the runs costs 40 s for 20,000 of them): each record goes to the first
+    grid point at or after its x (the last record wins where several do), then values are carried forward."""
     rows = rows.sort_values(["run_id", x_column], kind="stable")
     run_ids, run_index = np.unique(rows["run_id"].to_numpy(), return_inverse=True)
     x_values = rows[x_column].to_numpy(dtype=float)
@@ -95,7 +95,9 @@ def _step_matrix(rows: pd.DataFrame, x_column: str, column: str, grid: np.ndarra
 
 
 def _step_values(x_values: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """A run's value at each grid point: that of its last record at or before it (NaN before its first)."""
+    """A run's value at each grid point: that of its last record at or before it (NaN before its first).
+
+    The one-run reference that _step_matrix is tested against."""
     index = np.searchsorted(x_values, grid, side="right") - 1
     stepped = values[np.maximum(index, 0)]
     return np.where(index >= 0, stepped, np.nan)

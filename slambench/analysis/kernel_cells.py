@@ -1,4 +1,4 @@
-"""The report's cells when a results folder holds runs under more than one kernel (issue 19).
+"""The report's cells when a results folder holds runs under more than one kernel.
 
 A cell of the report is (map, problem): every table (ranking, pairwise tests, ERT, fixed budgets, final E, per
 instance) and every figure groups by analysis.load.CELL / GROUP. Runs under different kernels are different
@@ -6,8 +6,8 @@ objectives (their E values are not comparable, each has its own certified optimu
 cell is (map, problem, kernel). Rather than thread a third key through every table, the problem of each run
 and generation row is relabelled "<problem> (<kernel>)" (say `global (truncated-0.3)`): each (map, labelled
 problem) is then exactly one (map, problem, kernel), every table and figure splits by kernel as it is, and
-summary.csv gets its `problem` and `kernel` columns back (kernel_columns). A folder under one kernel (every
-folder from before kernels) is returned unchanged, so its report is bit for bit what it was.
+summary.csv gets its `problem` and `kernel` columns back (kernel_columns). A folder under one kernel (or
+without a `kernel` column) is returned unchanged: its cells stay (map, problem) and its report names no kernel.
 """
 
 from __future__ import annotations

@@ -3,17 +3,10 @@ pairwise tests over all pairs of the cell.
 
 Every stored run counts: a failed run (status failed, a timeout included) is an unsuccessful run, in the
 success rate's denominator, in the ERT (targets.hitting_times) and in both tests; the table shows how many
-failed.
-
-rank: by success rate (highest first), then by ERT to the success target (lowest first, inf last), with
-competition ranking (1 2 2 4) for algorithms whose success rate and ERT are both equal (the label only orders
-the listing within a tie). The success rate carries a Wilson 95% interval. Pairwise, for every pair of
-algorithms of the cell: Fisher's exact test of the success counts, and the log-rank test of the hitting times
-of the success target (right-censored at the cell's budget where a run never hit it), each Holm-corrected over
-all pairs of the cell, with the direction: the ratio of the two ERTs and which of the pair is faster.
-Shown, not ranked by: ert_s, the ERT in CPU seconds, success_median_s, the median CPU seconds of the search
-at which the runs that hit the success target hit it, and the median CPU seconds of the search and of the
-setup (a method's per-map precomputation, which a robot pays once).
+failed. Pairwise, for every pair of algorithms of the cell: Fisher's exact test of the success counts, and the
+log-rank test of the hitting times of the success target (right-censored at the cell's budget where a run never
+hit it), each Holm-corrected over all pairs of the cell, with the direction: the ratio of the two ERTs and which
+of the pair is faster.
 """
 
 from __future__ import annotations
@@ -36,7 +29,15 @@ def ranking_table(
     """One row per (map, problem, algorithm) of `runs` (all stored runs, optional columns filled), sorted by cell
     and rank. `success_ert`: the targets.ert_table rows of the success target; `success_hits`: the
     targets.hitting_times rows of the success target (for hit_then_left: ok runs that met the success target
-    at some generation but whose final pose does not; None where no hitting times are known)."""
+    at some generation but whose final pose does not; None where no hitting times are known).
+
+    rank: by success rate (highest first), then by ERT to the success target (lowest first, inf last), with
+    competition ranking (1 2 2 4) for algorithms whose success rate and ERT are both equal (the label only orders
+    the listing within a tie). The success rate carries a Wilson 95% interval. Shown, not ranked by: ert_s, the
+    ERT in CPU seconds, success_median_s, the median CPU seconds of the search at which the runs that hit the
+    success target hit it, and the median CPU seconds of the search and of the setup (a method's per-map
+    precomputation, which a robot pays once).
+    """
     left = pd.Series(dtype=float)
     if success_hits is not None and len(success_hits):
         leaver = success_hits["hit"].astype(bool) & ~success_hits["success"].astype(bool)
