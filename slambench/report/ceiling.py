@@ -1,4 +1,4 @@
-"""The ceiling figure (issue 19): per (map, problem), the ceiling of each kernel (a bar: the share of instances
+"""The ceiling figure: per (map, problem), the ceiling of each kernel (a bar: the share of instances
 whose certified optimum is the truth, with its Wilson 95% interval) and each method's success under that kernel
 (a marker with its interval, in the method's colour), so that a method's distance to the bar is how far it is
 from what its objective allows, and the bars across kernels say which objective is best posed.

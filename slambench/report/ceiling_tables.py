@@ -1,4 +1,4 @@
-"""The ceiling section of the report (issue 19, analysis.ceiling): its notes, and the formatted rows of its two
+"""The ceiling section of the report (from analysis.ceiling): its notes, and the formatted rows of its two
 tables over every (map, problem, kernel) cell, shared by the Markdown and the HTML page.
 
 - The ceiling table: per (map, problem, kernel), how many instances have their certified optimum E* within the

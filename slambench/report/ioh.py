@@ -3,16 +3,6 @@ Analyzer logger writes it (JSON meta data, version 0.3.3 and later), for IOHanal
 
 OUT/<algorithm>/IOHprofiler_f<id>_<map>-<problem>.json           meta data of one function for one algorithm
 OUT/<algorithm>/data_f<id>_<map>-<problem>/IOHprofiler_f<id>_DIM3.dat   its runs, one block per run
-
-One "function" per (map, problem) cell (ids 1.. in sorted order; per (map, problem, kernel) in a folder under
-several kernels, whose problem is then "<problem> (<kernel>)": analysis.kernel_cells), dimension 3 (x, y,
-alpha), instances the cell's slambench instances numbered 1.. in sorted id order (the mapping is in each JSON's
-experiment_attributes as "slambench_instances"), one run per (instance, seed) with its seed as a run
-attribute. Each block starts with the header line, then one row per generation: cumulative evaluations, raw_y =
-the best-so-far E (under the run's objective; minimisation), translation_error_m (of the best-so-far pose) as an
-extra column. IOH readers start a run at evaluation 1, and our generation table starts at the end of the first
-generation (30 evaluations for a population of 30), so a run whose first row is later gets a row
-"1 None None" first: the logger's own notation for a value not recorded (iohinspector drops it).
 """
 
 from __future__ import annotations
@@ -34,7 +24,18 @@ MISSING = "None"  # IOHexperimenter's Analyzer writes this for a value it does n
 
 
 def export_ioh(folder: Path, out: Path) -> list[Path]:
-    """Write the export of a results folder into `out` (created); return the files written."""
+    """Write the export of a results folder into `out` (created); return the files written.
+
+    One "function" per (map, problem) cell (ids 1.. in sorted order; per (map, problem, kernel) in a folder under
+    several kernels, whose problem is then "<problem> (<kernel>)": analysis.kernel_cells), dimension 3 (x, y,
+    alpha), instances the cell's slambench instances numbered 1.. in sorted id order (the mapping is in each
+    JSON's experiment_attributes as "slambench_instances"), one run per (instance, seed) with its seed as a run
+    attribute. Each block starts with the header line, then one row per generation: cumulative evaluations,
+    raw_y = the best-so-far E (under the run's objective; minimisation), translation_error_m (of the best-so-far
+    pose) as an extra column. IOH readers start a run at evaluation 1, and the generation table starts at the end
+    of the first generation (30 evaluations for a population of 30), so a run whose first row is later gets a
+    row "1 None None" first: the logger's own notation for a value not recorded (iohinspector drops it).
+    """
     results = split_by_kernel(load_results(Path(folder)))  # E of two kernels is two functions
     generations = results.generations.sort_values(["run_id", "evaluations"], kind="stable")
     runs = results.ok_runs.set_index("run_id")

@@ -296,8 +296,8 @@ def to_markdown(report: Report, comparisons: dict | None = None) -> str:
 
 def truth_lines(runs: pd.DataFrame) -> list[str]:
     """One line per map whose log poses were checked (engine.truth): its instances checked, refused by the rule,
-    the median offset of the reference pose from the log's. Maps of zero offsets (not a log) and older folders
-    (no offset columns) give none."""
+    the median offset of the reference pose from the log's. Maps of zero offsets (not a log) and folders without
+    offset columns give none."""
     from slambench.maps.suites import truth_refused
 
     if "truth_offset_m" not in runs:

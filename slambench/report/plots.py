@@ -55,7 +55,7 @@ def plot_folder(
 ) -> list[Path]:
     """Write the figures of a results folder into folder/plots/ and return the paths written.
 
-    kind None (the default, as before kinds existed): the curves and the box plots. "curves":
+    kind None (the default): the curves and the box plots. "curves":
     <map>_<problem>_<metric>_<x>.<fmt> per (map, problem) cell; "boxplot": <map>_<problem>_final_boxplot.<fmt>;
     "ecdf": <map>_<problem>_ecdf.<fmt> per cell and all_ecdf.<fmt> (slambench.report.ecdf) against evaluations,
     or with x "seconds" <map>_<problem>_ecdf_seconds.<fmt> and all_ecdf_seconds.<fmt> against CPU seconds; "poses":

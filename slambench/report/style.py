@@ -15,7 +15,7 @@ DPI = 150  # PNG pixels = size in inches x DPI: 1200 x 720 for curves, 1500 x 72
 
 # The paper's five algorithms and the built-in reference methods keep fixed, distinct colours (a benchmark
 # figure shows them all at once); other labels get one from FALLBACK_COLORS chosen by a hash of the label
-# (hashlib, not Python's salted hash()), so a label has the same colour in every figure and session.
+# (hashlib, not Python's salted hash()), so a label has the same colour in every figure and every process.
 PAPER_COLORS = {"icp": "#000000", "sga": "#1f77b4", "pso": "#2ca02c", "qiga": "#d62728", "gaqpr": "#9467bd"}
 REFERENCE_COLORS = {
     "bnb": "#8c564b",
@@ -25,7 +25,7 @@ REFERENCE_COLORS = {
     "de": "#bcbd22",
     "random": "#7f7f7f",
 }
-# The field's own localisers (issue 17), each a colour of its own, distinct from the above and the fallbacks.
+# The field's own localisers, each a colour of its own, distinct from the above and the fallbacks.
 FIELD_COLORS = {
     "csm": "#393b79",
     "plicp": "#637939",

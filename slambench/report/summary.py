@@ -1,11 +1,14 @@
-"""`slambench report`: writes summary.md, summary.csv (one row per (map, problem, algorithm) with `rank`,
-`success_rate` and `ert`, names fixed, over every run: `runs`, `runs_ok`, `runs_failed`, `hit_then_left`, `rank_tied`,
-...; then the final-E statistics over the ok runs; `error_rank` is the cell's rank by median final E; with several
-kernels a `kernel` column after `problem`), ceiling.csv where a certified optimum is known (analysis.tables.Report.
-ceiling_summary: the ceiling and success within reach per (map, problem, kernel, algorithm)), pairwise.csv (every
-pair's tests, ranking.pairwise_tests), the comparison figures of each cell under plots/
-(<map>_<problem>_pairwise.png, <map>_<problem>_critical_difference.png), which summary.md links to, and, for
---format html, report.html."""
+"""`slambench report`: the files it writes into a results folder, all from one analysis.tables.Report.
+
+- summary.md, and summary.csv (its column names are fixed): one row per (map, problem, algorithm) over every
+  run (`rank`, `success_rate`, `ert`, `runs`, `runs_ok`, `runs_failed`, `hit_then_left`, `rank_tied`, ...), then
+  the final-E statistics over the ok runs (`error_rank`: the cell's rank by median final E); with several
+  kernels a `kernel` column after `problem`;
+- ceiling.csv where a certified optimum is known (Report.ceiling_summary: the ceiling and success within reach
+  per (map, problem, kernel, algorithm)), and pairwise.csv (every pair's tests, ranking.pairwise_tests);
+- plots/<map>_<problem>_pairwise.png and plots/<map>_<problem>_critical_difference.png, which summary.md links
+  to, and report.html for --format html.
+"""
 
 from __future__ import annotations
 
