@@ -40,7 +40,7 @@ def poses_figure(runs: pd.DataFrame, map_data, title: str) -> Figure:
     """`runs`: the ok runs of one (map, instance, problem); map_data: its MapData or None."""
     figure = Figure(figsize=POSES_SIZE_IN, dpi=150, layout="constrained")
     whole, close = figure.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1.0]})
-    truth = _truth(runs, map_data)
+    truth = None if map_data is None else np.asarray(map_data.truth, dtype=float)
     for axes, tick in ((whole, HEADING_M), (close, CLOSE_UP_M / 6.0)):
         if map_data is not None:
             points = map_data.map_points
@@ -79,12 +79,6 @@ def poses_figure(runs: pd.DataFrame, map_data, title: str) -> Figure:
     close.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False, fontsize=8)
     figure.suptitle(title + "\nfinal best-so-far pose of every run (ticks: heading)")
     return figure
-
-
-def _truth(runs: pd.DataFrame, map_data) -> np.ndarray | None:
-    if map_data is not None:
-        return np.asarray(map_data.truth, dtype=float)
-    return None
 
 
 def poses_figures(ok_runs: pd.DataFrame, grid: dict | None, folder: Path) -> list[tuple[str, Figure]]:
