@@ -5,6 +5,7 @@ suite drawn), what they share (style: colours, order, saving), the Markdown repo
 section's rows: ceiling_tables), the files `slambench report` writes (summary), the HTML page (html_page) and
 the IOHprofiler export (ioh).
 
-May import: analysis, search and maps (a map drawn with its search box and degeneracy), store, and the shared
-leaves.
+May import: analysis, answers (the truth check's bounds it counts refusals with, and the instance check that
+draws a checked suite's own instances), search and maps (a map drawn with its search box and degeneracy), store,
+and the shared leaves.
 """
