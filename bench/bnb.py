@@ -47,7 +47,7 @@ def paper_entries(folder: Path) -> dict[str, dict]:
 
 def solve(problem, repeats: int) -> tuple[object, dict]:
     from slambench.algorithms.bnb import BranchAndBound
-    from slambench.engine.optimum import CERTIFY_BATCH
+    from slambench.answers.optimum import CERTIFY_BATCH
 
     runs = []
     for _ in range(repeats):
@@ -127,12 +127,12 @@ def main() -> None:
     print("\nbound grids (the default cell: 0.6 x the map points' median spacing, within 5 to 10 cm):")
     for name, kinds in problems.items():
         points = kinds["global"].map_points
-        bound_grids._MEMORY.clear()
+        bound_grids.MEMORY.clear()
         started = time.perf_counter()
         cell = bound_grids.default_cell(points)
         grids, source = bound_grids.grids_for(points, cell)
         build = time.perf_counter() - started
-        bound_grids._MEMORY.clear()
+        bound_grids.MEMORY.clear()
         started = time.perf_counter()
         _, again = bound_grids.grids_for(points, cell)
         load = time.perf_counter() - started

@@ -1,4 +1,4 @@
-"""ICP's nearest-neighbour pass: the KD-tree against the bound grids (bound_grids.GridNearest), and whole
+"""ICP's nearest-neighbour pass: the KD-tree against the bound grids (slambench.search.nearest.GridNearest), and whole
 multistart-icp and hybrid runs with each.
 
 Run: .venv/bin/python bench/nearest.py [--runs 3] [--budget 3900]
@@ -25,14 +25,14 @@ import slambench
 from slambench.algorithms.base import create
 from slambench.engine.loop import iterate
 from slambench.search import bound_grids
+from slambench.search.nearest import GridNearest
 from slambench.search.objective import ExactObjective
 
 
-def run(problem, method: str, seed: int, budget: int, grids: bound_grids.GridNearest | None):
+def run(problem, method: str, seed: int, budget: int, grids: GridNearest | None):
     """(seconds, final report) of one run of `method` whose nearest pass uses `grids` (None: the KD-tree)."""
     exact = ExactObjective(problem.map_points, problem.scan_points)
-    exact.grid_nearest = grids
-    exact._grids_checked_at = np.inf if grids is None else -np.inf  # None: never look for the grids
+    exact.pin_nearest(grids)  # None: the KD-tree, never looking for the grids
     problem = problem.fresh()
     problem.exact = exact
     started = time.perf_counter()
@@ -52,7 +52,7 @@ def summary(report) -> tuple:
 def recorded_queries(problem, budget: int) -> list[np.ndarray]:
     queries: list[np.ndarray] = []
     exact = ExactObjective(problem.map_points, problem.scan_points)
-    exact._grids_checked_at = np.inf
+    exact.pin_nearest(None)
     tree_nearest = exact.nearest
 
     def recording(world):
@@ -85,12 +85,12 @@ def main() -> None:
         cell = bound_grids.default_cell(map_points)
         with tempfile.TemporaryDirectory() as cache:
             os.environ["SLAMBENCH_CACHE"] = cache
-            bound_grids._MEMORY.clear()
+            bound_grids.MEMORY.clear()
             grids, source, build_s = bound_grids.timed_grids_for(map_points, cell)
-            bound_grids._MEMORY.clear()
+            bound_grids.MEMORY.clear()
             grids, source, load_s = bound_grids.timed_grids_for(map_points, cell)
             started = time.perf_counter()
-            nearest = bound_grids.GridNearest(grids)
+            nearest = GridNearest(grids)
             far_s = time.perf_counter() - started
         print(
             f"\n{name}: {len(map_points)} map points, scan of {len(problem.scan_points)}; grids at {cell} m: "

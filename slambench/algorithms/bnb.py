@@ -5,7 +5,7 @@ poses, local refinement for the upper bound) and Cartographer's fast correlative
 2016: a precomputation stack of pooled grids makes coarse nodes cheap), on our own objective.
 
 - A node is a translation rectangle (half-widths hx, hy) times an angle interval (half-width ha). Its
-  lower bound is `bound_grids.node_bounds`: per scan point the smallest distance to the map reachable
+  lower bound is `bnb_bounds.node_bounds`: per scan point the smallest distance to the map reachable
   over the node (pooled grids at coarse levels, exact distances minus the node's reach at fine ones),
   squared and summed; the same pass gives an upper bound of E at the node's centre (exact at fine
   nodes). A pass that reaches the pruning threshold stops there. One pass = one evaluation.
@@ -49,6 +49,7 @@ import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
+from slambench.algorithms.bnb_bounds import ExactEnergy
 from slambench.search import bound_grids
 from slambench.search.problem import Problem
 
@@ -56,80 +57,6 @@ SPLIT_RATIO = 1.0  # split the angle when its reach at the mean range is this ma
 MIN_HALF_M = 1e-7  # nodes smaller than this (and MIN_HALF_RAD) are not split: their bound is E to rounding
 MIN_HALF_RAD = 1e-9
 POLISH_STEPS = 5  # the final lattice in the ball: this many steps per radius
-
-
-class ExactEnergy:
-    """Exact E of poses through the bound grids' candidate lists (all map points where a cell has none),
-    and the bounds of nodes (`bounds`)."""
-
-    def __init__(self, problem: Problem, grids: bound_grids.BoundGrids) -> None:
-        self.problem = problem
-        self.grids = grids
-        # Points in a spread-out order, so that a node's partial sum grows fast and it stops early.
-        scan = problem.scan_points[np.argsort((np.arange(len(problem.scan_points)) * 0.6180339887498949) % 1.0)]
-        self.scan_x = np.ascontiguousarray(scan[:, 0])
-        self.scan_y = np.ascontiguousarray(scan[:, 1])
-        self.scan_r = np.hypot(self.scan_x, self.scan_y)
-        self.map_x = np.ascontiguousarray(grids.map_points[:, 0])
-        self.map_y = np.ascontiguousarray(grids.map_points[:, 1])
-        self.buckets = bound_grids.Buckets.of(grids.map_points)
-        self.kernel = problem.kernel
-        self.kernel_constants = self.kernel.constants
-
-    def bounds(self, nodes: np.ndarray, threshold: float = math.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Lower bounds over the nodes (a node stops summing at `threshold`), upper bounds at their centres."""
-        g = self.grids
-        return bound_grids.node_bounds(
-            np.ascontiguousarray(nodes, dtype=float),
-            threshold,
-            self.scan_x,
-            self.scan_y,
-            self.scan_r,
-            g.origin[0],
-            g.origin[1],
-            g.cell,
-            g.levels,
-            g.nearest,
-            g.offsets,
-            g.candidates,
-            self.map_x,
-            self.map_y,
-            g.bbox,
-            *self.buckets.origin,
-            self.buckets.size,
-            self.buckets.shape[1],
-            self.buckets.shape[0],
-            self.buckets.order,
-            self.buckets.start,
-            self.kernel.code,
-            self.kernel_constants,
-        )
-
-    def __call__(self, poses: np.ndarray) -> np.ndarray:
-        poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=float)
-        g = self.grids
-        ny, nx = g.shape
-        b = self.buckets
-        distances = bound_grids.point_distances(
-            poses,
-            self.scan_x,
-            self.scan_y,
-            *g.origin,
-            g.cell,
-            nx,
-            ny,
-            g.offsets,
-            g.candidates,
-            self.map_x,
-            self.map_y,
-            *b.origin,
-            b.size,
-            b.shape[1],
-            b.shape[0],
-            b.order,
-            b.start,
-        )
-        return self.kernel.rho(distances).sum(axis=1)
 
 
 @register("bnb")

@@ -15,11 +15,15 @@ import importlib
 import math
 import time
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from slambench.geometry import transform_points
 from slambench.search.kernels import SQUARED_KERNEL, Kernel
+
+if TYPE_CHECKING:
+    from slambench.search.nearest import GridNearest
 
 # name -> "module:class" of its backend; the default first
 OBJECTIVES: dict[str, str] = {
@@ -53,7 +57,7 @@ class ExactObjective(Objective):
 
         super().__init__(map_points, scan_points, kernel)
         self.tree = cKDTree(self.map_points)
-        self.grid_nearest = None  # bound_grids.GridNearest once the map's grids are found cached
+        self.grid_nearest = None  # nearest.GridNearest once the map's grids are found cached
         self._grids_checked_at = -math.inf
         self._grids_cell: float | None = None  # bnb's default cell of this map, found on the first look
 
@@ -65,7 +69,7 @@ class ExactObjective(Objective):
     def nearest(self, world_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances and indices of the nearest map point of each (k, 2) world point (ICP's pairing).
 
-        Through the map's bound grids (bnb's, at their default cell: slambench.search.bound_grids.GridNearest)
+        Through the map's bound grids (bnb's, at their default cell: slambench.search.nearest.GridNearest)
         when they are cached in this process or on disk, else the KD-tree: the same points either way, up
         to exact ties of distance. The grids are never built here: on a large map a build costs seconds,
         more than one run's nearest-neighbour passes save (bench/nearest.py), while a load from disk costs
@@ -78,18 +82,23 @@ class ExactObjective(Objective):
             return self.grid_nearest.query(world_points)
         return self.tree.query(world_points, workers=1)
 
+    def pin_nearest(self, grid_nearest: GridNearest | None) -> None:
+        """Pair through `grid_nearest` from now on, or (None) through the KD-tree without looking for the grids."""
+        self.grid_nearest = grid_nearest
+        self._grids_checked_at = math.inf if grid_nearest is None else -math.inf
+
     def __getstate__(self) -> dict:
         # the grids are the cache's (tens of MiB): a copy elsewhere finds them in its own cache
         return {**self.__dict__, "grid_nearest": None, "_grids_checked_at": -math.inf}
 
     def _find_grids(self) -> None:
-        from slambench.search import bound_grids
+        from slambench.search import bound_grids, nearest
 
         if self._grids_cell is None:
             self._grids_cell = bound_grids.default_cell(self.map_points, self.tree)
         grids, _ = bound_grids.cached_grids(self.map_points, self._grids_cell)
         if grids is not None:
-            self.grid_nearest = bound_grids.nearest_for(grids)
+            self.grid_nearest = nearest.nearest_for(grids)
         self._grids_checked_at = time.monotonic()
 
 

@@ -17,13 +17,14 @@ from scipy.optimize import minimize
 
 import slambench
 from slambench.algorithms.base import create
-from slambench.algorithms.bnb import ExactEnergy
+from slambench.algorithms.bnb_bounds import ExactEnergy
 from slambench.engine.loop import iterate
 from slambench.errors import SlambenchError
 from slambench.geometry import pose_errors
 from slambench.search import bound_grids
 from slambench.search.objective import ExactObjective
 from slambench.search.problem import Problem
+from slambench.store.cache import MemoryCache
 
 BOXES_PER_MAP = 6
 HALF_BOX = np.array([1.0, 1.0, math.radians(30.0)])
@@ -233,17 +234,17 @@ def test_bad_parameters_are_refused(params, field):
 
 def test_the_grids_are_cached_in_the_process_and_on_disk(embedded_problems, monkeypatch, tmp_path):
     monkeypatch.setenv("SLAMBENCH_CACHE", str(tmp_path))
-    monkeypatch.setattr(bound_grids, "_MEMORY", {})
+    monkeypatch.setattr(bound_grids, "MEMORY", MemoryCache(4))
     points = embedded_problems["real"].map_points[::3]
     first, source = bound_grids.grids_for(points, 0.1)
     assert source == "built"
     assert bound_grids.grids_for(points, 0.1)[1] == "memory"
-    bound_grids._MEMORY.clear()
+    bound_grids.MEMORY.clear()
     again, source = bound_grids.grids_for(points, 0.1)
     assert source == "disk"
     np.testing.assert_array_equal(again.levels, first.levels)
     np.testing.assert_array_equal(again.candidates, first.candidates)
-    bound_grids._MEMORY.clear()
+    bound_grids.MEMORY.clear()
     (cached,) = tmp_path.glob("bnb-grids-*.npz")
     cached.write_bytes(b"not a grid")
     assert bound_grids.grids_for(points, 0.1)[1] == "built"  # unreadable: rebuilt

@@ -12,7 +12,7 @@ from test_bnb import BOXES_PER_MAP, assert_matches_the_dense_search, assert_node
 from test_bnb import small_instance as squared_small_instance
 
 import slambench
-from slambench.algorithms.bnb import ExactEnergy
+from slambench.algorithms.bnb_bounds import ExactEnergy
 from slambench.search import bound_grids
 from slambench.search.kernels import Kernel, parse_kernel
 from slambench.search.objective import ExactObjective

@@ -1,5 +1,5 @@
-"""ICP's nearest-neighbour pass through the bound grids (bound_grids.GridNearest) against the KD-tree, and
-when ExactObjective.nearest uses it."""
+"""ICP's nearest-neighbour pass through the bound grids (slambench.search.nearest.GridNearest) against the
+KD-tree, and when ExactObjective.nearest uses it."""
 
 from __future__ import annotations
 
@@ -13,7 +13,9 @@ import slambench
 from slambench.algorithms.base import create
 from slambench.engine.loop import iterate
 from slambench.search import bound_grids, objective
+from slambench.search.nearest import Buckets, FarLists, GridNearest
 from slambench.search.objective import ExactObjective
+from slambench.store.cache import MemoryCache
 
 
 @pytest.fixture(scope="module", params=["room", "artificial", "real"])
@@ -24,9 +26,9 @@ def map_points(request: pytest.FixtureRequest) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def grid_nearest(map_points: np.ndarray) -> bound_grids.GridNearest:
+def grid_nearest(map_points: np.ndarray) -> GridNearest:
     grids, _ = bound_grids.grids_for(map_points, bound_grids.default_cell(map_points))
-    return bound_grids.GridNearest(grids)
+    return GridNearest(grids)
 
 
 def query_points(map_points: np.ndarray, seed: int) -> np.ndarray:
@@ -47,7 +49,7 @@ def query_points(map_points: np.ndarray, seed: int) -> np.ndarray:
     )
 
 
-def paths(grid_nearest: bound_grids.GridNearest, world: np.ndarray) -> np.ndarray:
+def paths(grid_nearest: GridNearest, world: np.ndarray) -> np.ndarray:
     """Which search answers each point: 0 the grids' list, 1 the far list, 2 the buckets."""
 
     def has_list(origin, cell, shape, offsets):
@@ -98,7 +100,7 @@ def test_grid_nearest_equals_the_kd_tree_over_a_scan_at_random_poses(grid_neares
 def test_an_exact_tie_gives_either_point_at_the_common_distance() -> None:
     map_points = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 5.0]])
     grids = bound_grids.build_grids(map_points, 0.1)
-    distances, indices = bound_grids.GridNearest(grids).query(np.array([[1.0, 0.0], [1.0, -30.0]]))
+    distances, indices = GridNearest(grids).query(np.array([[1.0, 0.0], [1.0, -30.0]]))
     assert distances.tolist() == [1.0, np.hypot(1.0, 30.0)]
     assert set(indices.tolist()) <= {0, 1}
 
@@ -107,7 +109,7 @@ def test_far_lists_hold_only_points_facing_their_cell() -> None:
     """Far from a straight wall, a coarse cell keeps about its own width of wall, not the whole arc of
     points within d + 2 half-diagonals (a few metres of wall at 5 cm spacing)."""
     wall = np.column_stack([np.arange(-20.0, 20.0, 0.05), np.zeros(800)])
-    far = bound_grids.FarLists.of(wall, bound_grids.Buckets.of(wall))
+    far = FarLists.of(wall, Buckets.of(wall))
     ny, nx = far.shape
     row = int((6.0 - far.origin[1]) / far.cell)  # cells 6 m from the wall
     lengths = np.diff(far.offsets)[row * nx : (row + 1) * nx]
@@ -116,7 +118,7 @@ def test_far_lists_hold_only_points_facing_their_cell() -> None:
 
 def test_exact_objective_uses_only_cached_grids_and_never_builds_them(monkeypatch, tmp_path) -> None:
     monkeypatch.setenv("SLAMBENCH_CACHE", str(tmp_path))
-    monkeypatch.setattr(bound_grids, "_MEMORY", {})
+    monkeypatch.setattr(bound_grids, "MEMORY", MemoryCache(4))
     monkeypatch.setattr(objective, "GRIDS_RECHECK_S", 0.0)
     map_points, scan = room_map() + [0.37, -1.1], room_scan(3)
     exact = ExactObjective(map_points, scan)
@@ -125,7 +127,7 @@ def test_exact_objective_uses_only_cached_grids_and_never_builds_them(monkeypatc
     assert_same_nearest(map_points, world, *exact.nearest(world), *tree_result)
     assert exact.grid_nearest is None and not list(tmp_path.glob("bnb-grids-*.npz")), "nothing built"
     bound_grids.grids_for(map_points, bound_grids.default_cell(map_points))  # as bnb would
-    monkeypatch.setattr(bound_grids, "_MEMORY", {})  # another process: only the disk holds them
+    monkeypatch.setattr(bound_grids, "MEMORY", MemoryCache(4))  # another process: only the disk holds them
     assert_same_nearest(map_points, world, *exact.nearest(world), *tree_result)
     assert exact.grid_nearest is not None
     copy = pickle.loads(pickle.dumps(exact))
@@ -134,7 +136,7 @@ def test_exact_objective_uses_only_cached_grids_and_never_builds_them(monkeypatc
 
 def test_exact_objective_looks_for_the_grids_at_most_every_recheck_interval(monkeypatch, tmp_path) -> None:
     monkeypatch.setenv("SLAMBENCH_CACHE", str(tmp_path))
-    monkeypatch.setattr(bound_grids, "_MEMORY", {})
+    monkeypatch.setattr(bound_grids, "MEMORY", MemoryCache(4))
     monkeypatch.setattr(objective, "GRIDS_RECHECK_S", 3600.0)
     map_points = room_map() + [1.9, 0.2]
     exact = ExactObjective(map_points, room_scan(4))
@@ -147,7 +149,7 @@ def test_exact_objective_looks_for_the_grids_at_most_every_recheck_interval(monk
 @pytest.mark.parametrize("name", ["multistart-icp", "icp"])
 def test_icp_runs_are_identical_with_and_without_the_grids(monkeypatch, tmp_path, name: str) -> None:
     monkeypatch.setenv("SLAMBENCH_CACHE", str(tmp_path))
-    monkeypatch.setattr(bound_grids, "_MEMORY", {})
+    monkeypatch.setattr(bound_grids, "MEMORY", MemoryCache(4))
     problem = slambench.load_problem("real", "global")
 
     def rows(problem):
