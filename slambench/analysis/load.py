@@ -1,10 +1,9 @@
 """Loading a results folder: every stored run (ok and failed) and the generation rows of the ok runs.
 
-A results folder (DESIGN.md section 3) holds the runs table in runs/ and the generations table in generations/, as
-segment files of many runs each (store.segments; folders of older versions: one file per run). Only runs whose row
-exists are finished; generation rows of runs without one (interrupted) are ignored. Failed runs (status "failed",
-NaN numbers) are kept: the report counts them as unsuccessful runs and keeps them out of every average
-(analysis.tables).
+The folder is read through store.folder.ResultsFolder, which gives every table in the current schema (folders of
+earlier versions included) and only the generation rows of runs whose row exists (a run without one was
+interrupted). Failed runs (status "failed", NaN numbers) are kept: the report counts them as unsuccessful runs and
+keeps them out of every average (analysis.tables).
 """
 
 from __future__ import annotations
@@ -16,8 +15,8 @@ import numpy as np
 import pandas as pd
 
 from slambench.errors import ResultsError, SlambenchError
-from slambench.store import segments
-from slambench.store.schema import DEFAULT_KERNEL, GENERATIONS_DIR, RUNS_DIR
+from slambench.store.folder import ResultsFolder
+from slambench.store.schema import GENERATIONS_DIR, RUNS_DIR
 
 CELL = ["map", "problem"]
 GROUP = ["map", "problem", "algorithm"]
@@ -33,14 +32,13 @@ GENERATION_COLUMNS = (
 # --metric and --x names -> stored columns.
 METRICS = {"best": "best_error", "best-so-far": "best_so_far_error", "translation-error": "translation_error_m"}
 X_AXES = {"generation": "generation", "evaluations": "evaluations", "seconds": "elapsed_s"}
-# Columns of the second wave (DESIGN.md section 3): null until filled, absent from older folders. Missing ones are
-# added as nulls; a missing or null `instance` is the map entry itself (one instance per map, as before suites).
+# Columns that may be null (unknown), as floats or text; a table without one (built by hand) gets it as nulls.
 OPTIONAL_RUN_COLUMNS = (
     "instance", "kernel", "budget", "degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y",
     "optimum_alpha", "optimum_translation_m", "optimum_rotation_rad", "outcome", "time_budget_s", "cpu_s", "setup_s",
     "truth_offset_m", "truth_offset_rad",
 )  # fmt: skip
-OPTIONAL_GENERATION_COLUMNS = ("cpu_s",)  # of the third wave: null in older folders
+OPTIONAL_GENERATION_COLUMNS = ("cpu_s",)
 OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")
 _TEXT_COLUMNS = ("instance", "kernel", "outcome")
 
@@ -68,14 +66,15 @@ def load_results(folder: Path, *, generations: bool = True, require_generations:
         raise ResultsError("no such results folder", source=folder)
     if not folder.is_dir():
         raise ResultsError("not a results folder (it is a file)", source=folder)
-    if not (folder / RUNS_DIR).is_dir():
+    results = ResultsFolder(folder)
+    if not results.holds_runs_folder():
         raise ResultsError(f"not a slambench results folder (it has no {RUNS_DIR}/ folder)", source=folder)
-    runs = _read_table(folder, RUNS_DIR, RUN_COLUMNS)
+    runs = _read_table(results, RUNS_DIR, RUN_COLUMNS)
     if runs is None:
         raise ResultsError(f"no runs stored yet (the {RUNS_DIR}/ folder is empty)", source=folder)
     table = pd.DataFrame(columns=list(GENERATION_COLUMNS))
     if generations:
-        stored = _read_table(folder, GENERATIONS_DIR, GENERATION_COLUMNS)
+        stored = _read_table(results, GENERATIONS_DIR, GENERATION_COLUMNS)
         ok_ids = runs.loc[runs["status"] == "ok", "run_id"]
         if ok_ids.empty and require_generations:
             raise ResultsError(f"no ok runs to draw (all {len(runs)} stored runs failed)", source=folder)
@@ -86,32 +85,33 @@ def load_results(folder: Path, *, generations: bool = True, require_generations:
     runs = with_optional_columns(runs)
     for column in OPTIONAL_GENERATION_COLUMNS:
         table[column] = table[column].astype(float) if column in table.columns else np.nan
-    # The run's instance is the truth for its generation rows (older folders have none there).
+    # The run's instance is the truth for its generation rows.
     table = table.assign(instance=table["run_id"].map(runs.set_index("run_id")["instance"]))
     return Results(folder=folder, runs=runs, generations=table)
 
 
 def with_optional_columns(runs: pd.DataFrame) -> pd.DataFrame:
-    """The runs table with every OPTIONAL_RUN_COLUMNS column present (nulls where unknown) and `instance` set."""
+    """The runs table with every OPTIONAL_RUN_COLUMNS column present (nulls where unknown, NaN in a number), and
+    `instance` and `kernel` as text (ResultsFolder.read_runs(current_meaning=True) filled them)."""
     runs = runs.copy()
     for column in OPTIONAL_RUN_COLUMNS:
         if column not in runs.columns:
             runs[column] = None if column in _TEXT_COLUMNS else np.nan
         elif column not in _TEXT_COLUMNS:
             runs[column] = runs[column].astype(float)
-    runs["instance"] = runs["instance"].where(runs["instance"].notna(), runs["map"]).astype(str)
-    # folders from before kernels (issue 19) were all under the paper's E
-    runs["kernel"] = runs["kernel"].where(runs["kernel"].notna(), DEFAULT_KERNEL).astype(str)
+    runs["instance"] = runs["instance"].astype(str)
+    runs["kernel"] = runs["kernel"].astype(str)
     return runs
 
 
-def _read_table(folder: Path, subfolder: str, required: tuple[str, ...]) -> pd.DataFrame | None:
+def _read_table(results: ResultsFolder, subfolder: str, required: tuple[str, ...]) -> pd.DataFrame | None:
     """One of the folder's tables, read from its segments (and per-run files) in one pass; None when empty.
 
     A file that is not readable run rows fails the load (one line naming it); generation rows of runs without a
     row are left out here (as are those of failed runs, by the caller)."""
+    folder = results.path
     if subfolder == RUNS_DIR:
-        problems = segments.unreadable_files(folder)
+        problems = results.unreadable_files()
         for path, problem in problems.items():
             if problem.startswith("not a slambench run row"):
                 raise ResultsError(
@@ -120,9 +120,9 @@ def _read_table(folder: Path, subfolder: str, required: tuple[str, ...]) -> pd.D
                     source=folder,
                 )
             raise ResultsError(problem.replace(" (", f" {path.name} (", 1), source=folder / subfolder)
-        table = segments.read_runs(folder)
+        table = results.read_runs(current_meaning=True)
     else:
-        table = segments.read_generations(folder)
+        table = results.read_generations()
     if not table.num_rows:
         return None
     return table.to_pandas()

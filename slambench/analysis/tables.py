@@ -33,7 +33,7 @@ from slambench.analysis.targets import (
     success_target,
 )
 from slambench.errors import ResultsError
-from slambench.store.run_files import read_grid
+from slambench.store.folder import ResultsFolder
 
 
 @dataclass(frozen=True)
@@ -144,6 +144,6 @@ def _refuse_ok_runs_without_generations(results: Results) -> None:
 
 def _grid(folder: Path) -> dict | None:
     try:
-        return read_grid(folder)
+        return ResultsFolder(folder).read_grid()
     except ResultsError:
         return None  # the thresholds fall back to the defaults; the runs' `success` column is the truth

@@ -9,14 +9,14 @@ run_grid's rules, in the order it applies them:
   extends it; anything else (stored runs that the new grid would not contain, another name) is refused
   with a ResultsError, before anything is written, unless `force`, which deletes the foreign runs.
 - The executor is opened (a Dask scheduler that does not answer is refused here, still before anything is
-  written), then the folder is locked (lock.FolderLock) while the grid runs: a second `slambench run` on it
+  written), then the folder is locked (ResultsFolder.lock) while the grid runs: a second `slambench run` on it
   gives up.
 - Runs whose row says ok are skipped; failed runs are retried (a failure may have been fixed since);
   `force` reruns everything. Rows of runs about to be rerun are removed first, so a kill at any moment
   leaves each run either complete or absent, never stale.
 - This process alone writes: each result as it arrives, generations then the run row, atomically, into the
   folder's .pending/; gathered into segment files every 1000 runs or 10 minutes and at the end of the grid
-  (store.segments, whose docstring says why a kill at any moment is safe).
+  (store.folder.ResultsFolder, whose docstring says why a kill at any moment is safe).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from slambench.engine.executors import Executor, executor_for
 from slambench.engine.one_run import RunResult, run_one
 from slambench.engine.progress import Progress, SilentProgress
 from slambench.errors import ResultsError
-from slambench.store import lock, run_files, schema, segments
+from slambench.store.folder import ResultsFolder
 
 SEGMENT_EVERY_RUNS = 1000  # a segment per 1000 runs, or per 10 minutes of a slow grid: at most a few thousand
 SEGMENT_EVERY_S = 600.0  # segments in a week of a cluster, and pandas sees the runs a few minutes after they end
@@ -85,7 +85,7 @@ def run_grid(
     outcome = GridOutcome(folder=folder, total=len(specs), notes=long_step_notes(grid))
     check_folder(grid, specs, folder, force=force)  # before anything is created or written
     progress = progress or SilentProgress()
-    with executor_for(workers, scheduler) as executor, lock.FolderLock(folder):
+    with executor_for(workers, scheduler) as executor, ResultsFolder(folder).lock():
         _run_pending(grid, specs, folder, executor, force=force, outcome=outcome, progress=progress)
     return outcome
 
@@ -117,21 +117,22 @@ def _run_pending(
     progress: Progress,
 ) -> None:
     foreign = check_folder(grid, specs, folder, force=force)  # again, now that nobody else writes
-    outcome.notes.extend(run_files.tidy(folder))  # the clean state after a kill: everything stored is in segments
-    segments.remove_runs(folder, foreign)
+    results = ResultsFolder(folder)
+    outcome.notes.extend(results.tidy())  # the clean state after a kill: everything stored is in segments
+    results.remove_runs(foreign)
     if foreign:
         outcome.notes.append(f"removed {len(foreign)} runs of the previous grid (--force)")
-    run_files.write_grid(folder, grid.to_yaml())
-    stored = run_files.stored_runs(folder)
+    results.write_grid(grid.to_yaml())
+    stored = results.run_statuses()
     pending = [spec for spec in specs if force or stored.get(spec.run_id) != "ok"]
     outcome.skipped = len(specs) - len(pending)
-    segments.remove_runs(folder, {spec.run_id for spec in pending} & stored.keys())
-    writer = segments.SegmentWriter(folder, every_runs=SEGMENT_EVERY_RUNS, every_s=SEGMENT_EVERY_S)
+    results.remove_runs({spec.run_id for spec in pending} & stored.keys())
+    writer = results.add_runs(every_runs=SEGMENT_EVERY_RUNS, every_s=SEGMENT_EVERY_S)
     executor.submit(pending)  # before the progress bar starts its refresh thread: a pool forks here
     progress.start(len(pending), outcome.skipped)
     try:
         for spec, (run, encoded) in executor.completed():
-            writer.add(lambda encoded=encoded: run_files.write_run(folder, encoded))
+            writer.add(encoded)
             if run["status"] == "ok":
                 outcome.ok += 1
             else:
@@ -147,18 +148,19 @@ def check_folder(grid: Grid, specs: list[RunSpec], folder: Path, *, force: bool)
     """The run ids stored in `folder` that do not belong to `grid` (empty unless force: else refused)."""
     if folder.exists() and not folder.is_dir():
         raise ResultsError("the results folder is a file, not a folder", source=folder)
-    stored_grid = run_files.read_grid(folder)
+    results = ResultsFolder(folder)
+    stored_grid = results.read_grid()
     if stored_grid is None:
-        if (folder / schema.RUNS_DIR).is_dir() and not force:
+        if results.holds_runs_folder() and not force:
             raise ResultsError("the folder holds runs but no grid.yaml; use another --out, or --force", source=folder)
-        if not (folder / schema.RUNS_DIR).is_dir():
+        if not results.holds_runs_folder():
             return set()
     wanted = {spec.run_id for spec in specs}
-    foreign = (set(run_files.stored_runs(folder)) | run_files.stored_generation_ids(folder)) - wanted
+    foreign = (set(results.run_statuses()) | results.unfinished_run_ids()) - wanted
     same_name = stored_grid is not None and stored_grid.get("name") == grid.name
     if force or not foreign:  # the same grid, or one that extends it (more seeds, algorithms, maps)
         return foreign
-    stale = run_files.version_changes(folder, foreign, {spec.algorithm: spec.algorithm_version for spec in specs})
+    stale = results.version_changes(foreign, {spec.algorithm: spec.algorithm_version for spec in specs})
     if same_name and stale:
         reason = f"{len(foreign)} stored runs were made by other versions ({stale})"
     elif same_name:

@@ -12,8 +12,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from slambench.errors import SlambenchError
-from slambench.store import run_files
-from slambench.store.lock import FolderLock
+from slambench.store.folder import ResultsFolder
 
 
 @dataclass
@@ -68,11 +67,12 @@ class FolderStatus:
 def folder_status(folder: Path) -> FolderStatus:
     """The status of `folder`; a SlambenchError when it is not a results folder."""
     folder = Path(folder)
-    grid = run_files.read_grid(folder)
+    results = ResultsFolder(folder)
+    grid = results.read_grid()
     if grid is None:
         raise SlambenchError("no grid.yaml: not a slambench results folder", source=folder)
     columns = ["run_id", "status", "algorithm", "algorithm_version", "slambench_version"]
-    rows = run_files.read_run_columns(folder, columns)
+    rows = results.read_runs(columns)
     wanted, note = _wanted_run_ids(grid, folder)
     # Counted in Arrow, not over Python rows: a million stored runs are a million dicts otherwise.
     if wanted is None:
@@ -88,7 +88,6 @@ def folder_status(folder: Path) -> FolderStatus:
     for group in made_by.group_by(made_by.column_names, use_threads=False).aggregate([([], "count_all")]).to_pylist():
         key = (group["slambench_version"] or "unknown", group["algorithm"], group["algorithm_version"] or "unversioned")
         versions[key] += group["count_all"]
-    lock = FolderLock(folder)
     return FolderStatus(
         folder=str(folder),
         grid=grid.get("name"),
@@ -97,12 +96,12 @@ def folder_status(folder: Path) -> FolderStatus:
         failed=failed,
         missing=max(total - done - failed, 0),
         stale=rows.num_rows - in_grid.num_rows,
-        unreadable={str(path): why for path, why in run_files.unreadable_run_files(folder).items()},
+        unreadable={str(path): why for path, why in results.unreadable_files().items()},
         versions=[
             {"slambench": slambench, "algorithm": algorithm, "version": version, "runs": count}
             for (slambench, algorithm, version), count in sorted(versions.items())
         ],
-        writer=lock.owner() if lock.is_held() else None,
+        writer=results.writer_now(),
         note=note,
     )
 

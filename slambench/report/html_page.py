@@ -103,7 +103,7 @@ def _figures(report: Report) -> dict:
     from slambench.report.ecdf import ecdf_figures
     from slambench.report.plots import boxplot_figures, curve_figures
     from slambench.report.poses import poses_figures
-    from slambench.store.run_files import read_grid
+    from slambench.store.folder import ResultsFolder
 
     results = report.results
     if results.generations.empty:  # build_report read one row per run: the curves need the generations
@@ -128,7 +128,7 @@ def _figures(report: Report) -> dict:
     for stem, figure in boxplot_figures(results, log=False):
         figures.setdefault(cell_of(stem), []).append(("Final results per run", figure))
     try:
-        grid = read_grid(results.folder)
+        grid = ResultsFolder(results.folder).read_grid()
     except Exception:  # noqa: BLE001 - an unreadable grid only loses the map under the poses
         grid = None
     shown, linked = worst_solved_instances(results.runs)

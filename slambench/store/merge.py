@@ -6,7 +6,7 @@ written; grids that differ in anything but the axes that list their runs (seeds,
 merged grid takes the union of each, in order of first appearance); a run id stored in two sources with rows that
 differ in any column but the timing ones (schema.TIMING_COLUMNS: a run computed twice is the same run); an --out
 folder that already holds runs. A run stored in several sources is kept once (from the first source).
-The output is written by segments.write_segment, one segment pair per source segment, under the output's lock.
+The output is written with ResultsFolder.add_segment, one segment pair per source segment, under the output's lock.
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ import pyarrow.compute as pc
 import yaml
 
 from slambench.errors import ResultsError
-from slambench.store import run_files, segments
-from slambench.store.lock import FolderLock
-from slambench.store.schema import GENERATION_SCHEMA, RUN_SCHEMA, RUNS_DIR, TIMING_COLUMNS
+from slambench.store.folder import ResultsFolder
+from slambench.store.schema import RUN_SCHEMA, TIMING_COLUMNS
+from slambench.store.segments import empty_table
 
 RUN_AXES = ("seeds", "maps", "problems", "algorithms")  # what may differ between parts of one grid
 
@@ -33,23 +33,24 @@ def merge_folders(sources: Sequence[Path], out: Path) -> int:
     out = Path(out)
     grids = [_source_grid(source) for source in sources]
     merged = merged_grid(grids, sources)
-    if out.exists() and (not out.is_dir() or segments.stored_run_count(out) or run_files.read_grid(out)):
+    target = ResultsFolder(out)
+    if out.exists() and (not out.is_dir() or target.run_count() or target.read_grid()):
         raise ResultsError("the --out folder already holds results; merge into a new folder", source=out)
-    runs = [segments.read_runs(source) for source in sources]
+    runs = [ResultsFolder(source).read_runs() for source in sources]
     _check_conflicts(runs, sources)
     stored = 0
-    with FolderLock(out):
-        run_files.write_grid(out, yaml.safe_dump(merged, sort_keys=False))
+    with target.lock():
+        target.write_grid(yaml.safe_dump(merged, sort_keys=False))
         taken: set[str] = set()
         for source in sources:
-            for pair_runs, pair_generations in _pairs(source):
+            for pair_runs, pair_generations in ResultsFolder(source).segment_pairs():
                 ids = pair_runs.column("run_id")
                 fresh = pair_runs.filter(pc.invert(pc.is_in(ids, value_set=pa.array(sorted(taken), pa.string()))))
                 if not fresh.num_rows:
                     continue
                 fresh_ids = fresh.column("run_id").combine_chunks()
                 generations = pair_generations.filter(pc.is_in(pair_generations.column("run_id"), value_set=fresh_ids))
-                segments.write_segment(out, fresh, generations)
+                target.add_segment(fresh, generations)
                 taken.update(fresh_ids.to_pylist())
                 stored += fresh.num_rows
     return stored
@@ -58,11 +59,13 @@ def merge_folders(sources: Sequence[Path], out: Path) -> int:
 def _source_grid(source: Path) -> dict[str, Any]:
     if not source.is_dir():
         raise ResultsError("no such results folder", source=source)
-    grid = run_files.read_grid(source)
+    folder = ResultsFolder(source)
+    grid = folder.read_grid()
     if grid is None:
         raise ResultsError("no grid.yaml: not a slambench results folder", source=source)
-    if FolderLock(source).is_held():
-        raise ResultsError(f"a slambench run is writing it now ({FolderLock(source).owner()})", source=source)
+    writer = folder.writer_now()
+    if writer is not None:
+        raise ResultsError(f"a slambench run is writing it now ({writer})", source=source)
     return grid
 
 
@@ -88,7 +91,7 @@ def merged_grid(grids: Sequence[dict[str, Any]], sources: Sequence[Path]) -> dic
 def _check_conflicts(runs: Sequence[pa.Table], sources: Sequence[Path]) -> None:
     """A ResultsError naming the first run id stored in two sources with rows that differ (but in timing)."""
     compared = [name for name in RUN_SCHEMA.names if name not in TIMING_COLUMNS]
-    known, origin = segments.empty_table(RUN_SCHEMA, compared), {}
+    known, origin = empty_table(RUN_SCHEMA, compared), {}
     for table, source in zip(runs, sources, strict=True):
         table = table.select(compared)
         shared = table.filter(pc.is_in(table.column("run_id"), value_set=known.column("run_id")))
@@ -111,23 +114,3 @@ def _check_conflicts(runs: Sequence[pa.Table], sources: Sequence[Path]) -> None:
 
 def _same(a: Any, b: Any) -> bool:
     return a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)  # NaN equals NaN here
-
-
-def _pairs(folder: Path):
-    """Each segment pair of `folder` as (runs, generations) tables, then its per-run files as one more pair."""
-    for runs_path in segments.segment_paths(folder, RUNS_DIR):
-        runs = segments.conform(segments.read_segment(runs_path, RUN_SCHEMA), RUN_SCHEMA)
-        generations_path = runs_path.parent.parent / "generations" / runs_path.name
-        ids = runs.column("run_id").combine_chunks()
-        generations = (
-            segments.read_generations_of(generations_path, ids)
-            if generations_path.is_file()
-            else segments.empty_table(GENERATION_SCHEMA)
-        )
-        yield runs, generations
-    loose = segments.loose_paths(folder, RUNS_DIR)
-    if loose:
-        runs = segments.read_runs(folder)
-        runs = runs.filter(pc.is_in(runs.column("run_id"), value_set=pa.array(sorted(loose), pa.string())))
-        generations = segments.read_generations(folder)
-        yield runs, generations.filter(pc.is_in(generations.column("run_id"), value_set=runs.column("run_id")))

@@ -102,7 +102,7 @@ RUN_SCHEMA = pa.schema(
         ("optimum_translation_m", pa.float64()),  # E*'s pose against the ground truth
         ("optimum_rotation_rad", pa.float64()),
         ("outcome", pa.string()),  # solved | optimum-elsewhere | not-converged (null without E*)
-        ("truth_offset_m", pa.float64()),  # the instance's reference pose against its log's pose (engine.truth)
+        ("truth_offset_m", pa.float64()),  # the instance's reference pose against its log's pose (answers.truth)
         ("truth_offset_rad", pa.float64()),  # 0 where the truth is not a log's (artificial scene, given truth)
         ("x", pa.float64()),
         ("y", pa.float64()),

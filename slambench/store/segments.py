@@ -6,35 +6,17 @@ Layout (names in slambench.store.schema):
     generations/segment-<n>.parquet     the generation rows of the same runs (same name: a pair)
     .pending/runs/<run_id>.parquet      one finished run, the crash-safe first step (hidden)
     .pending/generations/<run_id>.parquet
-    runs/<run_id>.parquet               the layout of slambench before segments ("loose" files): read, and moved
-    generations/<run_id>.parquet        into .pending/ then compacted by the next `slambench run`
 
 The single writer (the lock's holder) stores each finished run as its two files in .pending/ (generations first,
 then the row; each atomically), and every `every_runs` runs or `every_s` seconds, and at the end of the grid,
 compacts the pending runs into a new pair: the generations segment is published first (written under a hidden
 temporary name, fsynced, renamed: store.atomic), then the runs segment, then the pending files are removed.
-Removing runs (--force, a failed run about to be retried, another version's runs) rewrites each segment holding
-them under its own name (os.replace: the new content or the old, whole), the runs segment before its generations.
-
-The invariant, true after every instruction of the writer, which makes a kill at any moment safe:
-1. A run row is stored (in a runs segment or in .pending/runs) only once its generations are stored at the same
-   kind of place (a generations segment of the same name, or .pending/generations): a stored row means done.
-2. A run is in at most one runs segment, and the pending copy of a run is removed only after a segment holding
-   it is published: a run, once stored, stays stored, and a reader that prefers the segment sees it once.
-3. pyarrow, pandas and DuckDB see only runs/*.parquet and generations/*.parquet, each file whole (temporary names
-   and .pending/ are hidden), so `pd.read_parquet(folder / "runs")` never shows a run twice nor half a file. What
-   they may show after a kill, until the next `slambench run` tidies the folder: pending runs not yet in a
-   segment (absent, to be compacted, never lost), and generation rows of runs without a row (an orphan
-   generations segment, or rows left in a segment whose runs segment was rewritten without them), which every
-   slambench reader ignores (a generations segment counts only for the runs of its pair) as before segments.
-`tidy`, under the lock before a grid runs, restores the clean state: temporary files removed, unreadable files
-set aside, orphan generations segments removed, leftover generation rows rewritten away, loose files of the older
-layout moved to .pending/, and .pending/ compacted (runs already in a segment dropped, not stored twice).
+Removing runs rewrites each segment holding them under its own name (os.replace: the new content or the old,
+whole), the runs segment before its generations. Why that makes a kill at any moment safe: store.folder.
 
 Segments are numbered downwards (the newest has the smallest number, so sorts first): pyarrow takes a dataset's
 schema from its first file, and the newest segment's columns are a superset of the older ones' (columns are only
-ever added to the schema), so `pd.read_parquet` shows the new columns, null in older segments. slambench's own
-readers fill a column missing from a file with nulls (they read with the current schema).
+ever added to the schema), so `pd.read_parquet` shows the new columns, null in older segments.
 
 Readers cost per segment, not per run: the row counts come from the segments' footers; the runs' columns are
 read from at most (runs / every_runs + hours of writing x 60 / every_s x 60) segments.
@@ -45,21 +27,22 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from slambench.store.atomic import TEMPORARY_SUFFIX, atomic_path, fsync_folder
+from slambench.store import legacy
+from slambench.store.atomic import atomic_path, fsync_folder, write_bytes_atomically
+from slambench.store.encoding import EncodedRun
+from slambench.store.legacy import SEGMENT_PREFIX, conform, read_file
 from slambench.store.schema import GENERATION_SCHEMA, GENERATIONS_DIR, PENDING_DIR, RUN_SCHEMA, RUNS_DIR
 
-SEGMENT_PREFIX = "segment-"
 GENERATION_ROWS_KEY = b"slambench.generation_rows"  # in a runs segment's footer: its pair's number of rows
-CORRUPT_PREFIX = ".corrupt-"  # hidden, so that readers skip it; kept for the user to look at
 _FIRST_NUMBER = 10**12 - 1
-_READ_ERRORS = (pa.ArrowException, OSError)
+READ_ERRORS = (pa.ArrowException, OSError)
 
 
 # ------------------------------------------------------------------------------------------------ where things are
@@ -74,49 +57,24 @@ def segment_paths(folder: Path, table: str = RUNS_DIR) -> list[Path]:
     where = folder / table
     if not where.is_dir():
         return []
-    return sorted(where / name for name in os.listdir(where) if _is_segment_name(name))
+    return sorted(where / name for name in os.listdir(where) if is_segment_name(name))
 
 
-def _is_segment_name(name: str) -> bool:
+def is_segment_name(name: str) -> bool:
     return name.startswith(SEGMENT_PREFIX) and name.endswith(".parquet")
 
 
-def _is_visible_parquet(name: str) -> bool:
-    return name.endswith(".parquet") and not name.startswith((".", "_"))
-
-
 def loose_paths(folder: Path, table: str) -> dict[str, Path]:
-    """run_id -> the per-run file of `table`: pending ones, and those of the older layout (which win: they are
+    """run_id -> the per-run file of `table`: pending ones, and those of the loose layout (which win: they are
     moved onto the pending name by tidy, so both cannot be live at once)."""
     found = {}
-    for where in (pending_folder(folder, table), folder / table):
-        if where.is_dir():
-            for name in os.listdir(where):
-                if _is_visible_parquet(name) and not _is_segment_name(name):
-                    found[name[: -len(".parquet")]] = where / name
-    return found
-
-
-def _schema_of(table: str) -> pa.Schema:
-    return RUN_SCHEMA if table == RUNS_DIR else GENERATION_SCHEMA
+    where = pending_folder(folder, table)
+    if where.is_dir():
+        found = {name[: -len(".parquet")]: where / name for name in os.listdir(where) if legacy.is_run_file_name(name)}
+    return {**found, **legacy.loose_paths(folder, table)}
 
 
 # ------------------------------------------------------------------------------------------------ reading
-
-
-def _read_file(path: Path, columns: list[str], schema: pa.Schema) -> pa.Table:
-    """The `columns` of one Parquet file, cast to `schema`'s types, null where the file lacks a column (a file of
-    an older version). pyarrow.dataset does the same, but imports pandas (0.3 s of every `slambench status`)."""
-    with pq.ParquetFile(path) as parquet:
-        present = set(parquet.schema_arrow.names)
-        table = parquet.read(columns=[column for column in columns if column in present])
-        rows = parquet.metadata.num_rows
-    fields = [schema.field(column) for column in columns]
-    arrays = [
-        table.column(field.name).cast(field.type) if field.name in present else pa.nulls(rows, field.type)
-        for field in fields
-    ]
-    return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
 
 def empty_table(schema: pa.Schema, columns: list[str] | None = None) -> pa.Table:
@@ -126,7 +84,7 @@ def empty_table(schema: pa.Schema, columns: list[str] | None = None) -> pa.Table
 
 
 def _read_all(paths: list[Path], columns: list[str], schema: pa.Schema) -> pa.Table:
-    return pa.concat_tables([_read_file(path, columns, schema) for path in paths])
+    return pa.concat_tables([read_file(path, columns, schema) for path in paths])
 
 
 def read_runs(folder: Path, columns: list[str] | None = None) -> pa.Table:
@@ -156,8 +114,8 @@ def read_generations(folder: Path, columns: list[str] | None = None) -> pa.Table
     parts, segment_ids = [], []
     for runs_path in segment_paths(folder, RUNS_DIR):
         generations_path = folder / GENERATIONS_DIR / runs_path.name
-        with contextlib.suppress(*_READ_ERRORS):
-            ids, expected = _segment_run_ids(runs_path), _generation_rows(runs_path)
+        with contextlib.suppress(*READ_ERRORS):
+            ids, expected = segment_ids_of(runs_path), generation_rows(runs_path)
             segment_ids.append(ids)
             if expected == 0:
                 continue
@@ -177,7 +135,7 @@ def _read_files(paths: list[Path], columns: list[str], schema: pa.Schema, *, row
     empty = empty_table(schema, columns)
     if not paths:
         return empty
-    with contextlib.suppress(*_READ_ERRORS):
+    with contextlib.suppress(*READ_ERRORS):
         table = _read_all(paths, columns, schema)
         if not row_check or table.column("run_id").null_count == 0:  # else: some file is no run row
             return table
@@ -185,16 +143,16 @@ def _read_files(paths: list[Path], columns: list[str], schema: pa.Schema, *, row
     for path in paths:
         if row_check and file_problem(path) is not None:
             continue
-        with contextlib.suppress(*_READ_ERRORS):
-            tables.append(_read_file(path, columns, schema))
+        with contextlib.suppress(*READ_ERRORS):
+            tables.append(read_file(path, columns, schema))
     return pa.concat_tables(tables) if tables else empty
 
 
-def _segment_run_ids(runs_path: Path) -> pa.Array:
+def segment_ids_of(runs_path: Path) -> pa.Array:
     return pq.read_table(runs_path, columns=["run_id"]).column("run_id").combine_chunks()
 
 
-def _generation_rows(runs_path: Path) -> int:
+def generation_rows(runs_path: Path) -> int:
     metadata = pq.read_metadata(runs_path).metadata or {}
     return int(metadata.get(GENERATION_ROWS_KEY, b"0"))
 
@@ -202,8 +160,8 @@ def _generation_rows(runs_path: Path) -> int:
 def segment_run_ids(folder: Path) -> set[str]:
     ids = set()
     for path in segment_paths(folder, RUNS_DIR):
-        with contextlib.suppress(*_READ_ERRORS):
-            ids.update(_segment_run_ids(path).to_pylist())
+        with contextlib.suppress(*READ_ERRORS):
+            ids.update(segment_ids_of(path).to_pylist())
     return ids
 
 
@@ -211,7 +169,7 @@ def stored_run_count(folder: Path) -> int:
     """How many runs are stored, from the segments' footers (and the names of the pending files)."""
     count = 0
     for path in segment_paths(folder, RUNS_DIR):
-        with contextlib.suppress(*_READ_ERRORS):
+        with contextlib.suppress(*READ_ERRORS):
             count += pq.read_metadata(path).num_rows
     return count + len(loose_paths(folder, RUNS_DIR))
 
@@ -224,7 +182,7 @@ def file_problem(path: Path) -> str | None:
         names = pq.read_schema(path).names
     except FileNotFoundError:
         return None  # gone: nothing to read, nothing to set aside
-    except _READ_ERRORS as error:
+    except READ_ERRORS as error:
         return f"unreadable Parquet file ({' '.join(str(error).split())})"
     if not {"run_id", "status"} <= set(names):
         return "not a slambench run row (no run_id or status column)"
@@ -273,18 +231,8 @@ def _next_name(folder: Path) -> str:
     return f"{SEGMENT_PREFIX}{min(numbers, default=_FIRST_NUMBER + 1) - 1:012d}.parquet"
 
 
-def conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
-    """`table` with the columns of `schema`, in its order and types (null columns where `table` lacks one)."""
-    columns = [
-        table.column(field.name).cast(field.type) if field.name in table.column_names
-        else pa.nulls(table.num_rows, field.type)
-        for field in schema
-    ]  # fmt: skip
-    return pa.Table.from_arrays(columns, schema=schema)
-
-
 def compact_pending(folder: Path, in_segments: set[str]) -> list[str]:
-    """Move the pending runs (and loose runs of the older layout) into a new segment pair; their run ids.
+    """Move the pending runs (and loose runs of the loose layout) into a new segment pair; their run ids.
 
     `in_segments`: the run ids already in a segment, whose pending copies are dropped rather than stored twice
     (a kill between a segment's publication and its pending files' removal leaves such copies).
@@ -320,7 +268,7 @@ def remove_runs(folder: Path, run_ids: Iterable[str]) -> None:
         generations[run].unlink(missing_ok=True)
     value_set = pa.array(sorted(run_ids), pa.string())
     for runs_path in segment_paths(folder, RUNS_DIR):
-        ids = _segment_run_ids(runs_path)
+        ids = segment_ids_of(runs_path)
         hit = pc.is_in(ids, value_set=value_set)
         if not pc.any(hit).as_py():
             continue
@@ -338,58 +286,9 @@ def remove_runs(folder: Path, run_ids: Iterable[str]) -> None:
         write_segment(folder, runs, kept, name=runs_path.name)
 
 
-# ------------------------------------------------------------------------------------------------ tidying
-
-
-def remove_temporary_files(folder: Path) -> int:
-    """Delete what a killed writer left behind; call only while holding the folder's lock."""
-    count = 0
-    for sub in (folder, folder / RUNS_DIR, folder / GENERATIONS_DIR, *(pending_folder(folder, t) for t in _TABLES)):
-        for path in sub.glob(f".*{TEMPORARY_SUFFIX}"):
-            path.unlink(missing_ok=True)
-            count += 1
-    return count
-
-
-_TABLES = (RUNS_DIR, GENERATIONS_DIR)
-
-
-def set_aside_unreadable(folder: Path) -> list[str]:
-    """Rename each unreadable run file or runs segment to `.corrupt-<name>` (its runs are redone); one note each.
-
-    Call only while holding the folder's lock.
-    """
-    notes = []
-    for path, problem in unreadable_files(folder).items():
-        target = path.with_name(f"{CORRUPT_PREFIX}{path.name}")
-        os.replace(path, target)
-        generations = path.parent.parent / GENERATIONS_DIR / path.name
-        if _is_segment_name(path.name) and generations.is_file():
-            os.replace(generations, generations.with_name(f"{CORRUPT_PREFIX}{path.name}"))
-        else:
-            generations.unlink(missing_ok=True)
-        notes.append(f"set aside {path} ({problem}) as {target.name}; its runs are redone")
-    return notes
-
-
-def repair_segments(folder: Path) -> None:
-    """Remove generations segments without their runs segment, and rows of runs not in their pair (kill leftovers)."""
-    rows = {path.name for path in segment_paths(folder, RUNS_DIR)}
-    for path in segment_paths(folder, GENERATIONS_DIR):
-        if path.name not in rows:
-            path.unlink()
-    for runs_path in segment_paths(folder, RUNS_DIR):
-        generations_path = folder / GENERATIONS_DIR / runs_path.name
-        expected = _generation_rows(runs_path)
-        found = pq.read_metadata(generations_path).num_rows if generations_path.is_file() else 0
-        if found != expected:
-            kept = read_generations_of(generations_path, _segment_run_ids(runs_path))
-            write_segment(folder, pq.read_table(runs_path), kept, name=runs_path.name)
-
-
 def read_segment(path: Path, schema: pa.Schema) -> pa.Table:
     """A whole segment (or per-run file) with the columns of `schema` (null where the file lacks one)."""
-    return _read_file(path, schema.names, schema)
+    return read_file(path, schema.names, schema)
 
 
 def read_generations_of(generations_path: Path, run_ids: pa.Array) -> pa.Table:
@@ -397,33 +296,46 @@ def read_generations_of(generations_path: Path, run_ids: pa.Array) -> pa.Table:
     return table.filter(pc.is_in(table.column("run_id"), value_set=run_ids))
 
 
-def migrate_loose_files(folder: Path) -> int:
-    """Move the per-run files of the older layout into .pending/ (generations first), to be compacted."""
-    moved = 0
-    for table in (GENERATIONS_DIR, RUNS_DIR):
-        target = pending_folder(folder, table)
-        for path in loose_paths(folder, table).values():
-            if path.parent == folder / table:
-                target.mkdir(parents=True, exist_ok=True)
-                os.replace(path, target / path.name)
-                moved += 1
-        if moved:
-            fsync_folder(target)
-    return moved
+def segment_pairs(folder: Path) -> Iterator[tuple[pa.Table, pa.Table]]:
+    """Each segment pair of `folder` as (runs, generations) tables, then its per-run files as one more pair."""
+    for runs_path in segment_paths(folder, RUNS_DIR):
+        runs = read_segment(runs_path, RUN_SCHEMA)
+        generations_path = folder / GENERATIONS_DIR / runs_path.name
+        ids = runs.column("run_id").combine_chunks()
+        generations = (
+            read_generations_of(generations_path, ids) if generations_path.is_file() else empty_table(GENERATION_SCHEMA)
+        )
+        yield runs, generations
+    loose = loose_paths(folder, RUNS_DIR)
+    if loose:
+        runs = read_runs(folder)
+        runs = runs.filter(pc.is_in(runs.column("run_id"), value_set=pa.array(sorted(loose), pa.string())))
+        generations = read_generations(folder)
+        yield runs, generations.filter(pc.is_in(generations.column("run_id"), value_set=runs.column("run_id")))
 
 
-def tidy(folder: Path) -> list[str]:
-    """Restore the clean state after a kill (see the module docstring); notes for the user. Under the lock only."""
-    remove_temporary_files(folder)
-    notes = set_aside_unreadable(folder)
-    repair_segments(folder)
-    migrated = migrate_loose_files(folder)
-    compact_pending(folder, segment_run_ids(folder))
-    for path in loose_paths(folder, GENERATIONS_DIR).values():  # of runs killed before their row was stored
-        path.unlink(missing_ok=True)
-    if migrated:
-        notes.append(f"compacted the per-run files of an older slambench into segments ({migrated} files)")
-    return notes
+# ------------------------------------------------------------------------------------------------ the writer
+
+
+def write_pending(folder: Path, encoded: EncodedRun) -> None:
+    """Store one finished run in .pending/: its generations first, then its run row (whose presence means done).
+
+    A failed run has no generations; a generations file left by an earlier attempt is removed first.
+    """
+    generations_path = pending_folder(folder, GENERATIONS_DIR) / f"{encoded.run_id}.parquet"
+    if encoded.generations is not None:
+        _write_creating_folder(generations_path, encoded.generations)
+    else:
+        generations_path.unlink(missing_ok=True)
+    _write_creating_folder(pending_folder(folder, RUNS_DIR) / f"{encoded.run_id}.parquet", encoded.run)
+
+
+def _write_creating_folder(path: Path, data: bytes) -> None:
+    try:
+        write_bytes_atomically(path, data)
+    except FileNotFoundError:  # the folder's first run: no runs/ or generations/ yet
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomically(path, data)
 
 
 class SegmentWriter:
@@ -438,9 +350,9 @@ class SegmentWriter:
         self._pending = 0
         self._since = time.monotonic()
 
-    def add(self, write_pending) -> None:
-        """`write_pending()` stores one run's per-run files (run_files.write_run); then compacts when due."""
-        write_pending()
+    def add(self, encoded: EncodedRun) -> None:
+        """Store one run's per-run files (write_pending); then compact when due."""
+        write_pending(self.folder, encoded)
         self._pending += 1
         if self._pending >= self.every_runs or time.monotonic() - self._since >= self.every_s:
             self.flush()

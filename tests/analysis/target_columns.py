@@ -11,7 +11,7 @@ import pyarrow as pa
 
 from slambench.engine.hitting import target_columns
 from slambench.engine.one_run import Generation
-from slambench.store import segments
+from slambench.store.folder import ResultsFolder
 from slambench.store.schema import GENERATIONS_DIR, RUNS_DIR, TARGET_COLUMNS
 from slambench.store.targets import PoseTarget
 
@@ -20,8 +20,9 @@ def rewritten(folder: Path, out: Path, *, success: PoseTarget | None) -> Path:
     """A copy of `folder` as one segment whose run rows carry the target columns computed by the worker's own
     function from the stored generations (success given), or none of them (success None: an older folder)."""
     shutil.copytree(folder, out)
-    runs = segments.read_runs(out).to_pylist()
-    generations = segments.read_generations(out)
+    folder = ResultsFolder(out)
+    runs = folder.read_runs().to_pylist()
+    generations = folder.read_generations()
     by_run = generations.to_pandas().sort_values(["run_id", "generation"]).groupby("run_id")
     for row in runs:
         row.update(dict.fromkeys(TARGET_COLUMNS))
@@ -48,5 +49,5 @@ def rewritten(folder: Path, out: Path, *, success: PoseTarget | None) -> Path:
         row.update(target_columns(rows, success, None if optimum is None or np.isnan(optimum) else optimum))
     for table in (RUNS_DIR, GENERATIONS_DIR):
         shutil.rmtree(out / table)
-    segments.write_segment(out, pa.Table.from_pylist(runs), generations)
+    folder.add_segment(pa.Table.from_pylist(runs), generations)
     return out

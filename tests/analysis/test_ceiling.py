@@ -7,11 +7,13 @@ import math
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pytest
 
 from slambench.analysis.ceiling import ceiling, instance_reach, success_within_reach
 from slambench.analysis.load import with_optional_columns
 from slambench.analysis.stats import wilson_interval
+from slambench.store.legacy import with_current_meaning
 
 
 def run(instance, kernel, algorithm, success, optimum_m, optimum_deg=0.5, outcome=None, status="ok"):
@@ -77,6 +79,7 @@ def test_success_within_reach_counts_only_runs_on_reachable_instances(runs):
 def test_older_folders_read_as_squared():
     old = pd.DataFrame([{k: v for k, v in run("i0", "x", "bnb", True, 0.01).items() if k != "kernel"}])
     old["run_id"] = "r"
-    loaded = with_optional_columns(old)
+    stored = pa.Table.from_pandas(old).append_column("kernel", pa.nulls(1, pa.string()))  # a row before kernels
+    loaded = with_optional_columns(with_current_meaning(stored).to_pandas())
     assert loaded["kernel"].tolist() == ["squared"]
     assert ceiling(loaded)["kernel"].tolist() == ["squared"]

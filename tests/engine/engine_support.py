@@ -105,10 +105,12 @@ def write_older_layout(folder: Path) -> None:
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    from slambench.store import schema, segments
+    from slambench.store import schema
+    from slambench.store.folder import ResultsFolder
 
-    runs, generations = segments.read_runs(folder), segments.read_generations(folder)
-    for path in [*segments.segment_paths(folder, schema.RUNS_DIR), *segments.segment_paths(folder, "generations")]:
+    results = ResultsFolder(folder)
+    runs, generations = results.read_runs(), results.read_generations()
+    for path in [*results.segment_paths(schema.RUNS_DIR), *results.segment_paths(schema.GENERATIONS_DIR)]:
         path.unlink()
     options = {"use_dictionary": False, "write_statistics": False}
     for index in range(runs.num_rows):

@@ -13,7 +13,7 @@ from engine_support import comparable, grid_data, slambench, write_older_layout
 from typer.testing import CliRunner
 
 from slambench.cli import app
-from slambench.store import run_files, segments
+from slambench.store.folder import ResultsFolder
 
 runner = CliRunner()
 
@@ -210,7 +210,8 @@ def test_a_failing_algorithm_gives_failed_rows_the_rest_complete_exit_1(make_gri
 def test_status_counts_missing_runs(make_grid, room, doubles):
     out = room / "out"
     invoke("run", make_grid(), "--out", out, "--workers", "1")
-    segments.remove_runs(out, sorted(run_files.stored_runs(out))[:3])
+    folder = ResultsFolder(out)
+    folder.remove_runs(sorted(folder.run_statuses())[:3])
     result = invoke("status", out)
     assert result.exit_code == 1 and "8 runs: 5 done, 0 failed, 3 missing" in result.stdout
     assert invoke("status", room / "nowhere").exit_code == 2
@@ -313,7 +314,7 @@ def test_out_naming_a_file_is_one_line_exit_2(make_grid, room, doubles):
 def test_a_corrupt_segment_is_set_aside_by_run_and_reported_by_status(make_grid, room, doubles, content):
     out = room / "out"
     assert invoke("run", make_grid(), "--out", out, "--workers", "1").exit_code == 0
-    (victim,) = segments.segment_paths(out)  # 8 runs: one segment
+    (victim,) = ResultsFolder(out).segment_paths()  # 8 runs: one segment
     victim.write_bytes(content)
     status = invoke("status", out)
     assert status.exit_code == 1, status.output

@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 from slambench.cli import app
 from slambench.engine.config import load_grid
 from slambench.engine.runner import run_grid
-from slambench.store import run_files
+from slambench.store.folder import ResultsFolder
 
 distributed = pytest.importorskip("distributed")
 
@@ -104,10 +104,10 @@ def test_the_client_killed_mid_grid_then_a_rerun_completes_it(cluster, make_grid
     grid = str(make_grid(seeds=4, generations=10, algorithms=[SLOW_WALK, SLOWER_WALK]))
     killed, clean = room / "killed", room / "clean"
     process = slambench("run", grid, "--out", str(killed), "--scheduler", cluster[0].scheduler_address)
-    wait_for(lambda: len(run_files.stored_runs(killed)) >= 2 or process.poll() is not None)
+    wait_for(lambda: len(ResultsFolder(killed).run_statuses()) >= 2 or process.poll() is not None)
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
-    interrupted = len(run_files.stored_runs(killed))
+    interrupted = len(ResultsFolder(killed).run_statuses())
     assert 2 <= interrupted < total, "the run finished before it could be killed"
     resumed = slambench("run", grid, "--out", str(killed), "--scheduler", cluster[0].scheduler_address)
     stdout, stderr = resumed.communicate(timeout=120)

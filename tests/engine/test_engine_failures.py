@@ -21,7 +21,8 @@ import pytest
 from typer.testing import CliRunner
 
 from slambench.cli import app
-from slambench.store import run_files, schema, segments
+from slambench.store import schema, segments
+from slambench.store.folder import ResultsFolder
 
 runner = CliRunner()
 
@@ -101,7 +102,7 @@ def test_a_full_disk_is_one_line_exit_2_and_a_rerun_completes(make_grid, room, d
     assert "No space left on device (ENOSPC)" in line and f"{pending}{os.sep}" in line
     assert ".tmp" not in line  # the final name, not the temporary one
     assert sorted(path.name for path in pending.iterdir() if path.name.startswith(".")) == []
-    assert len(run_files.stored_runs(out)) == 3  # what was stored before stays stored
+    assert len(ResultsFolder(out).run_statuses()) == 3  # what was stored before stays stored
     monkeypatch.setattr(os, "write", real_write)
     again = invoke("run", make_grid(), "--out", out, "--workers", "1")
     assert again.exit_code == 0 and "5 runs done, 3 skipped" in again.stdout
@@ -114,7 +115,7 @@ def test_a_run_file_vanishing_while_read_is_skipped(make_grid, room, doubles, mo
     monkeypatch.setattr(segments.SegmentWriter, "flush", lambda self: None)  # the runs stay pending
     assert invoke("run", make_grid(), "--out", out, "--workers", "1").exit_code == 0
     victim = sorted((out / schema.PENDING_DIR / schema.RUNS_DIR).glob("*.parquet"))[0]
-    real_read_file = segments._read_file
+    real_read_file = segments.read_file
 
     def vanishing(path, columns, schema):
         if Path(path) == victim and victim.exists():  # listed, then removed mid-read
@@ -122,7 +123,7 @@ def test_a_run_file_vanishing_while_read_is_skipped(make_grid, room, doubles, mo
             raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(victim))
         return real_read_file(path, columns, schema)
 
-    monkeypatch.setattr(segments, "_read_file", vanishing)
+    monkeypatch.setattr(segments, "read_file", vanishing)
     result = invoke("status", out)
     assert result.exit_code == 1 and "8 runs: 7 done, 0 failed, 1 missing" in result.stdout, result.output
     assert result.stderr == ""

@@ -12,14 +12,15 @@ import pandas as pd
 import pytest
 from engine_support import comparable, slambench, wait_for
 
-from slambench.store import atomic, run_files, schema
+from slambench.store import atomic, schema
+from slambench.store.folder import ResultsFolder
 
 KILL_GRID = {"seeds": 4, "generations": 5, "algorithms": [{"name": "engine-walk", "params": {"delay_s": 0.02}}, "pso"]}
 TOTAL = 1 * 2 * 2 * 4
 
 
 def stored_count(folder: Path) -> int:
-    return len(run_files.stored_runs(folder))
+    return len(ResultsFolder(folder).run_statuses())
 
 
 def tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:

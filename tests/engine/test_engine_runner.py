@@ -11,7 +11,8 @@ from slambench.engine.config import expand, load_grid
 from slambench.engine.one_run import run_one
 from slambench.engine.runner import run_grid
 from slambench.errors import ResultsError
-from slambench.store import lock, run_files, schema
+from slambench.store import schema
+from slambench.store.folder import ResultsFolder
 
 
 def specs_of(make_grid, **overrides):
@@ -105,7 +106,7 @@ def test_a_grid_that_extends_the_folder_runs_only_the_new_runs(make_grid, double
     run_grid(load_grid(make_grid(seeds=1)), out, workers=1)
     extended = run_grid(load_grid(make_grid(seeds=2)), out, workers=1)
     assert (extended.skipped, extended.ok) == (4, 4)
-    assert run_files.read_grid(out)["seeds"] == [0, 1]
+    assert ResultsFolder(out).read_grid()["seeds"] == [0, 1]
 
 
 def test_another_grid_is_refused_untouched_unless_forced(make_grid, doubles, tmp_path):
@@ -124,7 +125,7 @@ def test_another_grid_is_refused_untouched_unless_forced(make_grid, doubles, tmp
 
 def test_a_second_writer_is_refused_while_the_lock_is_held(make_grid, doubles, tmp_path):
     out = tmp_path / "out"
-    with lock.FolderLock(out), pytest.raises(ResultsError, match=r"in use by another slambench run \(pid \d+"):
+    with ResultsFolder(out).lock(), pytest.raises(ResultsError, match=r"in use by another slambench run \(pid \d+"):
         run_grid(load_grid(make_grid()), out, workers=1)
     assert not (out / schema.GRID_FILE).exists()
     assert run_grid(load_grid(make_grid()), out, workers=1).ok == 8  # released: usable again

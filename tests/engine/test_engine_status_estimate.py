@@ -6,7 +6,7 @@ from __future__ import annotations
 import yaml
 
 from slambench.engine.status import folder_status
-from slambench.store import run_files
+from slambench.store.folder import ResultsFolder
 
 
 def test_a_grid_that_cannot_be_expanded_is_counted_from_its_axes_and_says_so(tmp_path):
@@ -20,7 +20,7 @@ def test_a_grid_that_cannot_be_expanded_is_counted_from_its_axes_and_says_so(tmp
         "generations": 2,
         "population": 4,
     }
-    run_files.write_grid(tmp_path, yaml.safe_dump(grid, sort_keys=False))
+    ResultsFolder(tmp_path).write_grid(yaml.safe_dump(grid, sort_keys=False))
     status = folder_status(tmp_path)
     assert status.total == 1 * 2 * 2 * (3 + 1)  # map entries x problems x kernels x each entry's seeds
     assert status.missing == status.total and status.done == 0

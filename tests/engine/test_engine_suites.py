@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from slambench.cli import app
 from slambench.engine.config import expand, load_grid
-from slambench.store import run_files
+from slambench.store.folder import ResultsFolder
 
 SUITES = [{"name": "artificial", "queries": 5, "query_seed": 0}, {"name": "real", "queries": 5, "query_seed": 0}]
 SUITE_GRID = {
@@ -28,7 +28,7 @@ TOTAL = 2 * 5 * 2 * 2 * 2  # maps x instances x problems x algorithms x seeds
 
 
 def stored_count(folder: Path) -> int:
-    return len(run_files.stored_runs(folder))
+    return len(ResultsFolder(folder).run_statuses())
 
 
 def test_a_grid_expands_each_suite_into_its_instances(make_grid, doubles):

@@ -11,7 +11,7 @@ from engine_support import comparable
 from typer.testing import CliRunner
 
 from slambench.cli import app
-from slambench.store import segments
+from slambench.store.folder import ResultsFolder
 
 GRID = {"generations": 3}
 
@@ -60,7 +60,7 @@ def one_error_line(result) -> str:
 
 
 def test_a_run_with_other_rows_under_the_same_id_is_refused(parts):
-    (segment,) = segments.segment_paths(parts / "b")
+    (segment,) = ResultsFolder(parts / "b").segment_paths()
     table = pq.read_table(segment)
     changed = table.set_column(table.schema.get_field_index("best_error"), "best_error",
                                pc.add(table.column("best_error"), 1.0))  # fmt: skip

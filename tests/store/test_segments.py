@@ -18,7 +18,8 @@ import pyarrow.parquet as pq
 import pytest
 from engine_support import cli_env, comparable, write_older_layout
 
-from slambench.store import run_files, schema, segments
+from slambench.store import schema
+from slambench.store.folder import ResultsFolder
 
 GRID = {"seeds": 4, "generations": 3}  # 16 runs of engine-walk (two labels): a segment every 3 runs -> 6 segments
 ALGORITHMS_WITH_FAILURES = {"algorithms": ["engine-walk", "engine-fail"]}
@@ -98,7 +99,7 @@ def reference(make_grid, room):
     grid = make_grid(**GRID)
     completed = run_cli("run", str(grid), "--out", str(room / "clean"), "--workers", "1")
     assert completed.returncode == 0, completed.stderr
-    assert len(segments.segment_paths(room / "clean")) == 6
+    assert len(ResultsFolder(room / "clean").segment_paths()) == 6
     return grid, room / "clean"
 
 
@@ -117,7 +118,7 @@ def test_a_kill_while_compacting_then_a_rerun_gives_the_uninterrupted_folder(ref
     killed = room / "killed"
     assert run_cli("run", str(grid), "--out", str(killed), "--workers", "1", kill=kill).returncode == 9
     assert_nothing_twice(killed)
-    stored = len(run_files.stored_runs(killed))
+    stored = len(ResultsFolder(killed).run_statuses())
     assert 3 <= stored < 16
     again = run_cli("run", str(grid), "--out", str(killed), "--workers", "1")
     assert again.returncode == 0, again.stderr
@@ -146,13 +147,13 @@ def test_an_older_folder_is_read_then_compacted_even_when_killed_while_moving(re
     older = room / "older"
     assert run_cli("run", str(grid), "--out", str(older), "--workers", "1").returncode == 0
     write_older_layout(older)
-    assert len(list((older / "runs").glob("*.parquet"))) == 16 and not segments.segment_paths(older)
+    assert len(list((older / "runs").glob("*.parquet"))) == 16 and not ResultsFolder(older).segment_paths()
     status = run_cli("status", str(older))
     assert status.returncode == 0 and "16 runs: 16 done" in status.stdout
     killed = run_cli("run", str(grid), "--out", str(older), "--workers", "1", kill=("replace", r"\.pending/runs/", 5))
     assert killed.returncode == 9
     assert_nothing_twice(older)
-    assert len(run_files.stored_runs(older)) == 16  # moved or not, every run is still stored
+    assert len(ResultsFolder(older).run_statuses()) == 16  # moved or not, every run is still stored
     again = run_cli("run", str(grid), "--out", str(older), "--workers", "1")
     assert again.returncode == 0 and "0 runs done, 16 skipped" in again.stdout, again.stdout + again.stderr
     assert "compacted the per-run files of an older slambench" in again.stdout
@@ -162,16 +163,17 @@ def test_an_older_folder_is_read_then_compacted_even_when_killed_while_moving(re
 
 def test_removing_runs_rewrites_only_the_segments_that_hold_them(reference, room):
     _, clean = reference
-    before = {path: path.stat().st_mtime_ns for path in segments.segment_paths(clean)}
-    runs = segments.read_runs(clean, ["run_id"]).column("run_id").to_pylist()
-    oldest = segments.segment_paths(clean)[-1]  # of 3 runs (the newest holds the 16th alone)
+    folder = ResultsFolder(clean)
+    before = {path: path.stat().st_mtime_ns for path in folder.segment_paths()}
+    runs = folder.read_runs(["run_id"]).column("run_id").to_pylist()
+    oldest = folder.segment_paths()[-1]  # of 3 runs (the newest holds the 16th alone)
     first = pd.read_parquet(oldest)["run_id"].tolist()
-    segments.remove_runs(clean, first[:1])
+    folder.remove_runs(first[:1])
     assert [path for path in before if path.stat().st_mtime_ns != before[path]] == [oldest]
     assert set(pd.read_parquet(clean / "runs")["run_id"]) == set(runs) - set(first[:1])
     assert first[0] not in set(pd.read_parquet(clean / "generations")["run_id"])
-    segments.remove_runs(clean, first[1:])  # the whole segment: both files go
-    assert len(segments.segment_paths(clean)) == len(segments.segment_paths(clean, "generations")) == 5
+    folder.remove_runs(first[1:])  # the whole segment: both files go
+    assert len(folder.segment_paths()) == len(folder.segment_paths("generations")) == 5
 
 
 def test_a_segment_missing_a_newer_column_reads_it_as_null(tmp_path):
@@ -181,13 +183,14 @@ def test_a_segment_missing_a_newer_column_reads_it_as_null(tmp_path):
         pa.Table.from_pylist([row], schema=schema.RUN_SCHEMA),
         schema.GENERATION_SCHEMA.empty_table(),
     )
-    segments.write_segment(tmp_path, newest.set_column(0, "run_id", pa.array(["old"])), no_generations)
-    (older,) = segments.segment_paths(tmp_path)
+    folder = ResultsFolder(tmp_path)
+    folder.add_segment(newest.set_column(0, "run_id", pa.array(["old"])), no_generations)
+    (older,) = folder.segment_paths()
     pq.write_table(pq.read_table(older).drop_columns(["outcome"]), older)  # as a slambench before `outcome` wrote it
-    segments.write_segment(tmp_path, newest, no_generations)
+    folder.add_segment(newest, no_generations)
     readers = (
         pd.read_parquet(tmp_path / "runs"),
-        segments.read_runs(tmp_path).to_pandas(),
+        folder.read_runs().to_pandas(),
         duckdb_table(tmp_path, "runs"),
     )
     for frame in readers:

@@ -1,4 +1,4 @@
-"""The Parquet encoding of store.py: tables assembled from buffers read back as the values given."""
+"""The Parquet encoding of a run (store.encoding): tables assembled from buffers read back as the values given."""
 
 from __future__ import annotations
 
@@ -11,13 +11,13 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from slambench.store import run_files, schema
+from slambench.store import encoding, schema
 
 CELL = {"run_id": "r", "map": "m", "problem": "global", "algorithm": "a", "seed": 9}
 
 
 def no_generations():
-    return run_files.generations_table(CELL, {name: [] for name in schema.GENERATION_SCHEMA.names if name not in CELL})
+    return encoding.generations_table(CELL, {name: [] for name in schema.GENERATION_SCHEMA.names if name not in CELL})
 
 
 def run_row(**overrides):
@@ -37,7 +37,7 @@ def read(data: bytes):
 
 def test_a_run_row_with_nulls_unicode_and_a_timestamp_reads_back_equal():
     for row in (run_row(), run_row(status="ok", best_error=1.5, x=-0.0, success=True, message="é\n")):
-        encoded = run_files.encode_run(row, no_generations())
+        encoded = encoding.encode_run(row, no_generations())
         assert encoded.generations is None
         assert read(encoded.run) == [row]
         assert pq.read_schema(io.BytesIO(encoded.run)) == schema.RUN_SCHEMA
@@ -48,8 +48,8 @@ def test_generations_repeat_the_cell_columns():
     names = [name for name in schema.GENERATION_SCHEMA.names if name not in cell]
     columns = {name: [index + 0.5 * generation for generation in range(3)] for index, name in enumerate(names)}
     columns["generation"], columns["evaluations"] = [1, 2, 3], [30, 60, 90]
-    table = run_files.generations_table(cell, columns)
-    rows = read(run_files.encode_run(run_row(), table).generations)
+    table = encoding.generations_table(cell, columns)
+    rows = read(encoding.encode_run(run_row(), table).generations)
     assert [row["generation"] for row in rows] == [1, 2, 3] and all(row.items() >= cell.items() for row in rows)
     assert [row["best_alpha"] for row in rows] == columns["best_alpha"]
 
@@ -58,15 +58,16 @@ def test_a_row_that_misses_a_column_is_refused():
     row = run_row()
     del row["seed"]
     with pytest.raises(ValueError, match=r"missing \['seed'\]"):
-        run_files.run_table(row)
+        encoding.run_table(row)
 
 
 def test_encoding_and_writing_do_not_import_pandas(tmp_path):
     code = (
-        "import pathlib, sys\n"
-        "from slambench.store import run_files\n"
-        "from test_engine_store import no_generations, run_row\n"
-        f"run_files.write_run(pathlib.Path({str(tmp_path)!r}), run_files.encode_run(run_row(), no_generations()))\n"
+        "import sys\n"
+        "from slambench.store import encoding\n"
+        "from slambench.store.folder import ResultsFolder\n"
+        "from test_encoding import no_generations, run_row\n"
+        f"ResultsFolder({str(tmp_path)!r}).add_run(encoding.encode_run(run_row(), no_generations()))\n"
         "assert 'pandas' not in sys.modules, 'pandas was imported'\n"
     )
     here = Path(__file__).parent
