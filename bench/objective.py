@@ -87,7 +87,7 @@ def ns_per_point(
 
 def bench_map(label: str, entry, args: argparse.Namespace) -> None:
     import slambench
-    from slambench.search import field
+    from slambench.search import field, field_build
     from slambench.search.objective import ExactObjective
     from slambench.search.problem import LOCAL_HALF_WIDTH
 
@@ -96,7 +96,7 @@ def bench_map(label: str, entry, args: argparse.Namespace) -> None:
     reach = float(np.hypot(scan_points[:, 0], scan_points[:, 1]).max())
 
     started = time.perf_counter()
-    field.build_field(map_points, reach)
+    field_build.build_field(map_points, reach)
     build_s = time.perf_counter() - started
     field.field_for(map_points, reach)  # writes the cache file
     started = time.perf_counter()

@@ -14,13 +14,12 @@ point in the grid max-pooled over 2^h x 2^h windows (the precomputation stack). 
   that every window of a cell outside the area lies wholly outside the map: a lookup outside the area reads
   P_MIN at every level, which is exact.
 
-The grids depend only on the map and the settings: built once per map and settings in a process (a small LRU
-keyed by content hash), about a second for a 30 m map at 5 cm; the build is the method's per-map setup.
+The grids depend only on the map and the settings: built once per map and settings in a process (`MEMORY`, a
+small LRU keyed by content hash), about a second for a 30 m map at 5 cm; the build is the method's per-map setup.
 """
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,25 +104,17 @@ def _pooled(previous: np.ndarray, step: int) -> np.ndarray:
     )
 
 
-_MEMORY: dict[str, ProbabilityGrid] = {}
-_MEMORY_LOCK = threading.Lock()
-_MEMORY_SIZE = 4
+MEMORY: cache.MemoryCache[ProbabilityGrid] = cache.MemoryCache(4, "probability grids")  # by content hash
 
 
 def grid_for(map_points: np.ndarray, resolution: float, levels: int, sigma: float) -> tuple[ProbabilityGrid, str]:
     """The map's grid at these settings and where it came from, "memory" or "built"."""
     map_points = np.ascontiguousarray(map_points, dtype=float)
     key = cache.content_hash("probability-grid", repr((GRID_VERSION, resolution, levels, sigma)), map_points)
-    with _MEMORY_LOCK:
-        if key in _MEMORY:
-            _MEMORY[key] = _MEMORY.pop(key)  # least recently used first
-            return _MEMORY[key], "memory"
-    grid = build(map_points, resolution, levels, sigma)
-    with _MEMORY_LOCK:
-        while len(_MEMORY) >= _MEMORY_SIZE:
-            _MEMORY.pop(next(iter(_MEMORY)))
-        _MEMORY[key] = grid
-    return grid, "built"
+    grid = MEMORY.get(key)
+    if grid is not None:
+        return grid, "memory"
+    return MEMORY.put(key, build(map_points, resolution, levels, sigma)), "built"
 
 
 # ----------------------------------------------------------------------------------- the compiled scoring

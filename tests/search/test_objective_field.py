@@ -14,8 +14,9 @@ from objective_maps import global_poses, local_poses, room_map, room_scan
 from scipy.optimize import minimize
 
 from slambench.geometry import pose_errors
-from slambench.search import field as field_module
-from slambench.search.field import MAX_FIELD_BYTES, DistanceField, FieldObjective, field_for
+from slambench.search.field import FieldObjective, field_for
+from slambench.search.field_build import MAX_FIELD_BYTES
+from slambench.search.field_layout import FIELD_VERSION, DistanceField
 from slambench.search.objective import ExactObjective, make_objective
 from slambench.search.problem import Problem
 
@@ -171,5 +172,5 @@ def test_a_cached_field_with_out_of_range_indices_is_refused() -> None:
         bad_inline.ravel()[refined[0]] = bad_inline.dtype.type(np.iinfo(bad_inline.dtype).max - 1)  # a bad pair
         assert DistanceField.from_arrays({**arrays, name: bad_inline}, map_points) is None
     assert DistanceField.from_arrays(arrays, map_points + 1.0) is None
-    newer = np.array(field_module.FIELD_VERSION + 1)
+    newer = np.array(FIELD_VERSION + 1)
     assert DistanceField.from_arrays({**arrays, "version": newer}, map_points) is None

@@ -9,16 +9,10 @@ import pytest
 from objective_maps import room_map, room_scan
 from scipy.spatial import cKDTree
 
-from slambench.search.field import (
-    BLOCK,
-    COARSE_TOLERANCE,
-    TILE,
-    DistanceField,
-    FieldObjective,
-    _energies,
-    field_for,
-    squared_distances,
-)
+from slambench.search import field_energy
+from slambench.search.field import FieldObjective, field_for, squared_distances
+from slambench.search.field_build import COARSE_TOLERANCE
+from slambench.search.field_layout import BLOCK, TILE, DistanceField
 
 REACH = 6.0
 
@@ -94,7 +88,7 @@ def test_the_fast_path_agrees_with_the_point_by_point_path() -> None:
     arguments = [objective._scan_x, objective._scan_y, objective._site_x, objective._site_y]
 
     def energies(reach: float) -> np.ndarray:
-        return _energies(
+        return field_energy.energies(
             poses,
             *field.origin,
             field.cell,
