@@ -1,4 +1,4 @@
-"""The truth check's offsets measured over the logs' instances (engine.truth; README "A ground truth checked").
+"""The truth check's offsets measured over the logs' instances (answers.truth; README "A ground truth checked").
 
 For Killian (`real`) and each registered dataset found locally (SLAMBENCH_DATA=../shared/carmen), the suite of
 min(capacity, --queries) instances in log mode (the rule's instances, none skipped) is checked: each instance's
@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from slambench.engine.truth import MAX_OFFSET_M, MAX_OFFSET_RAD, check_instance
+from slambench.answers.truth import MAX_OFFSET_M, MAX_OFFSET_RAD, check_instance
 from slambench.maps.datasets import DATASETS, local_path
 from slambench.maps.suites import capacity, instances
 

@@ -1,7 +1,10 @@
 """The package's layout is its architecture: one subpackage per layer, imports running one way, no circle.
 
-Every import of every module is read from its source (module-level and the lazy ones inside functions alike),
-so a lazy import cannot hide an upward dependency. The layers and what each may import are DESIGN.md section 2's.
+The layers, lowest first: store, maps, search, algorithms, answers, engine, report; analysis sits on the store
+alone. A layer imports only the layers below it (ALLOWED lists them) and the shared leaves (errors, geometry);
+cli.py and the package's __init__ sit on top. Every import of every module is read from its source (module-level,
+the lazy ones inside functions and those under TYPE_CHECKING alike), so a lazy import cannot hide an upward
+dependency.
 """
 
 from __future__ import annotations
@@ -23,9 +26,10 @@ ALLOWED = {
     "maps": {"store"},
     "search": {"maps", "store"},
     "algorithms": {"search", "maps", "store"},
-    "engine": {"algorithms", "search", "maps", "store"},
+    "answers": {"algorithms", "search", "maps", "store"},
+    "engine": {"answers", "algorithms", "search", "maps", "store"},
     "analysis": {"store"},
-    "report": {"analysis", "search", "maps", "store"},
+    "report": {"analysis", "answers", "search", "maps", "store"},
 }
 SHARED_LEAVES = {"slambench", "slambench.errors", "slambench.geometry"}  # importable from every layer
 TOP_MODULES = {"__init__", "cli", "errors", "geometry"}

@@ -28,22 +28,27 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import pyarrow as pa
 
 from slambench import __version__
-from slambench.engine.config import RunSpec, canonical_json
 from slambench.engine.cpu_time import SearchClock
-from slambench.engine.hitting import no_target_columns, target_columns
+from slambench.engine.grid import RunSpec
+from slambench.engine.identity import canonical_json
 from slambench.engine.loop import iterate
 from slambench.geometry import pose_errors
-from slambench.store import run_files
+from slambench.store import encoding
+from slambench.store.cache import MemoryCache
+from slambench.store.hitting import no_target_columns, target_columns
 from slambench.store.schema import TARGET_COLUMNS
 from slambench.store.targets import PoseTarget
 
-Executed = tuple[dict[str, Any], run_files.EncodedRun]  # a run row, and the row and generations encoded as Parquet
+if TYPE_CHECKING:
+    from slambench.answers.optimum import Optimum
+
+Executed = tuple[dict[str, Any], encoding.EncodedRun]  # a run row, and the row and generations encoded as Parquet
 
 
 @dataclass(frozen=True)
@@ -89,7 +94,7 @@ class RunTimedOut(BaseException):  # not an Exception: an algorithm's `except Ex
 def execute(spec: RunSpec) -> Executed:
     """run_one, then the Parquet encoding, both where the run executes: the writer only writes bytes to disk."""
     result = run_one(spec)
-    return result.run, run_files.encode_run(result.run, result.generations)
+    return result.run, encoding.encode_run(result.run, result.generations)
 
 
 def execute_batch(specs: list[RunSpec]) -> list[Executed]:
@@ -154,60 +159,61 @@ def run_one(spec: RunSpec) -> RunResult:
         return _failed(spec, f"{type(error).__name__}: {error}", started, clock)
 
 
-def _problem_key(spec: RunSpec) -> tuple[str, str, str, str, str]:
+_ProblemKey = tuple[str, str, str, str, str]
+
+
+def _problem_key(spec: RunSpec) -> _ProblemKey:
     """What identifies a run's problem in this process (load_problem's cache key)."""
-    return canonical_json(spec.map_entry), spec.problem, spec.objective, spec.base_dir, canonical_json(spec.kernel)
+    return canonical_json(spec.map_entry), spec.problem, spec.objective, spec.base_dir, canonical_json(spec.kernel.spec())
 
 
-_OPTIMA: dict[tuple[str, str, str, str, str], Any] = {}
-_WARM: set[tuple[str, str, str, str, str]] = set()
+# Per process, by problem (or instance): small values, so the sizes only bound a process that sees thousands of
+# problems; an evicted E* or offset is read again from its disk cache, the same numbers.
+_WARM: MemoryCache[bool] = MemoryCache(4096, "warmed-up problems")
+_OPTIMA: MemoryCache[Optimum] = MemoryCache(4096, "certified optima")
+_TRUTH_OFFSETS: MemoryCache[tuple[float, float]] = MemoryCache(4096, "truth offsets")
 
 
-def _warm_up(problem: Any, key: tuple[str, str, str, str, str]) -> None:
+def _warm_up(problem: Any, key: _ProblemKey) -> None:
     """Evaluate the problem's objectives and ICP's nearest-neighbour pass once per process before the clocks
     start (the pool's `prepare` does the first for its workers): numba loads (or compiles) its kernels on first
     use, and the exact objective loads the map's cached grids on its first nearest-neighbour pass. Seconds spent
     once per process, like loading the problem, neither the method's setup nor its search; without this they
-    were charged to the first run of each process (`--workers 1`, Dask): 2 to 3 s of CPU in one ICP step. The
+    would be charged to the first run of each process (`--workers 1`, Dask): 2 to 3 s of CPU in one ICP step. The
     computation is unchanged (the objectives hold no state a run sees)."""
     if key not in _WARM:
         problem.fresh().error(problem.truth[None, :])
         problem.exact_error(problem.truth[None, :])
         problem.exact.nearest(problem.scan_points)
-        _WARM.add(key)
+        _WARM.put(key, True)
 
 
-def _certified_optimum(problem: Any, key: tuple[str, str, str, str, str]) -> Any:
+def _certified_optimum(problem: Any, key: _ProblemKey) -> Optimum:
     """E* of the run's problem: solved once per (instance, problem, kernel) into the disk cache, and kept in this
     process, so that a run pays neither a solve nor the content hash of the map the disk cache is keyed by."""
-    if key not in _OPTIMA:
-        from slambench.engine.optimum import certified_optimum
+    from slambench.answers.optimum import certified_optimum
 
-        _OPTIMA[key] = certified_optimum(problem)
-    return _OPTIMA[key]
-
-
-_TRUTH_OFFSETS: dict[tuple[str, str], tuple[float, float]] = {}
+    return _OPTIMA.get_or_build(key, lambda: certified_optimum(problem))
 
 
 def _truth_offset(spec: RunSpec) -> dict[str, float]:
-    """truth_offset_m/_rad: the instance's reference pose against its log's pose (engine.truth), 0 where the truth
+    """truth_offset_m/_rad: the instance's reference pose against its log's pose (answers.truth), 0 where the truth
     is not a log's; checked once per instance in this process (and cached on disk by content)."""
-    from slambench.maps.suites import truth_mode
+    from slambench.maps import parse_entry
 
-    if truth_mode(spec.map_entry) is None:
+    if parse_entry(spec.map_entry).truth_mode is None:
         return {"truth_offset_m": 0.0, "truth_offset_rad": 0.0}
-    key = (canonical_json(spec.map_entry), spec.base_dir)
-    if key not in _TRUTH_OFFSETS:
-        from slambench.engine.truth import check_instance
+    from slambench.answers.truth import check_instance
 
+    def offsets() -> tuple[float, float]:
         check = check_instance(spec.map_entry, spec.base_dir)
-        _TRUTH_OFFSETS[key] = (check.offset_m, check.offset_rad)
-    offset_m, offset_rad = _TRUTH_OFFSETS[key]
+        return check.offset_m, check.offset_rad
+
+    offset_m, offset_rad = _TRUTH_OFFSETS.get_or_build((canonical_json(spec.map_entry), spec.base_dir), offsets)
     return {"truth_offset_m": offset_m, "truth_offset_rad": offset_rad}
 
 
-def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: Any) -> dict[str, Any]:
+def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: Optimum | None) -> dict[str, Any]:
     last = rows[-1]
     pose = np.array([last.best_x, last.best_y, last.best_alpha])
     rotation_threshold = math.radians(spec.success.rotation_deg)
@@ -217,7 +223,7 @@ def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: An
     exact_best_error = float(problem.exact_error(pose)[0])
     known = {}
     if optimum is not None:
-        from slambench.engine.optimum import outcome_columns
+        from slambench.answers.outcomes import outcome_columns
 
         known = outcome_columns(
             optimum,
@@ -253,13 +259,13 @@ def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: An
 
 def _generations(spec: RunSpec, rows: list[Generation]) -> pa.Table:
     columns = dict(zip(Generation._fields, zip(*rows, strict=True), strict=True)) if rows else None
-    return run_files.generations_table(_cell_columns(spec), columns or dict.fromkeys(Generation._fields, ()))
+    return encoding.generations_table(_cell_columns(spec), columns or dict.fromkeys(Generation._fields, ()))
 
 
 def failed_run(spec: RunSpec, message: str) -> Executed:
     """The encoded failed row of a run that could not even start (its plugins would not import)."""
     result = _failed(spec, message, time.perf_counter(), SearchClock())
-    return result.run, run_files.encode_run(result.run, result.generations)
+    return result.run, encoding.encode_run(result.run, result.generations)
 
 
 def _failed(spec: RunSpec, message: str, started: float, clock: SearchClock) -> RunResult:
@@ -318,7 +324,7 @@ _NUMERIC_OUTCOME += ("translation_error_m", "rotation_error_rad")
 # Filled where known (the instance's degeneracy, its certified optimum); null otherwise.
 _INSTANCE_OUTCOME = ("degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha")
 _INSTANCE_OUTCOME += ("optimum_translation_m", "optimum_rotation_rad", "outcome", "truth_offset_m", "truth_offset_rad")
-# The standard targets' columns (engine.hitting): null but where the run met a target.
+# The standard targets' columns (store.hitting): null but where the run met a target.
 _TARGET_OUTCOME = TARGET_COLUMNS
 _VERSIONS = {
     "slambench_version": __version__,

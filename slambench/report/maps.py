@@ -64,10 +64,11 @@ def draw_map(entry: str | Mapping[str, Any], out_path: Path, base_dir: str | Pat
 
 def draw_suite(entry: Mapping[str, Any], out_path: Path, base_dir: str | Path = ".") -> Path:
     """Write a contact sheet of the suite `entry` to `out_path`: one panel per instance, around its scan."""
+    from slambench.answers.truth import CheckedTruth
     from slambench.maps.suites import instances
     from slambench.search.degeneracy import degeneracy
 
-    suite = instances(entry, base_dir)
+    suite = instances(entry, base_dir, CheckedTruth())
     columns = min(4, len(suite))
     rows = -(-len(suite) // columns)
     figure, grid = plt.subplots(rows, columns, figsize=(3.4 * columns, 3.4 * rows), dpi=90, squeeze=False)

@@ -1,4 +1,4 @@
-"""The truth check (engine.truth): a log's pose against the reference pose its data give, and the rule's refusals.
+"""The truth check (answers.truth): a log's pose against the reference pose its data give, and the rule's refusals.
 
 A ring corridor log simulated in the artificial way (tests/maps/test_maps_carmen.py): the scans are cast from the
 true poses, and the log's written pose of one scan is moved by a known amount, so the reference pose must find the
@@ -18,10 +18,18 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "maps"))
 from test_maps_carmen import lap_poses, write_log  # noqa: E402
 
-from slambench.engine.config import expand, load_grid  # noqa: E402
-from slambench.engine.truth import MAX_OFFSET_M, REFERENCE_HALF_WIDTH, check_instance  # noqa: E402
-from slambench.errors import InputError, SlambenchError  # noqa: E402
-from slambench.maps.suites import instances, truth_mode, without_truth_mode  # noqa: E402
+from slambench.answers.truth import (  # noqa: E402
+    MAX_OFFSET_M,
+    MAX_OFFSET_RAD,
+    REFERENCE_HALF_WIDTH,
+    CheckedTruth,
+    check_instance,
+    truth_refused,
+)
+from slambench.engine.grid_file import load_grid  # noqa: E402
+from slambench.engine.identity import expand
+from slambench.errors import SlambenchError  # noqa: E402
+from slambench.maps.suites import instances  # noqa: E402
 
 CORNER = 52  # the pose at (56, 4): a corner of the ring, where both directions are constrained
 RESOLUTION_M, RESOLUTION_RAD = 0.05, math.radians(0.5)
@@ -56,22 +64,6 @@ def test_a_log_pose_off_by_more_than_the_box_is_refused_on_the_boundary(tmp_path
     assert check.offset_m >= REFERENCE_HALF_WIDTH[0] - RESOLUTION_M
 
 
-def test_truth_modes_default_by_source_and_are_stripped_from_log_entries_only():
-    assert truth_mode({"name": "real"}) == "log"
-    assert truth_mode({"name": "ring", "log": "ring.log"}) == "log"
-    assert truth_mode({"name": "intel"}) == "checked"
-    assert truth_mode({"name": "intel", "truth": "log"}) == "log"
-    assert truth_mode({"name": "bot", "bag": "run.bag"}) == "checked"
-    assert truth_mode({"name": "real", "truth": "checked"}) == "checked"
-    assert truth_mode({"name": "artificial"}) is None
-    file_map = {"name": "room", "map": "m.txt", "scan": "s.txt", "truth": [1, 2, 0]}
-    assert truth_mode(file_map) is None and without_truth_mode(file_map) == file_map
-    assert without_truth_mode({"name": "real", "truth": "checked", "scan": 3}) == {"name": "real", "scan": 3}
-    with pytest.raises(InputError, match="'truth' must be one of log, checked") as raised:
-        truth_mode({"name": "real", "truth": "maybe"})
-    assert raised.value.key == "maps.real.truth"
-
-
 def grid_file(folder: Path, entry: dict) -> Path:
     path = folder / "grid.yaml"
     grid = {"name": "truth", "maps": [entry], "problems": ["local"], "seeds": 1, "generations": 2, "population": 4}
@@ -92,27 +84,26 @@ def test_truth_log_keeps_the_run_ids_and_checked_refuses_an_explicit_scan_in_one
     assert raised.value.key == "maps.0.truth"
 
 
-def test_a_checked_suite_skips_a_refused_candidate_and_takes_the_next_one(tmp_path, monkeypatch):
+def test_a_checked_suite_skips_a_refused_candidate_and_takes_the_next_one(tmp_path):
     # Scan 0 is the log's first candidate; moved 0.8 m it is refused, the rest of the ring is exact.
     log = moved_log(tmp_path, np.array([0.8, 0.0, 0.0]), scan=0)
     base = {"name": "ring", "log": str(log)}
     seed = next(s for s in range(20) if "scan-0" in {i.id for i in instances({**base, "queries": 2, "query_seed": s})})
     logged = {i.id for i in instances({**base, "queries": 3, "query_seed": seed})}
     checked_entry = {**base, "queries": 2, "query_seed": seed, "truth": "checked"}
-    from slambench.engine.truth import CheckedTruth
-
     checked = instances(checked_entry, ".", CheckedTruth())
     assert {i.id for i in checked} == logged - {"scan-0"}
     assert all("truth" not in i.entry for i in checked)
-    # A caller that gives no check (the report's figures) gets the one engine.truth registered on import, so a
-    # figure shows the instances the runs were made on; with none registered (maps alone cannot solve for a
-    # reference pose) a checked entry is log's suite.
-    assert {i.id for i in instances(checked_entry)} == logged - {"scan-0"}
-    from slambench.maps import suites
-
-    monkeypatch.setattr(suites, "_REGISTERED_CHECKS", [])
+    # Given no check (maps alone cannot solve for a reference pose), a checked entry is log's suite: every caller
+    # that must see the runs' instances passes the check, and importing the answer key registers nothing.
     assert "scan-0" in {i.id for i in instances(checked_entry)}
     assert MAX_OFFSET_M < 0.8
+
+
+def test_the_bounds_refuse_beyond_and_keep_at_them():
+    assert (0.3, math.radians(3.0)) == (MAX_OFFSET_M, MAX_OFFSET_RAD)
+    assert not truth_refused(MAX_OFFSET_M, MAX_OFFSET_RAD)
+    assert truth_refused(MAX_OFFSET_M + 1e-9, 0.0) and truth_refused(0.0, math.radians(3.01))
 
 
 def test_the_pose_figures_load_a_checked_suites_own_instances(tmp_path):

@@ -1,4 +1,4 @@
-"""The certified global optimum E* of a problem (the answer key of a benchmark instance), and a run's outcome.
+"""The certified global optimum E* of a problem, and its disk cache.
 
 `certified_optimum(problem)` runs `bnb` (slambench/algorithms/bnb.py) to completion on the exact E in
 the problem's box, under the problem's kernel, and returns E*, its pose and the certificate: every pose of
@@ -7,26 +7,17 @@ The result is cached on disk by content (map points, scan points, box, kernel, s
 bnb's own `version` and the bound grids' version: a fix to bnb that bumps its version invalidates every
 cached E*), so that a second call in any process costs a file read.
 
-`classify_outcome` names what a run achieved, given E*:
-- "solved": the run's pose is within the success thresholds of the ground truth;
-- "optimum-elsewhere": not solved, but the run's exact E is at most E* x (1 + OUTCOME_TOLERANCE) (1%):
-  the run reached the global minimum of E, which lies away from the truth, so the objective is
-  ambiguous there, not the optimizer weak;
-- "not-converged": neither.
-
 `reference_pose(problem, half_width, kernel)` is the same certified optimum on a second problem: the instance's map
-and scan in a small box around its logged pose, under a robust kernel (engine.truth checks a log's pose with it).
+and scan in a small box around its logged pose, under a robust kernel (answers.truth checks a log's pose with it).
 """
 
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-from filelock import FileLock
 
 from slambench.algorithms.bnb import BranchAndBound
 from slambench.geometry import pose_errors
@@ -36,11 +27,9 @@ from slambench.search.objective import ExactObjective
 from slambench.search.problem import Problem
 from slambench.store import cache
 
-OPTIMUM_VERSION = 2  # 2: `certified` means gap_reached <= gap (issue 19)
-OUTCOME_TOLERANCE = 0.01  # a run within 1% of E* reached the global minimum
+OPTIMUM_VERSION = 2  # in the cache key: bump when a stored E* would be read differently (`certified`: gap <= asked)
 DEFAULT_MAX_EVALUATIONS = 50_000_000
 CERTIFY_BATCH = 4096  # evaluations per step of the solver (no generation table to fill here)
-OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")
 
 
 @dataclass(frozen=True)
@@ -88,7 +77,7 @@ def certified_optimum(
         np.asarray(problem.upper, dtype=float),
     )
     path = cache.cache_dir() / f"optimum-{key}.npz"
-    with FileLock(str(path) + ".lock"):
+    with cache.file_lock(path):
         stored = _read(path)
         if stored is not None:
             return stored
@@ -169,49 +158,3 @@ def _solve(problem: Problem, settings: dict) -> Optimum:
         seconds=time.perf_counter() - started,
         truth_error=float(problem.truth_error),
     )
-
-
-def outcome_columns(
-    optimum: Optimum,
-    truth: np.ndarray,
-    run_translation_m: float,
-    run_rotation_rad: float,
-    run_exact_error: float,
-    translation_threshold_m: float,
-    rotation_threshold_rad: float,
-) -> dict[str, float | str]:
-    """The run row's optimum_* columns (E*, its certificate, its pose and that pose's errors) and `outcome`."""
-    translation, rotation = optimum_errors(optimum, truth)
-    return {
-        "optimum_error": optimum.error,
-        "optimum_gap": optimum.gap,
-        "optimum_x": float(optimum.pose[0]),
-        "optimum_y": float(optimum.pose[1]),
-        "optimum_alpha": float(optimum.pose[2]),
-        "optimum_translation_m": translation,
-        "optimum_rotation_rad": rotation,
-        "outcome": classify_outcome(
-            run_translation_m,
-            run_rotation_rad,
-            run_exact_error,
-            optimum,
-            translation_threshold_m,
-            rotation_threshold_rad,
-        ),
-    }
-
-
-def classify_outcome(
-    run_translation_m: float,
-    run_rotation_rad: float,
-    run_exact_error: float,
-    optimum: Optimum,
-    translation_threshold_m: float,
-    rotation_threshold_rad: float,
-) -> str:
-    """ "solved", "optimum-elsewhere" or "not-converged" (see the module docstring)."""
-    if run_translation_m <= translation_threshold_m and run_rotation_rad <= rotation_threshold_rad:
-        return "solved"
-    if math.isfinite(run_exact_error) and run_exact_error <= optimum.error * (1.0 + OUTCOME_TOLERANCE):
-        return "optimum-elsewhere"
-    return "not-converged"

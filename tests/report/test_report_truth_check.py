@@ -6,7 +6,6 @@ import math
 
 import pandas as pd
 
-from slambench.maps.suites import TRUTH_MAX_OFFSET_M, truth_refused
 from slambench.report.markdown import truth_lines
 
 
@@ -31,8 +30,3 @@ def test_one_line_per_checked_map_counting_each_instance_once():
 
 def test_no_lines_without_offsets():
     assert truth_lines(pd.DataFrame({"map": ["a"], "instance": ["x"]})) == []
-
-
-def test_the_bounds_refuse_beyond_and_keep_at_them():
-    assert not truth_refused(TRUTH_MAX_OFFSET_M, math.radians(3.0))
-    assert truth_refused(TRUTH_MAX_OFFSET_M + 1e-9, 0.0) and truth_refused(0.0, math.radians(3.01))

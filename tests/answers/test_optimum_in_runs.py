@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from slambench.engine.config import expand, load_grid
-from slambench.engine.optimum import OUTCOMES
+from slambench.answers.outcomes import OUTCOMES
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
 from slambench.engine.runner import run_grid
 from slambench.geometry import pose_errors
 

@@ -1,4 +1,4 @@
-"""The report tells the truth about failures, early stops and ties (issue 18), on a grid of scripted test-double
+"""The report tells the truth about failures, early stops and ties, on a grid of scripted test-double
 methods run by the engine, against values computed by hand.
 
 Budget 60, population 10 (six steps of 10 evaluations), seeds 0..3; tests/analysis/report_doubles.py scripts each
@@ -32,12 +32,13 @@ import yaml
 from scipy.stats import chi2, norm
 
 from slambench.analysis.tables import build_report
-from slambench.engine.config import load_grid
+from slambench.engine.grid_file import load_grid
 from slambench.engine.runner import run_grid
 from slambench.errors import ResultsError
 from slambench.report.markdown import pairwise_rows, ranking_rows, to_markdown
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "analysis"))  # target_columns, test_targets_from_rows: the analysis tests'
 PLANS = {
     "steady": ["hit@1"],
     "twin": ["hit@1", "hit@1"],  # the same runs as steady, under other parameters

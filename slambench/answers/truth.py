@@ -1,7 +1,7 @@
 """A log's poses checked against its data: each instance's reference pose, its offset, and the rule that refuses it.
 
 A log's corrected pose is the ground truth every run of a log instance is scored against. It is checked here, not
-replaced: the reference pose of an instance is the certified optimum (engine.optimum.reference_pose, bnb) of a
+replaced: the reference pose of an instance is the certified optimum (answers.optimum.reference_pose, bnb) of a
 robust objective, the truncated squared distance with c = 0.3 m (REFERENCE_KERNEL), over the instance's own map and
 query scan in a small box around the log's pose (REFERENCE_HALF_WIDTH: +-0.5 m, +-5 degrees). Truncated rather than
 squared: points the regional map lacks (doors opened since, people, the held-out pass's own corridor) pull E's
@@ -11,14 +11,18 @@ The instance's offset is the reference pose against the log's pose (translation 
 the rule refuses an instance when
 - the reference pose lies on the small box's boundary (within the certificate's resolution, rho: 5 cm or 0.5
   degrees, of a face): the robust alignment did not converge inside, the box holds no minimum of its own; or
-- its offset exceeds MAX_OFFSET_M or MAX_OFFSET_RAD, bounds set from the measured distribution of the offsets over
-  the nine registered datasets and Killian (README "A ground truth checked against the data": there the instance
-  measures the log's error, not the methods).
+- its offset exceeds MAX_OFFSET_M or MAX_OFFSET_RAD (`truth_refused`), bounds set from the measured distribution of
+  the offsets over the nine registered datasets and Killian (docs/instances.md, "A ground truth checked against the
+  data": there the instance measures the log's error, not the methods). The report counts refusals with them.
 
-A map entry's `truth:` option (maps.suites.truth_mode) says what is done with the check: `log` (the default of `real`
-and `log:` entries: today's instances, only the offset columns are added) or `checked` (the default of registered
-datasets and bags: a suite's rule skips refused candidates, a refused explicit `scan:` is an error). Success is always
-measured against the log's pose.
+A map entry's `truth:` option (its `truth_mode`, maps.entries) says what is done with the check: `log` (the
+default of `real` and `log:` entries: only the offset columns are added) or `checked` (the default of registered
+datasets and bags: a suite's rule skips refused candidates, a refused explicit `scan:` is an error). maps.suites
+cannot solve for a reference pose, so every caller that expands a checked suite passes `CheckedTruth()` to
+`instances`. Success is always measured against the log's pose.
+
+The kernel and the solver are imported where a check is solved, so that the report, which only counts with the
+bounds, does not load numba.
 """
 
 from __future__ import annotations
@@ -32,15 +36,23 @@ import numpy as np
 
 from slambench.errors import InputError
 from slambench.geometry import pose_errors
-from slambench.maps.suites import TRUTH_MAX_OFFSET_M, TRUTH_MAX_OFFSET_RAD, register_truth_check, truth_refused
-from slambench.search.kernels import Kernel, parse_kernel
+from slambench.maps.suites import capacity, instances
 
-REFERENCE_KERNEL: Kernel = parse_kernel({"name": "truncated", "c": 0.3})
+REFERENCE_KERNEL = {"name": "truncated", "c": 0.3}  # the robust kernel, as a grid writes it (parse_kernel)
 REFERENCE_HALF_WIDTH = np.array([0.5, 0.5, math.radians(5.0)])
-REFERENCE_RHO_M = 0.05  # the certificate's resolution (engine.optimum's defaults): the boundary's thickness
+REFERENCE_RHO_M = 0.05  # the certificate's resolution (answers.optimum's defaults): the boundary's thickness
 REFERENCE_RHO_DEG = 0.5
-MAX_OFFSET_M, MAX_OFFSET_RAD = TRUTH_MAX_OFFSET_M, TRUTH_MAX_OFFSET_RAD  # maps.suites: the report counts with them
+# The bounds on an instance's offset: the 95th percentile of the offsets measured over the logs' instances lies
+# near them (docs/instances.md, "A ground truth checked against the data"); beyond, the instance is refused.
+MAX_OFFSET_M = 0.3
+MAX_OFFSET_RAD = math.radians(3.0)
 CHECK_VERSION = "truth-1"  # bump when the rule changes: suites built under another rule are rebuilt
+
+
+def truth_refused(offset_m: float, offset_rad: float) -> bool:
+    """Whether the rule refuses an instance of these offsets. A reference pose on the small box's boundary lies at
+    least 0.45 m or 4.5 degrees from the log's pose: beyond these bounds too."""
+    return bool(offset_m > MAX_OFFSET_M or offset_rad > MAX_OFFSET_RAD)
 
 
 @dataclass(frozen=True)
@@ -66,11 +78,11 @@ class TruthCheck:
 
 def check_problem(problem: Any) -> TruthCheck:
     """The check of a problem's (map, scan, truth): the truth's box and kernel are the rule's, not the problem's."""
-    from slambench.engine.optimum import reference_pose
+    from slambench.answers.optimum import reference_pose
+    from slambench.search.kernels import parse_kernel
 
-    optimum = reference_pose(
-        problem, REFERENCE_HALF_WIDTH, REFERENCE_KERNEL, rho_m=REFERENCE_RHO_M, rho_deg=REFERENCE_RHO_DEG
-    )
+    kernel = parse_kernel(REFERENCE_KERNEL)
+    optimum = reference_pose(problem, REFERENCE_HALF_WIDTH, kernel, rho_m=REFERENCE_RHO_M, rho_deg=REFERENCE_RHO_DEG)
     truth = np.asarray(problem.truth, dtype=float)
     translation, rotation = pose_errors(optimum.pose, truth)
     thickness = np.array([REFERENCE_RHO_M, REFERENCE_RHO_M, math.radians(REFERENCE_RHO_DEG)])
@@ -87,17 +99,15 @@ def check_instance(entry: dict[str, Any], base_dir: str | Path = ".") -> TruthCh
 
 @dataclass(frozen=True)
 class CheckedTruth:
-    """maps.suites' instance check for `truth: checked` suites: accepts the candidates the rule does not refuse."""
+    """maps.suites' instance check for `truth: checked` suites: accepts the candidates the rule does not refuse.
+
+    Every caller that expands a checked suite passes one (the grid's map resolution, the report's figures,
+    `slambench maps show`), so all of them see the instances the runs were made on."""
 
     key: str = CHECK_VERSION
 
     def __call__(self, entry: dict[str, Any], base_dir: str | Path) -> bool:
         return not check_instance(entry, base_dir).refused
-
-
-# Every caller that gives no check (the report's figures, `slambench maps show`) then sees a checked suite's own
-# instances, as the runs were made on them.
-register_truth_check(CheckedTruth())
 
 
 def refuse_explicit(name: str, entry: dict[str, Any], base_dir: str | Path) -> None:
@@ -125,8 +135,6 @@ class LogTruth:
 def log_truth(entry: dict[str, Any], base_dir: str | Path = ".") -> LogTruth:
     """The check of each usable candidate of a log's entry (its `queries:` set to the rule's capacity, as
     `truth: log`): each reference pose is solved once and cached on disk, so a second listing reads them."""
-    from slambench.maps.suites import capacity, instances
-
     base = {key: value for key, value in entry.items() if key not in ("queries", "query_seed", "truth")}
     largest = capacity(base, base_dir) or 0
     if largest == 0:

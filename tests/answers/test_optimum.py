@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import slambench
-from slambench.engine import optimum as optimum_module
-from slambench.engine.optimum import Optimum, certified_optimum, classify_outcome
+from slambench.answers import optimum as optimum_module
+from slambench.answers.optimum import Optimum, certified_optimum
+from slambench.answers.outcomes import classify_outcome
 from slambench.search.objective import ExactObjective
 
 
