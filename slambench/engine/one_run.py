@@ -164,7 +164,13 @@ _ProblemKey = tuple[str, str, str, str, str]
 
 def _problem_key(spec: RunSpec) -> _ProblemKey:
     """What identifies a run's problem in this process (load_problem's cache key)."""
-    return canonical_json(spec.map_entry), spec.problem, spec.objective, spec.base_dir, canonical_json(spec.kernel.spec())
+    return (
+        canonical_json(spec.map_entry),
+        spec.problem,
+        spec.objective,
+        spec.base_dir,
+        canonical_json(spec.kernel.spec()),
+    )
 
 
 # Per process, by problem (or instance): small values, so the sizes only bound a process that sees thousands of
