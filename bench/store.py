@@ -1,18 +1,19 @@
 """The results store at scale: folders of many runs written by the real writer, and the time of reading them.
 
-    .venv/bin/python bench/store.py [--runs 10000 100000 1000000] [--generations 5] [--folder DIR] [--keep]
+    .venv/bin/python bench/store.py [--runs 4 20000] [--generations 5] [--folder DIR] [--keep] [--direct N]
 
 For each size, a grid of that many runs (the artificial map, both problems, 5 algorithms, as many seeds as it
 takes) is expanded with the real `expand`, and a synthetic run row (engine.one_run's own row builder: every
 column of the real schema) and `--generations` generation rows per run are encoded in the worker's encoding
-(run_files.encode_run) and stored by the real writer: run_files.write_run into .pending/ (one fsync'd file per
-table per run), compacted by segments.SegmentWriter every runner.SEGMENT_EVERY_RUNS runs, as `slambench run`
-does (with --direct N, folders of N runs or more skip the per-run files: each batch of 1000 runs is written as
-the segment the compaction would write; the folder is the same, built in a fraction of the time).
-Then it times, each as its own process as a user would run it: `slambench status`, `slambench report`,
-`slambench plot --kind ecdf`, and `pd.read_parquet(folder / "runs")` (in this process). Every figure is
-printed; nothing is asserted (the issue's targets, on 2 cores: at 20,000 runs status <= 2 s, report <= 20 s,
-reading the runs table <= 2 s; at 1,000,000 runs status <= 10 s, report <= 5 min).
+(store.encoding) and stored by the real writer, ResultsFolder.add_runs: one fsync'd file per table per run into
+.pending/, compacted every runner.SEGMENT_EVERY_RUNS runs, as `slambench run` does (with --direct N, folders of
+N runs or more skip the per-run files: each batch of 1000 runs is published as the segment the compaction would
+write; the folder is the same, built in a fraction of the time).
+Then it times, each as its own process as a user would run it: `slambench status` (the median of 3),
+`slambench report`, `slambench plot --kind ecdf`, and `pd.read_parquet(folder / "runs")` (in this process).
+Every figure is printed; nothing is asserted. The targets, on 2 cores: status of a 4-run folder <= 0.5 s and of
+20,000 runs <= 2 s (the defaults measure both), report <= 20 s and reading the runs table <= 2 s at 20,000
+runs; at 1,000,000 runs status <= 10 s, report <= 5 min.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import math
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -38,10 +40,13 @@ ALGORITHMS = ["pso", "de", "sga", "cmaes", "random"]
 def build(folder: Path, runs: int, generations: int, direct: bool = False) -> float:
     """A results folder of `runs` synthetic runs through the real writer; the seconds it took."""
     from slambench.engine import runner
-    from slambench.engine.config import Grid, expand
-    from slambench.engine.hitting import target_columns
+    from slambench.engine.grid import Grid
+    from slambench.engine.identity import expand
     from slambench.engine.one_run import Generation, _generations, _run_row
-    from slambench.store import lock, run_files, schema, segments
+    from slambench.store import schema
+    from slambench.store.encoding import encode_run
+    from slambench.store.folder import ResultsFolder
+    from slambench.store.hitting import target_columns
 
     seeds = math.ceil(runs / (2 * len(ALGORITHMS)))
     grid = Grid.model_validate(
@@ -52,16 +57,18 @@ def build(folder: Path, runs: int, generations: int, direct: bool = False) -> fl
     rng = np.random.default_rng(0)
     batch: list = []
 
+    results = ResultsFolder(folder)
+
     def publish(batch: list) -> None:  # --direct: what the compaction writes, without the per-run files first
         if batch:
             table = pa.Table.from_pylist([row for row, _ in batch], schema=schema.RUN_SCHEMA)
-            segments.write_segment(folder, table, pa.concat_tables([generations for _, generations in batch]))
+            results.add_segment(table, pa.concat_tables([generations for _, generations in batch]))
             batch.clear()
 
     started = time.perf_counter()
-    with lock.FolderLock(folder):
-        run_files.write_grid(folder, grid.to_yaml())
-        writer = segments.SegmentWriter(folder, every_runs=runner.SEGMENT_EVERY_RUNS, every_s=runner.SEGMENT_EVERY_S)
+    with results.lock():
+        results.write_grid(grid.to_yaml())
+        writer = results.add_runs(every_runs=runner.SEGMENT_EVERY_RUNS, every_s=runner.SEGMENT_EVERY_S)
         for spec in specs:
             errors = np.sort(rng.exponential(0.3, generations))[::-1]
             rows = [
@@ -73,15 +80,14 @@ def build(folder: Path, runs: int, generations: int, direct: bool = False) -> fl
                        "exact_best_error": best, "truth_error": 0.0, "x": 1.0, "y": 2.0, "alpha": 0.1,
                        "translation_error_m": best, "rotation_error_rad": best / 10,
                        "success": bool(best <= 0.2 and best / 10 <= math.radians(2.0)),
-                       "evaluations": 10 * generations, "elapsed_s": 0.01 * generations,
+                       "evaluations": 10 * generations, "elapsed_s": 0.01 * generations, "setup_s": 0.001,
                        "cpu_s": 0.005 * generations, **target_columns(rows, spec_success(spec), None)}  # fmt: skip
             if direct:
                 batch.append((_run_row(spec, outcome), _generations(spec, rows)))
                 if len(batch) == runner.SEGMENT_EVERY_RUNS:
                     publish(batch)
                 continue
-            encoded = run_files.encode_run(_run_row(spec, outcome), _generations(spec, rows))
-            writer.add(lambda encoded=encoded: run_files.write_run(folder, encoded))
+            writer.add(encode_run(_run_row(spec, outcome), _generations(spec, rows)))
         writer.flush()
         publish(batch)
     return time.perf_counter() - started
@@ -94,20 +100,23 @@ def spec_success(spec):
     return PoseTarget(spec.success.translation_m, spec.success.rotation_deg)
 
 
-def timed_command(*args: str) -> str:
+def timed_command(*args: str, repeat: int = 1) -> str:
     """`slambench ARGS` as its own process: "wall s (CPU s CPU)", the CPU of the process and its children (on a
-    shared machine the wall time is an upper bound, the CPU time what the command itself costs)."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    started = time.perf_counter()
-    completed = subprocess.run(
-        [sys.executable, "-m", "slambench.cli", *args], capture_output=True, text=True, cwd=ROOT, env=os.environ
-    )
-    elapsed = time.perf_counter() - started
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
-    if completed.returncode not in (0, 1):
-        print(f"    {' '.join(args[:1])} failed ({completed.returncode}): {completed.stderr.strip()[-300:]}")
-    return f"{elapsed:.1f} s ({cpu:.1f} s CPU)"
+    shared machine the wall time is an upper bound, the CPU time what the command itself costs); the median of
+    `repeat` processes."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        started = time.perf_counter()
+        completed = subprocess.run(
+            [sys.executable, "-m", "slambench.cli", *args], capture_output=True, text=True, cwd=ROOT, env=os.environ
+        )
+        walls.append(time.perf_counter() - started)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append((after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime))
+        if completed.returncode not in (0, 1):
+            print(f"    {' '.join(args[:1])} failed ({completed.returncode}): {completed.stderr.strip()[-300:]}")
+    return f"{statistics.median(walls):.2f} s ({statistics.median(cpus):.2f} s CPU)"
 
 
 def read_runs_table(folder: Path) -> tuple[float, int]:
@@ -120,7 +129,7 @@ def read_runs_table(folder: Path) -> tuple[float, int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
+    parser.add_argument("--runs", type=int, nargs="+", default=[4, 20_000])
     parser.add_argument("--generations", type=int, default=5)
     parser.add_argument("--folder", type=Path, default=None, help="where the folders go [a temporary folder]")
     parser.add_argument("--keep", action="store_true", help="keep the folders")
@@ -142,10 +151,10 @@ def main() -> None:
         shutil.rmtree(folder, ignore_errors=True)
         direct = options.direct is not None and runs >= options.direct
         write_s = build(folder, runs, options.generations, direct)
-        from slambench.store import segments
+        from slambench.store.folder import ResultsFolder
 
-        count = len(segments.segment_paths(folder))
-        status = timed_command("status", str(folder)) if "status" not in options.skip else "-"
+        count = len(ResultsFolder(folder).segment_paths())
+        status = timed_command("status", str(folder), repeat=3) if "status" not in options.skip else "-"
         report = timed_command("report", str(folder)) if "report" not in options.skip else "-"
         ecdf = timed_command("plot", str(folder), "--kind", "ecdf") if "ecdf" not in options.skip else "-"
         read, rows = read_runs_table(folder) if "read" not in options.skip else (math.nan, 0)

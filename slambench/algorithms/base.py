@@ -160,6 +160,12 @@ def registered() -> dict[str, type[Algorithm]]:
 
 def algorithm_class(name: str) -> type[Algorithm]:
     """The class registered as `name`, or a SlambenchError listing the known names."""
+    if name not in _REGISTRY:  # a built-in's own module first: `slambench status` needs no other (bnb's numba)
+        module = f"slambench.algorithms.{_MODULE_OF.get(name, name.replace('-', '_'))}"
+        if module in BUILTIN_MODULES:
+            importlib.import_module(module)
+    if name in _REGISTRY:
+        return _REGISTRY[name]
     algorithms = registered()
     if name not in algorithms:
         raise SlambenchError(f"unknown algorithm {name!r}; known: {', '.join(algorithms)}")
@@ -212,6 +218,7 @@ BUILTIN_MODULES = (
     "slambench.algorithms.open3d_registration",
 )
 
+_MODULE_OF = {"random": "random_search", "open3d-ransac": "open3d_registration", "open3d-fgr": "open3d_registration"}
 _loaded = False
 
 

@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from slambench.analysis.stats import ert_interval, expected_running_time
+from slambench.store.hitting import first_hits, last_within, run_starts
 from slambench.store.targets import (
     DEFAULT_SUCCESS,
     ERROR_TARGETS,
@@ -121,7 +122,8 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
 
 
 class _GenerationHits:
-    """The ok runs' first hits, computed from their generation rows (folders stored without the target columns)."""
+    """The ok runs' first hits, computed from their generation rows (store.hitting.first_hits, the worker's own
+    computation) for folders stored without the target columns."""
 
     def __init__(self, generations: pd.DataFrame, ok: pd.DataFrame) -> None:
         table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(
@@ -132,7 +134,9 @@ class _GenerationHits:
         optimum = table["run_id"].map(ok.set_index("run_id")["optimum_error"]).to_numpy(dtype=float)
         self.end = table.groupby("run_id", sort=True)["evaluations"].max().astype(float)  # indexed by run_id, sorted
         self.end_s = table.groupby("run_id", sort=True)["cpu_s"].max().astype(float).reindex(self.end.index).to_numpy()
-        self._table = table
+        self._starts = run_starts(table["run_id"].to_numpy())
+        self._evaluations = table["evaluations"].to_numpy(dtype=float)
+        self._cpu_s = table["cpu_s"].to_numpy(dtype=float)
         self._columns = (
             table["translation_error_m"].to_numpy(dtype=float),
             table["rotation_error_rad"].to_numpy(dtype=float),
@@ -141,16 +145,19 @@ class _GenerationHits:
         )
 
     def first_hits(self, target: Target, run_ids: pd.Series) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per run of run_ids: hit, hitting evaluations and hitting CPU seconds (NaN without a hit)."""
-        met = self._table.loc[target.met(*self._columns)]
-        first = met.groupby("run_id", sort=True)["evaluations"].min().astype(float)
-        hit = run_ids.isin(met["run_id"]).to_numpy()
-        first_s = met.groupby("run_id", sort=True)["cpu_s"].min().astype(float)  # grows with evaluations
-        return (
-            hit,
-            run_ids.map(first).to_numpy(dtype=float),
-            np.where(hit, run_ids.map(first_s).to_numpy(float), np.nan),
-        )
+        """Per run of run_ids (those of self.end, in its order): hit, hitting evaluations and hitting CPU seconds
+        (NaN without a hit)."""
+        first = first_hits(self._starts, target.met(*self._columns))
+        hit = first >= 0
+        per_run = pd.DataFrame(
+            {
+                "hit": hit,
+                "evaluations": np.where(hit, self._evaluations[first], np.nan),
+                "cpu_s": np.where(hit, self._cpu_s[first], np.nan),
+            },
+            index=self.end.index,
+        ).loc[run_ids.to_numpy()]
+        return per_run["hit"].to_numpy(dtype=bool), per_run["evaluations"].to_numpy(), per_run["cpu_s"].to_numpy()
 
 
 class _RowHits:
@@ -300,11 +307,12 @@ class _GenerationPoses:
         return table[(table["map"] == map_name) & (table["problem"] == problem) & (table["algorithm"] == algorithm)]
 
     def at(self, group: pd.DataFrame, label: str, budget: float) -> tuple[np.ndarray, np.ndarray]:
-        """Of each run with a pose within `budget`: whether it meets the success target, and its translation
-        error (NaN ones left out, as a median skips them)."""
-        last = group[group["evaluations"] <= budget].groupby("run_id", sort=True).tail(1)
-        translation = last["translation_error_m"].to_numpy(dtype=float)
-        met = self._success.met(translation, last["rotation_error_rad"].to_numpy(dtype=float), None, None)
+        """Of each run with a pose within `budget` (store.hitting.last_within): whether it meets the success
+        target, and its translation error (NaN ones left out, as a median skips them)."""
+        last = last_within(run_starts(group["run_id"].to_numpy()), group["evaluations"].to_numpy(float), budget)
+        last = last[last >= 0]
+        translation = group["translation_error_m"].to_numpy(dtype=float)[last]
+        met = self._success.met(translation, group["rotation_error_rad"].to_numpy(dtype=float)[last], None, None)
         return met, translation[~np.isnan(translation)]
 
 

@@ -8,10 +8,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from slambench.errors import SlambenchError
+from slambench.store.encoding import arrow_array
 from slambench.store.folder import ResultsFolder
 
 
@@ -79,15 +81,14 @@ def folder_status(folder: Path) -> FolderStatus:
         total, in_grid = _axes_product(grid, folder), rows
     else:
         total = len(set(wanted))
-        in_grid = rows.filter(pc.is_in(rows.column("run_id"), value_set=pa.array(wanted, type=pa.string())))
-    status = in_grid.column("status")
-    done = pc.sum(pc.equal(status, "ok")).as_py() or 0
-    failed = pc.sum(pc.equal(status, "failed")).as_py() or 0
+        in_grid = rows.filter(pc.is_in(rows.column("run_id"), value_set=arrow_array(wanted, pa.string())))
+    statuses = {key[0]: count for key, count in _counts(in_grid.select(["status"])).items()}
+    done, failed = statuses.get("ok", 0), statuses.get("failed", 0)
     versions = Counter()
-    made_by = rows.select(["slambench_version", "algorithm", "algorithm_version"])
-    for group in made_by.group_by(made_by.column_names, use_threads=False).aggregate([([], "count_all")]).to_pylist():
-        key = (group["slambench_version"] or "unknown", group["algorithm"], group["algorithm_version"] or "unversioned")
-        versions[key] += group["count_all"]
+    for (slambench, algorithm, version), count in _counts(
+        rows.select(["slambench_version", "algorithm", "algorithm_version"])
+    ).items():
+        versions[(slambench or "unknown", algorithm, version or "unversioned")] += count
     return FolderStatus(
         folder=str(folder),
         grid=grid.get("name"),
@@ -106,9 +107,32 @@ def folder_status(folder: Path) -> FolderStatus:
     )
 
 
+def _counts(table: pa.Table) -> dict[tuple[Any, ...], int]:
+    """How many rows hold each combination of the table's values. Counted on dictionary codes in numpy: Arrow's
+    group_by, and comparing with a Python scalar, import pandas (0.3-0.5 s of a status that needs none)."""
+    codes = np.zeros(table.num_rows, dtype=np.int64)
+    dictionaries = []
+    for column in table.columns:
+        encoded = pc.dictionary_encode(column.combine_chunks(), null_encoding="encode")
+        dictionaries.append(encoded.dictionary.to_pylist())
+        indices = encoded.indices  # int32 and without nulls (nulls are encoded); to_numpy would import pandas too
+        values = np.frombuffer(indices.buffers()[1], np.int32, len(indices), indices.offset * 4) if len(indices) else 0
+        codes = codes * max(len(encoded.dictionary), 1) + values
+    counts = {}
+    for code, count in zip(*np.unique(codes, return_counts=True), strict=True):
+        key = []
+        for dictionary in reversed(dictionaries):
+            code, index = divmod(int(code), len(dictionary))
+            key.append(dictionary[index])
+        counts[tuple(reversed(key))] = int(count)
+    return counts
+
+
 def _wanted_run_ids(grid: dict[str, Any], folder: Path) -> tuple[list[str] | None, str]:
     """The run ids of the stored grid as this slambench computes them (None, and why, when it cannot)."""
-    from slambench.engine.config import Grid, import_plugins, run_ids
+    from slambench.engine.grid import Grid
+    from slambench.engine.identity import run_ids
+    from slambench.engine.plugins import import_plugins
 
     data = dict(grid)
     if data.get("budget") is not None:

@@ -49,7 +49,7 @@ def _table(columns: Mapping[str, Sequence[Any]], schema: pa.Schema) -> pa.Table:
     if columns.keys() != set(schema.names):
         missing, extra = set(schema.names) - set(columns), set(columns) - set(schema.names)
         raise ValueError(f"columns do not match the schema: missing {sorted(missing)}, extra {sorted(extra)}")
-    return pa.Table.from_arrays([_array(columns[field.name], field.type) for field in schema], schema=schema)
+    return pa.Table.from_arrays([arrow_array(columns[field.name], field.type) for field in schema], schema=schema)
 
 
 _NUMPY_TYPES = {pa.int32(): np.int32, pa.int64(): np.int64, pa.float64(): np.float64}
@@ -57,7 +57,7 @@ _MICROSECOND = timedelta(microseconds=1)
 _EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
 
 
-def _array(values: Sequence[Any], kind: pa.DataType) -> pa.Array:
+def arrow_array(values: Sequence[Any], kind: pa.DataType) -> pa.Array:
     """An Arrow array of `kind` from a sequence whose missing values are None, assembled from buffers.
 
     pa.array() would do the same, but the first call in a process imports pandas (to check whether its

@@ -5,8 +5,8 @@ results/<name>/runs/segment-<n>.parquet           one row per run, of many runs 
 results/<name>/generations/segment-<n>.parquet    one row per generation of the same runs
 results/<name>/.pending/{runs,generations}/<run_id>.parquet   a finished run not yet in a segment (hidden)
 
-How segments are written, and why a kill at any moment is safe: slambench.store.segments. Folders of older
-versions hold runs/<run_id>.parquet and generations/<run_id>.parquet instead: read, and compacted by the next run.
+The folder is read and written through slambench.store.folder.ResultsFolder, whose docstring states its contract
+(why a kill at any moment is safe); the layouts of earlier versions are read by slambench.store.legacy.
 """
 
 from __future__ import annotations

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from slambench.engine.hitting import target_columns
 from slambench.engine.one_run import Generation
 from slambench.store.folder import ResultsFolder
+from slambench.store.hitting import target_columns
 from slambench.store.schema import GENERATIONS_DIR, RUNS_DIR, TARGET_COLUMNS
 from slambench.store.targets import PoseTarget
 

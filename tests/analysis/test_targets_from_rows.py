@@ -11,8 +11,8 @@ from fixture_results import write_fixture_results
 from target_columns import rewritten
 
 from slambench.analysis.tables import build_report
-from slambench.engine.hitting import target_columns
 from slambench.engine.one_run import Generation
+from slambench.store.hitting import target_columns
 from slambench.store.targets import DEFAULT_SUCCESS, PoseTarget
 
 
