@@ -80,7 +80,8 @@ def main() -> None:
 
 def prepare(config: str) -> list:
     """The specs of the grid, with every problem loaded (disk cache filled) and the kernels compiled."""
-    from slambench.engine.config import expand, load_grid
+    from slambench.engine.grid_file import load_grid
+    from slambench.engine.identity import expand
     from slambench.engine.one_run import run_one
     from slambench.search.problem import load_problem
 
@@ -110,7 +111,8 @@ def warm_loop(specs: list, per_run: list[tuple[str, float]]) -> float:
 
 def loop(config: str, part: int, parts: int) -> None:
     """(b), (d): what a user's own script would do: load the grid, then run_one over (every parts-th of) its specs."""
-    from slambench.engine.config import expand, load_grid
+    from slambench.engine.grid_file import load_grid
+    from slambench.engine.identity import expand
     from slambench.engine.one_run import run_one
 
     for spec in expand(load_grid(config))[part::parts]:

@@ -158,7 +158,7 @@ def run(
     goes to stderr, the summary to stdout. Algorithms from your own modules: SLAMBENCH_PLUGINS=my.module
     (comma-separated) imports them everywhere, Dask workers included.
     """
-    from slambench.engine.config import load_grid
+    from slambench.engine.grid_file import load_grid
     from slambench.engine.progress import terminal_progress
     from slambench.engine.runner import run_grid
 

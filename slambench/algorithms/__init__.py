@@ -3,7 +3,7 @@
 The registry (in base.py, with the contract) fills on first use (base.registered) from three places, each imported
 once per process: BUILTIN_MODULES (one line per method module), the entry point group `slambench.algorithms` of
 installed packages (each entry point names a module, or an object in it, that registers algorithms), and
-$SLAMBENCH_PLUGINS (engine.config.import_plugins). A module that fails to import is one line naming it.
+$SLAMBENCH_PLUGINS (engine.plugins.import_plugins). A module that fails to import is one line naming it.
 
 May import: search, maps, store, and the shared leaves (slambench.geometry, slambench.errors); an algorithm
 sees a Problem and a numpy Generator, nothing of the engine.

@@ -13,9 +13,9 @@ import numpy as np
 from numba import njit
 
 from slambench.search.bound_grids import MARGIN_M, MM, BoundGrids
-from slambench.search.kernels import rho_at
 from slambench.search.nearest import Buckets, nearest_squared, point_distances
 from slambench.search.problem import Problem
+from slambench.search.rho import rho_at
 
 FINE_LEVEL = 2  # nodes up to this level (side <= 2 cells) also use the exact distance at each point
 

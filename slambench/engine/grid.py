@@ -1,5 +1,8 @@
 """The grid's pydantic models: a grid file's keys and types (`Grid`, `AlgorithmEntry`, `SuccessThresholds`) and
-`RunSpec`, everything one run needs. Reading and validating a file is slambench.engine.grid_file's job.
+`RunSpec`, everything one run needs. Reading and validating a file is slambench.engine.grid_file's job, a run's
+identity slambench.engine.identity's.
+
+A kernel is held as the parsed `Kernel` value (slambench.search.kernels), dumped as its canonical dict.
 """
 
 from __future__ import annotations
@@ -10,12 +13,25 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, StrictInt, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PlainSerializer,
+    PlainValidator,
+    PrivateAttr,
+    StrictInt,
+    field_validator,
+    model_validator,
+)
 
-from slambench.search.kernels import DEFAULT_KERNEL, parse_kernel
+from slambench.search.kernels import SQUARED_KERNEL, Kernel, parse_kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, check_objective
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"  # a grid name is a folder name under results/
+
+# A Kernel field: a Kernel passes as it is, a name or mapping (grid.yaml, a grid built in code) is parsed once.
+KernelValue = Annotated[Kernel, PlainValidator(parse_kernel), PlainSerializer(Kernel.spec, return_type=dict)]
 
 
 class _Strict(BaseModel):
@@ -97,8 +113,8 @@ class Grid(_Strict):
     objective: str = DEFAULT_OBJECTIVE  # a name registered in slambench.search.objective.OBJECTIVES
     maps: list[dict[str, Any]] = Field(min_length=1)
     problems: list[Literal["local", "global"]] = Field(min_length=1)
-    # kernel specs (a name or {name, params..., sweep}); load_grid makes each a full spec {name, params...}
-    kernels: list[str | dict[str, Any]] = Field(default_factory=lambda: [DEFAULT_KERNEL], min_length=1)
+    # load_grid parses the file's items (a name or {name, params..., sweep}), a swept item expanded
+    kernels: list[KernelValue] = Field(default_factory=lambda: [SQUARED_KERNEL], min_length=1)
     algorithms: list[AlgorithmEntry] = Field(min_length=1)
     success: SuccessThresholds = Field(default_factory=SuccessThresholds)
 
@@ -165,7 +181,7 @@ class Grid(_Strict):
             exclude.add("generations")
         if self.time_budget_s is None:  # grid.yaml of grids without it stays as it was
             exclude.add("time_budget_s")
-        if self.kernels in ([DEFAULT_KERNEL], [{"name": DEFAULT_KERNEL}]):
+        if self.kernels == [SQUARED_KERNEL]:
             exclude.add("kernels")
         return self.model_dump(mode="json", exclude=exclude or None)
 
@@ -194,15 +210,15 @@ class RunSpec(_Strict):
     budget: int | None  # evaluations per run when the grid gives a budget
     time_budget_s: float | None = None  # CPU seconds of search per run when the grid gives them
     timeout_s: float | None
-    optimum: bool  # fill the optimum_* and outcome columns (slambench.engine.optimum)
+    optimum: bool  # fill the optimum_* and outcome columns (slambench.answers.optimum)
     objective: str
     success: SuccessThresholds
-    kernel: dict[str, Any] = Field(default_factory=lambda: {"name": DEFAULT_KERNEL})  # its full spec
+    kernel: KernelValue = SQUARED_KERNEL
 
     @property
     def kernel_label(self) -> str:
         """The kernel's label in rows (`squared`, `truncated-0.3`)."""
-        return parse_kernel(self.kernel).label
+        return self.kernel.label
 
     def rng(self) -> np.random.Generator:
         return np.random.default_rng(np.random.SeedSequence(entropy=self.seed, spawn_key=(self.stream_key,)))
@@ -211,5 +227,5 @@ class RunSpec(_Strict):
     def cell(self) -> str:
         """A human name: map/problem[/kernel]/label/seed (the kernel when it is not squared)."""
         where = self.map_label if self.instance == self.map_label else f"{self.map_label}/{self.instance}"
-        kernel = "" if self.kernel.get("name") == DEFAULT_KERNEL else f"/{self.kernel_label}"
+        kernel = "" if self.kernel == SQUARED_KERNEL else f"/{self.kernel_label}"
         return f"{where}/{self.problem}{kernel}/{self.label}/seed {self.seed}"

@@ -8,7 +8,7 @@ from __future__ import annotations
 import sys
 from typing import Any, Protocol
 
-from slambench.engine.config import RunSpec
+from slambench.engine.grid import RunSpec
 
 
 class Progress(Protocol):

@@ -24,8 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from slambench.engine.config import Grid, RunSpec, expand
 from slambench.engine.executors import Executor, executor_for
+from slambench.engine.grid import Grid, RunSpec
+from slambench.engine.identity import expand
 from slambench.engine.one_run import RunResult, run_one
 from slambench.engine.progress import Progress, SilentProgress
 from slambench.errors import ResultsError

@@ -19,10 +19,11 @@ Properties every backend relies on (tests/search/test_kernels.py checks them):
 - `weight(d)` = rho'(d) / (2 d), the weights of iteratively reweighted least squares (ICP): 1 everywhere for
   `squared`, so the weighted ICP is today's.
 
-A kernel is `Kernel` (frozen, hashable), parsed from a grid's `kernels:` item by `parse_kernel` (a name or a
-mapping {name: truncated, c: 0.3}); its `label` (`squared`, `truncated-0.3`, `likelihood`,
-`likelihood-sigma_hit0.1`) names it in rows and run ids. Compiled code gets `code` and `constants` and calls
-`rho_at(d, code, constants)`.
+A kernel is `Kernel` (frozen, hashable), parsed once, at the grid's edge, from a `kernels:` item by
+`parse_kernel` (a name or a mapping {name: truncated, c: 0.3}); everything downstream takes the value: its
+`label` (`squared`, `truncated-0.3`, `likelihood`, `likelihood-sigma_hit0.1`) names it in rows, its `spec()` is
+the canonical dict that run ids and caches hash. Compiled code gets `code` and `constants` and calls
+`slambench.search.rho.rho_at(d, code, constants)`, kept apart so that parsing a grid does not load numba.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
+
+from slambench.store.schema import DEFAULT_KERNEL
 
 SQUARED, TRUNCATED, HUBER, CAUCHY, LIKELIHOOD = range(5)
 # name -> (code, {parameter: default}); None: no default (the map's, for likelihood's max_range)
@@ -44,7 +46,6 @@ KERNELS: dict[str, tuple[int, dict[str, float | None]]] = {
     "cauchy": (CAUCHY, {"c": 0.3}),
     "likelihood": (LIKELIHOOD, {"z_hit": 0.5, "z_rand": 0.5, "sigma_hit": 0.2, "max_range": None}),
 }
-DEFAULT_KERNEL = "squared"
 DEFAULT_MAX_RANGE_M = 30.0  # likelihood's max_range when neither the kernel nor the map entry gives one
 
 
@@ -84,7 +85,8 @@ class Kernel:
         return "-".join([self.name, *changed])
 
     def spec(self) -> dict[str, Any]:
-        """The plain form, as a grid would give it: {name: ..., parameter: value, ...} (unset ones left out)."""
+        """The canonical dict, as a grid would give it: {name: ..., parameter: value, ...} (unset ones left out);
+        what run ids, grid.yaml and caches hold of a kernel."""
         return {"name": self.name, **{key: value for key, value in self.params if value is not None}}
 
     def resolved(self, max_range: float | None) -> Kernel:
@@ -180,20 +182,3 @@ def parse_kernel(spec: Any) -> Kernel:
 
 
 SQUARED_KERNEL = Kernel()
-
-
-@njit(cache=True, nogil=True)
-def rho_at(d, code, constants):  # pragma: no cover - compiled
-    """rho(d) of the kernel `code` with its `constants` (Kernel.code, Kernel.constants), as Kernel.rho."""
-    if code == SQUARED:
-        return d * d
-    if code == TRUNCATED:
-        m = min(d, constants[0])
-        return m * m
-    if code == HUBER:
-        delta = constants[0]
-        return d * d if d <= delta else delta * (2.0 * d - delta)
-    if code == CAUCHY:
-        c = constants[0]
-        return c * c * math.log1p((d / c) ** 2)
-    return -math.log1p(constants[0] * math.expm1(-(d * d) * constants[1]))

@@ -1,11 +1,14 @@
-"""Problem = map + scan + search box + ground truth + the objective, for local or global localization."""
+"""Problem = map + scan + search box + ground truth + the objective, for local or global localization.
+
+`load_problem` builds each problem once per process (memory caches of the maps, the objectives and the problems)
+and hands out copies with a fresh evaluation counter.
+"""
 
 from __future__ import annotations
 
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -14,8 +17,9 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.maps import MapData, load_map
 from slambench.search.degeneracy import degeneracy
-from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel
+from slambench.search.kernels import SQUARED_KERNEL, Kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, ExactObjective, Objective, check_objective, make_objective
+from slambench.store.cache import MemoryCache
 
 PROBLEM_KINDS = ("local", "global")
 LOCAL_HALF_WIDTH = np.array([0.3, 0.3, np.pi / 6])  # +-30 cm, +-30 degrees, as in the paper
@@ -168,40 +172,37 @@ def search_box(data: MapData, kind: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array([low[0], low[1], -np.pi]), np.array([high[0], high[1], np.pi])
 
 
+# Whole suites fit: a grid of two maps x 100 instances x two problems stays in memory (the fields themselves
+# are shared by map content).
+PROBLEMS: MemoryCache[Problem] = MemoryCache(1024, "problems")
+BACKENDS: MemoryCache[Backends] = MemoryCache(512, "problem backends")
+MAPS: MemoryCache[MapData] = MemoryCache(512, "problem maps")
+
+
 def load_problem(
     map_entry: str | Mapping[str, Any],
     kind: str,
     *,
     objective: str = DEFAULT_OBJECTIVE,
     base_dir: str | Path = ".",
-    kernel: Kernel | str | Mapping[str, Any] = SQUARED_KERNEL,
+    kernel: Kernel = SQUARED_KERNEL,
 ) -> Problem:
-    """The Problem of a map entry (as in a grid file) and a kind, "local" or "global", under `kernel` (a Kernel
-    or its spec: a name or {name: truncated, c: 0.3}).
+    """The Problem of a map entry (as in a grid file) and a kind, "local" or "global", under `kernel` (parsed
+    by slambench.search.kernels.parse_kernel).
 
     Built once per process for each (entry, kind, objective, kernel), its objectives once per (entry, objective,
-    kernel); every call returns it with a fresh evaluation counter. The caches hold whole suites: a grid of two
-    maps x 100 instances x two problems stays in memory (the fields themselves are shared by map content).
+    kernel); every call returns it with a fresh evaluation counter.
     """
-    try:
-        kernel = parse_kernel(kernel)
-    except KernelError as error:
-        raise InputError(str(error), key="kernels") from None
-    key = json.dumps(map_entry, sort_keys=True, default=str)
-    return _cached_problem(key, kind, objective, str(Path(base_dir).resolve()), kernel).fresh()
+    if not isinstance(kernel, Kernel):
+        raise TypeError(f"kernel is a Kernel (slambench.search.kernels.parse_kernel), not {type(kernel).__name__}")
+    entry_json = json.dumps(map_entry, sort_keys=True, default=str)
+    base = str(Path(base_dir).resolve())
 
+    def problem() -> Problem:
+        data = MAPS.get_or_build((entry_json, base), lambda: load_map(json.loads(entry_json), base))
+        backends = BACKENDS.get_or_build(
+            (entry_json, objective, base, kernel), lambda: Backends.of(data, objective, kernel)
+        )
+        return problem_from_map(data, kind, objective, backends)
 
-@lru_cache(maxsize=1024)
-def _cached_problem(entry_json: str, kind: str, objective: str, base_dir: str, kernel: Kernel) -> Problem:
-    data = _cached_map(entry_json, base_dir)
-    return problem_from_map(data, kind, objective, _cached_backends(entry_json, objective, base_dir, kernel))
-
-
-@lru_cache(maxsize=512)
-def _cached_backends(entry_json: str, objective: str, base_dir: str, kernel: Kernel) -> Backends:
-    return Backends.of(_cached_map(entry_json, base_dir), objective, kernel)
-
-
-@lru_cache(maxsize=512)
-def _cached_map(entry_json: str, base_dir: str) -> MapData:
-    return load_map(json.loads(entry_json), base_dir)
+    return PROBLEMS.get_or_build((entry_json, kind, objective, base, kernel), problem).fresh()

@@ -10,7 +10,9 @@ import pytest
 import yaml
 from engine_support import write_room
 
-from slambench.engine.config import Grid, expand, load_grid
+from slambench.engine.grid import Grid
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
 from slambench.errors import InputError
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"

@@ -130,7 +130,8 @@ def test_a_run_file_vanishing_while_read_is_skipped(make_grid, room, doubles, mo
 
 
 def test_an_os_error_inside_a_run_is_a_failed_row(make_grid, doubles, monkeypatch):
-    from slambench.engine.config import expand, load_grid
+    from slambench.engine.grid_file import load_grid
+    from slambench.engine.identity import expand
     from slambench.engine.one_run import run_one
     from slambench.search import problem
 

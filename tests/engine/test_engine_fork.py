@@ -77,8 +77,8 @@ def test_clean_workers_import_the_plugins_and_give_the_same_tables(make_grid, do
     from engine_support import comparable
 
     from slambench.engine import runner
-    from slambench.engine.config import load_grid
     from slambench.engine.executors import pool
+    from slambench.engine.grid_file import load_grid
 
     grid = load_grid(make_grid(problems=["local"], algorithms=["engine-walk", "engine-fail"]))
     runner.run_grid(grid, tmp_path / "one", workers=1)
@@ -112,20 +112,20 @@ def test_beyond_preload_keys_the_workers_prepare_the_problems_with_the_same_tabl
     from engine_support import comparable
 
     from slambench.engine import runner
-    from slambench.engine.config import load_grid
     from slambench.engine.executors import pool
+    from slambench.engine.grid_file import load_grid
 
     maps = [{"name": f"room{i}", "map": "room.txt", "scan": "room-scan.txt", "start": [3.0, 2.5 + i / 10, 0.4]}
             for i in range(3)]  # fmt: skip
     grid = load_grid(make_grid(maps=maps, seeds=1))
-    from slambench.search.problem import _cached_problem
+    from slambench.search.problem import PROBLEMS
 
     monkeypatch.setattr(pool, "PRELOAD_KEYS", 2)  # 6 (map, problem) pairs: the parent loads one, the workers five
     # Forked even if an earlier test left an idle thread behind (distributed's offload thread does).
     monkeypatch.setattr(pool, "pool_context", lambda: multiprocessing.get_context("fork"))
-    _cached_problem.cache_clear()
+    PROBLEMS.clear()
     outcome = runner.run_grid(grid, tmp_path / "pool", workers=2)
-    assert outcome.ok == 12 and _cached_problem.cache_info().currsize == 1
+    assert outcome.ok == 12 and len(PROBLEMS) == 1
     runner.run_grid(grid, tmp_path / "one", workers=1)
     for name, keys in (("runs", ["run_id"]), ("generations", ["run_id", "generation"])):
         pd.testing.assert_frame_equal(

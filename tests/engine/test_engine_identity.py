@@ -12,10 +12,11 @@ import yaml
 from slambench import maps
 from slambench.algorithms import registered
 from slambench.algorithms.base import Algorithm
-from slambench.engine.config import expand, load_grid
+from slambench.engine.grid_file import load_grid
 from slambench.engine.grid_maps import map_contents, map_identity
+from slambench.engine.identity import expand
 from slambench.maps import base as map_base
-from slambench.store import run_files
+from slambench.store.folder import ResultsFolder
 
 HERE = Path(__file__).resolve().parent
 PROJECT = HERE.parents[1]
@@ -111,12 +112,12 @@ def test_runs_of_another_algorithm_version_are_refused_in_one_line_and_replaced_
 
     out, grid = room / "out", make_grid()
     assert invoke("run", grid, "--out", out, "--workers", "1").exit_code == 0
-    old_ids = set(run_files.stored_runs(out))
+    old_ids = set(ResultsFolder(out).run_statuses())
     monkeypatch.setattr(RandomWalk, "version", "2")  # the method's behaviour changed since
     refused = invoke("run", grid, "--out", out, "--workers", "1")
     assert refused.exit_code == 2 and len(refused.stderr.splitlines()) == 1, refused.output
     assert "8 stored runs were made by other versions (engine-walk version 1, now 2)" in refused.stderr
-    assert set(run_files.stored_runs(out)) == old_ids  # nothing changed
+    assert set(ResultsFolder(out).run_statuses()) == old_ids  # nothing changed
     status = invoke("status", out, "--json")
     assert status.exit_code == 1, status.output
     state = json.loads(status.stdout)

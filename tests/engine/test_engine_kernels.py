@@ -12,7 +12,8 @@ import pytest
 import yaml
 from engine_support import grid_data, write_room
 
-from slambench.engine.config import expand, load_grid
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
 from slambench.engine.runner import run_grid
 from slambench.errors import InputError
 from slambench.search.kernels import parse_kernel
@@ -55,7 +56,10 @@ def test_kernels_are_an_axis_between_problems_and_algorithms(make_grid, doubles)
 
 def test_a_sweep_over_a_kernels_parameter_is_one_kernel_per_value(make_grid, doubles):
     grid = load_grid(make_grid(kernels=[{"name": "truncated", "sweep": {"c": [0.1, 0.2, 0.3]}}, "cauchy"]))
-    assert grid.kernels == [{"name": "truncated", "c": c} for c in (0.1, 0.2, 0.3)] + [{"name": "cauchy", "c": 0.3}]
+    assert [kernel.spec() for kernel in grid.kernels] == [{"name": "truncated", "c": c} for c in (0.1, 0.2, 0.3)] + [
+        {"name": "cauchy", "c": 0.3}
+    ]
+    assert grid.resolved()["kernels"][0] == {"name": "truncated", "c": 0.1}  # grid.yaml holds the canonical dicts
     labels = sorted({spec.kernel_label for spec in expand(grid)})
     assert labels == ["cauchy-0.3", "truncated-0.1", "truncated-0.2", "truncated-0.3"]
 
@@ -114,7 +118,7 @@ def test_rows_carry_the_kernel_and_every_e_column_is_under_it(kernel_runs):
     entry = {"name": "room", "map": str(room / "room.txt"), "scan": str(room / "room-scan.txt")}
     for kernel, rows in runs.groupby("kernel"):
         spec = TRUNCATED if kernel != "squared" else "squared"
-        problem = load_problem(entry, "local", objective="exact", base_dir=room, kernel=spec)
+        problem = load_problem(entry, "local", objective="exact", base_dir=room, kernel=parse_kernel(spec))
         assert problem.kernel.label == parse_kernel(spec).label
         for row in rows.itertuples():
             pose = np.array([row.x, row.y, row.alpha])

@@ -7,7 +7,8 @@ import pyarrow.parquet as pq
 import pytest
 from engine_support import comparable
 
-from slambench.engine.config import expand, load_grid
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
 from slambench.engine.one_run import run_one
 from slambench.engine.runner import run_grid
 from slambench.errors import ResultsError

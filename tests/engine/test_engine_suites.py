@@ -13,7 +13,8 @@ from engine_support import comparable, slambench, wait_for
 from typer.testing import CliRunner
 
 from slambench.cli import app
-from slambench.engine.config import expand, load_grid
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
 from slambench.store.folder import ResultsFolder
 
 SUITES = [{"name": "artificial", "queries": 5, "query_seed": 0}, {"name": "real", "queries": 5, "query_seed": 0}]

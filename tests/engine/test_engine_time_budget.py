@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from slambench.engine import cpu_time
-from slambench.engine.config import expand, load_grid
 from slambench.engine.cpu_time import SearchClock, cpu_clock
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
 from slambench.engine.one_run import run_one
 from slambench.engine.runner import long_step_notes
 from slambench.errors import InputError

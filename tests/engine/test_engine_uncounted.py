@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from slambench.engine.config import expand, load_grid
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
 from slambench.engine.one_run import run_one
 
 open3d = pytest.importorskip("open3d", exc_type=ImportError)

@@ -311,7 +311,8 @@ def test_a_file_that_is_no_bag_is_one_line_exit_2(tmp_path, small_bag):
 def test_a_bag_in_a_grid_is_a_path_and_its_stream_follows_its_content_not_its_place(small_bag, tmp_path):
     import shutil
 
-    from slambench.engine.config import expand, load_grid
+    from slambench.engine.grid_file import load_grid
+    from slambench.engine.identity import expand
 
     def specs(bag: Path, map_value: str | None):
         entry = {**bag_entry(bag), "scan": 3, "truth": "log"} | ({"map": map_value} if map_value else {})

@@ -10,8 +10,9 @@ import pytest
 from objective_maps import global_poses, local_poses
 
 import slambench
-from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel, rho_at
+from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel
 from slambench.search.problem import Problem
+from slambench.search.rho import rho_at
 
 KERNEL_SPECS = [
     "squared",
@@ -133,7 +134,7 @@ def map_name(request) -> str:
 
 
 def test_the_exact_backend_sums_rho_of_the_kd_trees_distances(map_name, kernel):
-    problem = slambench.load_problem(map_name, "global", objective="exact", kernel=kernel.spec())
+    problem = slambench.load_problem(map_name, "global", objective="exact", kernel=kernel)
     assert problem.kernel == kernel.resolved(None) or problem.kernel.name == "likelihood"
     poses = global_poses(problem, 20, seed=3)
     from slambench.geometry import transform_points
@@ -147,7 +148,7 @@ def test_the_exact_backend_sums_rho_of_the_kd_trees_distances(map_name, kernel):
 
 def test_the_squared_kernel_gives_todays_problem_to_the_bit(map_name):
     today = slambench.load_problem(map_name, "global", objective="field")
-    squared = slambench.load_problem(map_name, "global", objective="field", kernel={"name": "squared"})
+    squared = slambench.load_problem(map_name, "global", objective="field", kernel=parse_kernel({"name": "squared"}))
     poses = global_poses(today, 200, seed=5)
     assert np.array_equal(today.error(poses), squared.error(poses))
     assert np.array_equal(today.exact_error(poses), squared.exact_error(poses))
@@ -161,7 +162,7 @@ def max_relative_error(problem: Problem, poses: np.ndarray) -> float:
 def test_the_field_keeps_its_promise_under_every_kernel(map_name, kernel):
     # the same promise as the squared kernel's (tests/search/test_objective_field.py): 1% at random global
     # poses, 3% near the truth; and the field never reads below the exact E (its distances are to map points)
-    problem = slambench.load_problem(map_name, "global", objective="field", kernel=kernel.spec())
+    problem = slambench.load_problem(map_name, "global", objective="field", kernel=kernel)
     assert problem.objective.kernel == problem.kernel
     far, near = global_poses(problem, 1000, seed=11), local_poses(problem, 1000, seed=12)
     assert max_relative_error(problem, far) <= 0.01
@@ -170,13 +171,11 @@ def test_the_field_keeps_its_promise_under_every_kernel(map_name, kernel):
 
 
 def test_the_field_marks_non_finite_poses_under_a_kernel():
-    problem = slambench.load_problem("real", "global", objective="field", kernel="truncated")
+    problem = slambench.load_problem("real", "global", objective="field", kernel=parse_kernel("truncated"))
     values = problem.error(np.array([[np.nan, 0.0, 0.0], [0.0, 0.0, np.inf], [*problem.truth]]))
     assert np.isnan(values[:2]).all() and np.isfinite(values[2])
 
 
-def test_a_bad_kernel_for_load_problem_is_an_input_error():
-    from slambench.errors import InputError
-
-    with pytest.raises(InputError, match="c must be greater than 0"):
-        slambench.load_problem("real", "global", kernel={"name": "truncated", "c": 0})
+def test_load_problem_takes_a_parsed_kernel_only():
+    with pytest.raises(TypeError, match="kernel is a Kernel"):
+        slambench.load_problem("real", "global", kernel={"name": "truncated", "c": 0.3})

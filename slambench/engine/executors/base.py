@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Any
 
-from slambench.engine.config import RunSpec
+from slambench.engine.grid import RunSpec
 from slambench.engine.one_run import Executed, execute
 
 

@@ -24,10 +24,11 @@ from typing import Any
 
 import distributed
 
-from slambench.engine.config import RunSpec, import_plugins
 from slambench.engine.executors.base import Executor
 from slambench.engine.executors.pool import batches
+from slambench.engine.grid import RunSpec
 from slambench.engine.one_run import Executed, execute_batch, failed_run
+from slambench.engine.plugins import import_plugins
 from slambench.errors import SlambenchError
 
 CONNECT_TIMEOUT_S = 5
