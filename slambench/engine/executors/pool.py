@@ -26,9 +26,11 @@ from collections.abc import Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any
 
-from slambench.engine.config import RunSpec, canonical_json, import_plugins
 from slambench.engine.executors.base import Executor
+from slambench.engine.grid import RunSpec
+from slambench.engine.identity import canonical_json
 from slambench.engine.one_run import Executed, execute, execute_batch
+from slambench.engine.plugins import import_plugins
 
 MAX_BATCH = 8
 # load_problem's in-memory caches keep 16 map entries and 32 problems: preloading more in the parent would
@@ -179,7 +181,7 @@ def one_per_entry(keys: list[ProblemKey]) -> list[ProblemKey]:
 
 def prepare_optimum(key: ProblemKey) -> None:
     """Solve (or find in the disk cache) the certified optimum of a problem, for its runs to read."""
-    from slambench.engine.optimum import certified_optimum
+    from slambench.answers.optimum import certified_optimum
     from slambench.search.problem import load_problem
 
     entry, kind, objective, base_dir = key
