@@ -174,7 +174,7 @@ class Grid(_Strict):
 
         With a budget, the derived `generations` is left out, so that grid.yaml loads again as a grid; so are a
         time budget and `generations` when not given, and the default `kernels` ([squared]), so that grid.yaml of
-        a grid without them is today's.
+        a grid without them is unchanged.
         """
         exclude = set()
         if self.budget is not None or self.generations is None:

@@ -25,4 +25,3 @@ def import_plugins() -> list[str]:
                 f"cannot import plugin module {name!r} named in ${PLUGINS_VARIABLE}: {type(error).__name__}: {error}"
             ) from None
     return names
-

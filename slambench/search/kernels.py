@@ -17,7 +17,7 @@ Properties every backend relies on (tests/search/test_kernels.py checks them):
   overestimated by the field by a factor lambda overestimates rho by at most lambda^2, so the field's relative
   error promise on E holds under every kernel;
 - `weight(d)` = rho'(d) / (2 d), the weights of iteratively reweighted least squares (ICP): 1 everywhere for
-  `squared`, so the weighted ICP is today's.
+  `squared`, so the weighted ICP is the plain one.
 
 A kernel is `Kernel` (frozen, hashable), parsed once, at the grid's edge, from a `kernels:` item by
 `parse_kernel` (a name or a mapping {name: truncated, c: 0.3}); everything downstream takes the value: its
@@ -113,7 +113,7 @@ class Kernel:
         return out
 
     def rho(self, distances: np.ndarray) -> np.ndarray:
-        """rho of each distance (any shape); `squared` is np.square itself (today's E to the bit)."""
+        """rho of each distance (any shape); `squared` is np.square itself (the paper's E to the bit)."""
         d = np.asarray(distances, dtype=float)
         if self.is_squared:
             return np.square(d)

@@ -34,6 +34,14 @@ def test_the_paper_grid_keeps_the_random_streams_of_c40cfd2():
     ]
 
 
+def test_a_key_at_its_default_is_left_out_of_a_runs_identity():
+    from slambench.engine.identity import LEFT_OUT_AT_DEFAULT, without_defaults
+
+    assert without_defaults({"seed": 1, **LEFT_OUT_AT_DEFAULT}) == {"seed": 1}
+    changed = {"budget": 100, "time_budget_s": 2.0, "optimum": False, "kernel": {"name": "truncated", "c": 0.3}}
+    assert without_defaults(changed) == changed
+
+
 def test_every_registered_method_declares_its_own_version():
     algorithms = registered()
     assert {"icp", "sga", "pso", "qiga", "gaqpr"} <= set(algorithms)

@@ -1,4 +1,4 @@
-"""`kernels:` in the grid (issue 19): an axis like `problems:`, in the run id unless squared, out of the random
+"""`kernels:` in the grid: an axis like `problems:`, in the run id unless squared, out of the random
 streams, in the run and generation rows; every E column under the run's kernel; E* per (instance, problem,
 kernel)."""
 
@@ -16,7 +16,7 @@ from slambench.engine.grid_file import load_grid
 from slambench.engine.identity import expand
 from slambench.engine.runner import run_grid
 from slambench.errors import InputError
-from slambench.search.kernels import parse_kernel
+from slambench.search.kernels import Kernel, parse_kernel
 from slambench.search.problem import load_problem
 
 TRUNCATED = {"name": "truncated", "c": 0.3}
@@ -26,6 +26,12 @@ def ids(specs) -> list[str]:
     return [spec.run_id for spec in specs]
 
 
+def test_the_grid_parses_each_kernel_once_and_its_runs_carry_that_value(make_grid, doubles):
+    grid = load_grid(make_grid(kernels=["squared", TRUNCATED]))
+    assert all(isinstance(kernel, Kernel) for kernel in grid.kernels)
+    assert {id(spec.kernel) for spec in expand(grid)} == {id(kernel) for kernel in grid.kernels}
+
+
 def test_a_grid_without_kernels_and_one_with_squared_are_the_same_runs(make_grid, doubles):
     today = expand(load_grid(make_grid()))
     squared = expand(load_grid(make_grid(kernels=["squared"])))
@@ -33,7 +39,7 @@ def test_a_grid_without_kernels_and_one_with_squared_are_the_same_runs(make_grid
     assert ids(today) == ids(squared) == ids(spelled_out)
     assert [s.stream_key for s in today] == [s.stream_key for s in squared]
     assert {spec.kernel_label for spec in today} == {"squared"}
-    assert "kernels" not in load_grid(make_grid(kernels=["squared"])).resolved()  # grid.yaml as today's
+    assert "kernels" not in load_grid(make_grid(kernels=["squared"])).resolved()  # grid.yaml as without kernels
 
 
 def test_kernels_are_an_axis_between_problems_and_algorithms(make_grid, doubles):
@@ -42,7 +48,7 @@ def test_kernels_are_an_axis_between_problems_and_algorithms(make_grid, doubles)
     today = expand(load_grid(make_grid()))
     assert len(specs) == 3 * len(today)
     squared = [s for s in specs if s.kernel_label == "squared"]
-    assert ids(squared) == ids(today)  # the squared runs of a grid with kernels are today's runs
+    assert ids(squared) == ids(today)  # the squared runs of a grid with kernels are the runs without
     labels = [s.kernel_label for s in specs if s.problem == "local" and s.seed == 0 and s.label == "engine-walk"]
     assert labels == ["squared", "truncated-0.3", "likelihood"]
     assert len(set(ids(specs))) == len(specs)  # the id covers the kernel
