@@ -7,7 +7,6 @@ import os
 import signal
 import socket
 import sys
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -16,7 +15,8 @@ from engine_support import HERE, comparable, slambench, wait_for
 from typer.testing import CliRunner
 
 from slambench.cli import app
-from slambench.engine.config import load_grid
+from slambench.engine.executors.dask import CONNECT_TIMEOUT_S
+from slambench.engine.grid_file import load_grid
 from slambench.engine.runner import run_grid
 from slambench.store.folder import ResultsFolder
 
@@ -125,12 +125,12 @@ def free_port() -> int:
 
 def test_a_scheduler_that_does_not_answer_is_one_line_exit_2_in_bounded_time(make_grid, room):
     address = f"tcp://127.0.0.1:{free_port()}"
-    started = time.monotonic()
     process = slambench("run", str(make_grid()), "--out", str(room / "out"), "--scheduler", address)
-    stdout, stderr = process.communicate(timeout=60)
-    assert time.monotonic() - started < 30
+    # It gives up after its connect timeout (a few seconds); the bound here only catches one that never does.
+    stdout, stderr = process.communicate(timeout=300)
     assert process.returncode == 2 and stdout == ""
     assert stderr.count("\n") == 1 and stderr.startswith(f"slambench: error: --scheduler {address}: no Dask scheduler")
+    assert f"answered within {CONNECT_TIMEOUT_S} s" in stderr
     assert not (room / "out").exists()
 
 
@@ -167,16 +167,16 @@ def test_without_dask_installed_scheduler_says_what_to_install(make_grid, room, 
 
 
 def test_timeout_on_dask_stops_the_run_between_steps(cluster, make_grid, doubles, tmp_path):
+    # The plain runs' 20 cheap generations end well inside the limit at any load; the crawl's 20 steps of 0.25 s
+    # cannot: it is stopped after the step that crosses 1 s, long before the 5 s its steps sleep in all.
+    delay_s, generations = 0.25, 20
+    crawl = {"name": "engine-walk", "label": "crawl", "params": {"delay_s": delay_s}}
     grid = load_grid(
-        make_grid(
-            timeout_s=0.3,
-            generations=50,
-            problems=["local"],
-            algorithms=["engine-walk", {"name": "engine-walk", "label": "crawl", "params": {"delay_s": 0.1}}],
-        )
+        make_grid(timeout_s=1.0, generations=generations, problems=["local"], algorithms=["engine-walk", crawl])
     )
     outcome = run_grid(grid, tmp_path / "out", scheduler=cluster[0].scheduler_address)
     assert (outcome.ok, len(outcome.failed)) == (2, 2)
     runs = pd.read_parquet(tmp_path / "out" / "runs").set_index("algorithm")
-    assert set(runs.loc["crawl", "message"]) == {"timed out after 0.3 s"}
-    assert (runs.loc["crawl", "elapsed_s"] < 1.0).all()
+    assert set(runs.loc["crawl", "message"]) == {"timed out after 1 s"}
+    assert set(runs.loc["engine-walk", "status"]) == {"ok"}
+    assert ((runs.loc["crawl", "elapsed_s"] > 1.0) & (runs.loc["crawl", "elapsed_s"] < generations * delay_s)).all()

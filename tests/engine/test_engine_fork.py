@@ -52,7 +52,7 @@ def test_forked_workers_never_hold_the_lock_and_it_dies_with_the_parent(make_gri
         lock_path = str((out / schema.LOCK_FILE).resolve())
         assert lock_path in open_files(parent.pid)
         # A child is in /proc a moment before its at-fork handler has closed the inherited descriptor.
-        wait_for(lambda: all(lock_path not in open_files(worker) for worker in workers), timeout=10)
+        wait_for(lambda: all(lock_path not in open_files(worker) for worker in workers))
         assert all(lock_path not in open_files(worker) for worker in workers)
         assert lock.FolderLock(out).is_held()
 

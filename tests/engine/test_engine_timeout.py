@@ -1,52 +1,76 @@
-"""timeout_s: a run past it is stored as failed "timed out after N s", and the grid goes on, wherever it runs."""
+"""timeout_s: a run past it is stored as failed "timed out after N s", and the grid goes on, wherever it runs.
+
+No assertion bounds how long the machine took: a run that is stopped is told by its status and message, and
+by a run row's elapsed_s against the least a run that ignored the deadline would have spent (its steps sleep).
+The deadline between steps is checked on a fake wall clock that only a step's sleep advances.
+"""
 
 from __future__ import annotations
 
+import sys
 import threading
-import time
+from types import SimpleNamespace
 
 import pandas as pd
 import pytest
 
-from slambench.engine.config import expand, load_grid
+from slambench.engine import one_run
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
 from slambench.engine.one_run import run_one
 from slambench.engine.runner import run_grid
 
-STUCK = {"name": "engine-walk", "label": "stuck", "params": {"delay_s": 30.0}}  # one step that does not return soon
-CRAWL = {"name": "engine-walk", "label": "crawl", "params": {"delay_s": 0.1}}  # steps that return, 5 s in all
+STUCK_S = 30.0  # one step of the stuck method: far past the deadline, so a run that is not interrupted shows it
+STUCK = {"name": "engine-walk", "label": "stuck", "params": {"delay_s": STUCK_S}}
 
 
-def timed_grid(make_grid, algorithm):
-    return load_grid(
-        make_grid(timeout_s=0.3, generations=50, problems=["local"], algorithms=["engine-walk", algorithm])
-    )
-
-
-def assert_timed_out_and_the_rest_ok(folder, label: str) -> None:
+def assert_timed_out_and_the_rest_ok(folder, label: str, timeout_s: float) -> pd.DataFrame:
     runs = pd.read_parquet(folder / "runs").set_index("algorithm")
     assert set(runs.loc[label, "status"]) == {"failed"}
-    assert set(runs.loc[label, "message"]) == {"timed out after 0.3 s"}
+    assert set(runs.loc[label, "message"]) == {f"timed out after {timeout_s:g} s"}
     assert set(runs.loc["engine-walk", "status"]) == {"ok"}
+    return runs.loc[label]
 
 
 @pytest.mark.parametrize("workers", [1, 2], ids=["in-process", "pool"])
 def test_a_step_that_never_returns_is_stopped_at_the_deadline(make_grid, doubles, tmp_path, workers):
-    started = time.monotonic()
-    outcome = run_grid(timed_grid(make_grid, STUCK), tmp_path / "out", workers=workers)
-    assert time.monotonic() - started < 10  # not 2 x 30 s: the alarm interrupted the sleeping step
+    # Two cheap generations for the plain runs: at any load they end well inside the half second the limit gives them.
+    grid = make_grid(timeout_s=0.5, generations=2, problems=["local"], algorithms=["engine-walk", STUCK])
+    outcome = run_grid(load_grid(grid), tmp_path / "out", workers=workers)
     assert (outcome.ok, len(outcome.failed), outcome.exit_code) == (2, 2, 1)
-    assert_timed_out_and_the_rest_ok(tmp_path / "out", "stuck")
+    stuck = assert_timed_out_and_the_rest_ok(tmp_path / "out", "stuck", 0.5)
+    # The alarm interrupted the sleeping step: past the deadline, short of the step's own end.
+    assert ((stuck["elapsed_s"] >= 0.5) & (stuck["elapsed_s"] < STUCK_S)).all()
 
 
-def test_outside_the_main_thread_the_deadline_is_checked_between_steps(make_grid, doubles):
-    spec = next(spec for spec in expand(timed_grid(make_grid, CRAWL)) if spec.label == "crawl")
+class FakeWallClock:
+    """Wall time for one_run and the test doubles: it stands still but for the doubles' sleeps, which it skips."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def sleep(self, seconds: float) -> None:
+        self.now += seconds
+
+    def time_module(self) -> SimpleNamespace:
+        return SimpleNamespace(perf_counter=lambda: self.now, monotonic=lambda: self.now, sleep=self.sleep)
+
+
+def test_outside_the_main_thread_the_deadline_is_checked_between_steps(make_grid, doubles, monkeypatch):
+    crawl = {"name": "engine-walk", "label": "crawl", "params": {"delay_s": 0.125}}  # exact in binary
+    grid = make_grid(timeout_s=0.3, generations=50, problems=["local"], algorithms=[crawl])
+    (spec, *_) = expand(load_grid(grid))  # imports the doubles' plugin
+    clock = FakeWallClock()
+    monkeypatch.setattr(one_run, "time", clock.time_module())
+    monkeypatch.setattr(sys.modules["engine_doubles"], "time", clock.time_module())
     results = []
     worker = threading.Thread(target=lambda: results.append(run_one(spec)))  # no signals here: as on Dask
     worker.start()
-    worker.join(timeout=10)
+    worker.join()
     (result,) = results
     assert result.run["status"] == "failed" and result.run["message"] == "timed out after 0.3 s"
-    assert 0.3 < result.run["elapsed_s"] < 1.0  # stopped after the step that crossed the deadline
+    # Steps end at 0.125, 0.25, 0.375 s: stopped after the third, the first to cross the deadline.
+    assert result.run["elapsed_s"] == 0.375
 
 
 def test_a_run_within_its_timeout_is_unchanged(make_grid, doubles):
