@@ -6,7 +6,7 @@ A run hits with probability p, at a time uniform in [1, budget], and otherwise s
 true ERT is ((1 - p) budget + p (1 + budget) / 2) / p. For each (runs, p) it draws `samples` samples of that many
 runs and prints the fraction of samples whose interval holds the true ERT, how often a sample had no hit (where
 the interval is [mean spend (1 - p_u) / p_u, inf] from the Wilson upper bound p_u, not the bootstrap), and the
-coverage of the interval used before, [inf, inf] without a hit (the same samples, those counted as misses).
+coverage of the naive interval, [inf, inf] without a hit (the same samples, those counted as misses).
 """
 
 from __future__ import annotations
@@ -30,17 +30,17 @@ def main() -> None:
     print(f"{args.samples} samples per case, budget {budget:g}; coverage of the 95% ERT interval")
     for runs, p in CASES:
         true_ert = ((1 - p) * budget + p * (1 + budget) / 2) / p
-        covered = no_hit = covered_before = 0
+        covered = no_hit = covered_naive = 0
         for _ in range(args.samples):
             hit = rng.random(runs) < p
             spent = np.where(hit, rng.uniform(1.0, budget, runs), budget)
             low, high = ert_interval(spent, hit, resamples=1000, seed=int(rng.integers(2**31)))
             covered += low <= true_ert <= high
             no_hit += not hit.any()
-            covered_before += hit.any() and low <= true_ert <= high
+            covered_naive += hit.any() and low <= true_ert <= high
         print(
             f"  {runs:3d} runs, p = {p:.2f}: coverage {covered / args.samples:.3f} "
-            f"(before: {covered_before / args.samples:.3f}; {no_hit / args.samples:.0%} of the samples without a hit)"
+            f"(naive: {covered_naive / args.samples:.3f}; {no_hit / args.samples:.0%} of the samples without a hit)"
         )
 
 

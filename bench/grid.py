@@ -16,7 +16,7 @@ machine does not land on one side only:
     of the machine's cores and caches as (c), but nothing of the engine (no pool, no files written).
 Medians are compared: T_c / (T_a / N) - 1 is the overhead against perfect parallel compute,
 T_c / (T_b / N) - 1 against a fresh single process whose fixed costs are divided by N too, and
-T_c / T_d - 1 against the by-hand split: the cost of the engine itself. The issue's target is at most 10%.
+T_c / T_d - 1 against the by-hand split: the cost of the engine itself. The target is at most 10%.
 The first two ideals assume N idle cores: the load average printed at the start and the end says how far
 the machine was from that.
 """

@@ -38,7 +38,7 @@ PAPER_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "paper-data
 
 
 def paper_entries(folder: Path) -> dict[str, dict]:
-    # The authors' boxes, as in ../shared/paper-data/README.md (and tests/conftest.py).
+    # The authors' boxes, as configs/paper-original.yaml writes them.
     return {
         "paper-artificial": {
             "name": "paper-artificial",

@@ -1,4 +1,4 @@
-"""Preparing many problems before a grid: the parent alone, serially (as before), against the pool's workers.
+"""Preparing many problems before a grid: the parent alone, serially, against the pool's workers.
 
     .venv/bin/python bench/prepare.py [--maps N] [--repeat R]      (40 file maps, 3 repetitions)
 
@@ -7,7 +7,7 @@ inside it) and a grid of N map entries x 2 problems x 1 short run (pso, 2 genera
 objective, so that the grid's time is its preparation: every distance field built from a cold disk cache
 (a fresh SLAMBENCH_CACHE each time). Then, R times in alternating order, `slambench run --workers 2 --quiet`
 as a new process, with executors.pool.PRELOAD_KEYS set to N x 2 (every pair loaded by the parent before
-forking: the former behaviour) and to its default (beyond it, the workers prepare the pairs in parallel).
+forking) and to its default (beyond it, the workers prepare the pairs in parallel).
 The load average is printed before and after: the machine may be shared.
 """
 
@@ -46,7 +46,7 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory(prefix="slambench-prepare-bench-") as scratch:
         config = write_grid(Path(scratch), args.maps)
-        variants = {"parent preloads all (before)": 2 * args.maps, f"PRELOAD_KEYS = {PRELOAD_KEYS} (now)": PRELOAD_KEYS}
+        variants = {"parent preloads all": 2 * args.maps, f"PRELOAD_KEYS = {PRELOAD_KEYS} (default)": PRELOAD_KEYS}
         print(f"{args.maps} file maps x 2 problems, {args.repeat} repetitions; load average {load_average()}")
         seconds: dict[str, list[float]] = {name: [] for name in variants}
         for repetition in range(args.repeat):

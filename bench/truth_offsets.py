@@ -1,4 +1,4 @@
-"""The truth check's offsets measured over the logs' instances (answers.truth; README "A ground truth checked").
+"""The truth check's offsets measured over the logs' instances (answers.truth).
 
 For Killian (`real`) and each registered dataset found locally (SLAMBENCH_DATA=../shared/carmen), the suite of
 min(capacity, --queries) instances in log mode (the rule's instances, none skipped) is checked: each instance's
