@@ -314,7 +314,6 @@ def plot(
     plots of the final results; --kind picks one kind."""
     from slambench.report.plots import plot_folder
 
-    _register_truth_check()
     for each in results_folders(folder):
         paths = plot_folder(
             each, x=x.value, metric=metric.value, fmt=fmt.value, log=log, kind=None if kind is None else kind.value
@@ -339,7 +338,6 @@ def report(
     from slambench.analysis.claims import claims_folder
     from slambench.report.summary import report_folder
 
-    _register_truth_check()
     folders = results_folders(folder)
     for each in folders:
         text = report_folder(each, fmt.value)
@@ -348,12 +346,6 @@ def report(
         typer.echo(str(each / "report.html") if fmt is ReportFormat.html else text)
         if claims:
             typer.echo(claims_folder(each))
-
-
-def _register_truth_check() -> None:
-    """The report draws a `truth: checked` suite's own instances (those its runs were made on): the check lives in
-    engine.truth, which the report's layer may not import, and registers itself with maps.suites on import."""
-    import slambench.engine.truth  # noqa: F401
 
 
 # -------------------------------------------------------------------------------------------------- export
@@ -386,7 +378,7 @@ def maps(
         bool,
         typer.Option(
             "--truth",
-            help="Check every usable query scan of each log against its data (engine.truth: a bnb solve each, "
+            help="Check every usable query scan of each log against its data (answers.truth: a bnb solve each, "
             "cached) and list the rule's refusals.",
         ),
     ] = False,
@@ -394,9 +386,9 @@ def maps(
     """List the built-in maps and the suites they give."""
     if context.invoked_subcommand is not None:
         return
-    from slambench.maps import builtin_maps
+    from slambench.maps import builtin_maps, parse_entry
     from slambench.maps.datasets import DATASETS, local_path
-    from slambench.maps.suites import capacity, truth_mode
+    from slambench.maps.suites import capacity
 
     described = builtin_maps()
     width = max(12, *map(len, described))
@@ -408,7 +400,7 @@ def maps(
             largest = capacity({"name": name})
             size = "any N (seeded free-space poses)" if largest is None else f"N up to {largest} (usable query scans)"
         typer.echo(f"{'':{width}s} suite {{name: {name}, queries: N, query_seed: S}}: {size}")
-        mode = truth_mode({"name": name})
+        mode = parse_entry(name).truth_mode
         if mode is not None and (name not in DATASETS or local_path(name) is not None):
             counts = _truth_counts(name) if truth else "`slambench maps --truth` counts its refusals"
             typer.echo(f"{'':{width}s} truth: {mode} by default; {counts}")
@@ -418,7 +410,7 @@ def _truth_counts(name: str) -> str:
     """What the truth check finds over a log's usable query scans, for `slambench maps --truth`."""
     import math
 
-    from slambench.engine.truth import log_truth
+    from slambench.answers.truth import log_truth
 
     found = log_truth({"name": name})
     return (
@@ -442,20 +434,20 @@ def maps_show(
     out: Annotated[Path | None, typer.Option("--out", help="Image file [default: results/maps/NAME.png].")] = None,
 ) -> None:
     """Draw a map, its scan at the ground-truth pose and the pose itself to an image; a suite as a contact sheet."""
-    from slambench.maps.suites import is_suite
+    from slambench.maps import parse_entry
     from slambench.report.maps import draw_map, draw_suite
 
-    _register_truth_check()
     entry = _map_entry(name)
     if queries is not None:
         entry["queries"] = queries
     if query_seed is not None:
         entry["query_seed"] = query_seed
-    if is_suite(entry):
-        stem = f"{entry['name']}-suite-{entry.get('queries', len(entry.get('scans', [])))}-{entry.get('query_seed', 0)}"
-        path = draw_suite(entry, out if out is not None else MAPS_FOLDER / f"{stem}.png")
+    parsed = parse_entry(entry)
+    if parsed.is_suite:
+        stem = f"{parsed.name}-suite-{parsed.suite_count}-{parsed.query_seed or 0}"
+        path = draw_suite(parsed.entry, out if out is not None else MAPS_FOLDER / f"{stem}.png")
     else:
-        path = draw_map(entry, out if out is not None else MAPS_FOLDER / f"{entry['name']}.png")
+        path = draw_map(parsed.entry, out if out is not None else MAPS_FOLDER / f"{parsed.name}.png")
     typer.echo(str(path))
 
 
@@ -495,7 +487,7 @@ def _map_entry(text: str) -> dict:
     """A built-in name, or a YAML mapping (a grid file's map entry)."""
     import yaml
 
-    from slambench.maps import normalise_entry
+    from slambench.maps import parse_entry
 
     if not text.lstrip().startswith("{"):
         return {"name": text}
@@ -503,7 +495,7 @@ def _map_entry(text: str) -> dict:
         value = yaml.safe_load(text)
     except yaml.YAMLError:
         raise SlambenchError(f"not a YAML mapping: {text!r}", key="NAME") from None
-    return normalise_entry(value)
+    return parse_entry(value).entry
 
 
 def entry_point() -> None:  # `python -m slambench.cli`

@@ -13,7 +13,7 @@ from slambench.analysis.ranking import OUTCOME_COLUMNS
 from slambench.analysis.tables import Report
 from slambench.errors import ResultsError
 from slambench.report.ceiling_tables import CEILING_HEADERS, CEILING_NOTES, REACH_HEADERS, ceiling_rows, reach_rows
-from slambench.store.run_files import read_grid
+from slambench.store.folder import ResultsFolder
 
 MARKDOWN_NOTES = """\
 Columns of the final E tables (statistics over the ok runs; failed runs are counted, never averaged):
@@ -58,7 +58,7 @@ def _success_thresholds(folder: Path) -> str:
     """The thresholds the runs were judged by, as the stored grid says (the success column is the truth; this
     only words the header, so an unreadable grid file falls back to the defaults' wording)."""
     try:
-        success = (read_grid(folder) or {})["success"]
+        success = (ResultsFolder(folder).read_grid() or {})["success"]
         return (
             f"{float(success['translation_m']):g} m and {float(success['rotation_deg']):g} degrees (as the grid sets)"
         )
@@ -295,10 +295,10 @@ def to_markdown(report: Report, comparisons: dict | None = None) -> str:
 
 
 def truth_lines(runs: pd.DataFrame) -> list[str]:
-    """One line per map whose log poses were checked (engine.truth): its instances checked, refused by the rule,
+    """One line per map whose log poses were checked (answers.truth): its instances checked, refused by the rule,
     the median offset of the reference pose from the log's. Maps of zero offsets (not a log) and folders without
     offset columns give none."""
-    from slambench.maps.suites import truth_refused
+    from slambench.answers.truth import truth_refused
 
     if "truth_offset_m" not in runs:
         return []

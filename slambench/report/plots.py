@@ -96,9 +96,9 @@ def plot_folder(
         figures += [(stem, figure) for cell in cells for stem, _, figure in cell.figures]
     if kind == "poses":
         from slambench.report.poses import poses_figures
-        from slambench.store.run_files import read_grid
+        from slambench.store.folder import ResultsFolder
 
-        figures += poses_figures(results.ok_runs, read_grid(folder), folder)
+        figures += poses_figures(results.ok_runs, ResultsFolder(folder).read_grid(), folder)
     if kind == "ceiling":
         from slambench.analysis.tables import build_report
         from slambench.report.ceiling import ceiling_figures

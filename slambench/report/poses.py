@@ -22,15 +22,16 @@ HEADING_M = 0.6  # length of a heading tick in the whole-map panel (scaled in th
 def instance_maps(grid: dict | None, folder: Path) -> dict[tuple[str, str], object]:
     """(map entry name, instance id) -> its MapData, for every instance of the grid's map entries that loads;
     an entry that cannot be loaded here (a file moved, say) is left out and its figures are drawn without map."""
-    from slambench.maps import load_map, normalise_entry
+    from slambench.answers.truth import CheckedTruth
+    from slambench.maps import load_map, parse_entry
     from slambench.maps.suites import instances
 
     maps = {}
     for entry in (grid or {}).get("maps") or []:
         try:
-            entry = normalise_entry(entry)
-            for instance in instances(entry, folder):
-                maps[(str(entry["name"]), instance.id)] = load_map(instance.entry, folder)
+            entry = parse_entry(entry)
+            for instance in instances(entry, folder, CheckedTruth()):  # a checked suite's own instances
+                maps[(entry.name, instance.id)] = load_map(instance.entry, folder)
         except (SlambenchError, OSError, ValueError):
             continue
     return maps
