@@ -17,13 +17,12 @@ from slambench.errors import SlambenchError
 if TYPE_CHECKING:
     from slambench.engine.grid import Grid
 
-FILE_KEYS = ("map", "scan", "log", "poses")  # the options of a file map or log entry that are paths
-
 
 def resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path) -> list[dict[str, Any]]:
     """The map entries with absolute file paths, each loaded once to prove it usable."""
-    from slambench.engine.truth import CheckedTruth, refuse_explicit
-    from slambench.maps.suites import instances, is_suite, truth_mode
+    from slambench.answers.truth import CheckedTruth, refuse_explicit
+    from slambench.maps import parse_entry
+    from slambench.maps.suites import instances
     from slambench.search.problem import load_problem
 
     resolved: list[dict[str, Any]] = []
@@ -42,14 +41,14 @@ def resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path
                 f"maps.{index}.name",
             )
         names[name] = index
-        entry = _absolute_paths(entry, base_dir)
         try:
+            parsed = parse_entry(entry).with_absolute_paths(base_dir)
             # The exact objective only builds a KD-tree: this proves each instance's map and scan usable,
             # cheaply, and leaves the parsed maps in load_problem's per-process cache for the runs. A suite
             # is built here (or read from the disk cache) once.
-            for instance in instances(entry, base_dir, CheckedTruth()):
+            for instance in instances(parsed, base_dir, CheckedTruth()):
                 load_problem(instance.entry, grid.problems[0], objective="exact", base_dir=base_dir)
-            if truth_mode(entry) == "checked" and not is_suite(entry):
+            if parsed.truth_mode == "checked" and not parsed.is_suite:
                 refuse_explicit(name, instance.entry, base_dir)
         except SlambenchError as error:
             if error.source is not None:
@@ -60,7 +59,7 @@ def resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path
         except (ValueError, TypeError, OSError) as error:
             message = f"cannot load map {name!r}: {type(error).__name__}: {error}"
             raise grid_error(message, path, root, where, f"maps.{index}") from None
-        resolved.append(entry)
+        resolved.append(parsed.entry)
     return resolved
 
 
@@ -74,51 +73,30 @@ def _entry_key(key: str, name: str, index: int) -> str:
     return key
 
 
-def _path_keys(entry: Mapping[str, Any]) -> tuple[str, ...]:
-    """The keys of a map entry whose values are paths: a file map's or a log's FILE_KEYS; a bag and, when it is a
-    map_server file rather than an OccupancyGrid topic, its `map` (maps.bags' rule: a .yaml or .yml name)."""
-    if "bag" in entry:
-        is_file = isinstance(entry.get("map"), str) and entry["map"].endswith((".yaml", ".yml"))
-        return ("bag", "map") if is_file else ("bag",)
-    return FILE_KEYS if "map" in entry or "log" in entry else ()
-
-
-def _absolute_paths(entry: dict[str, Any], base_dir: Path) -> dict[str, Any]:
-    keys = _path_keys(entry)
-    if not keys:
-        return dict(entry)
-    entry = dict(entry)
-
-    def absolute(value: str) -> str:
-        return str((base_dir / Path(value).expanduser()).resolve())
-
-    for key in keys:
-        if isinstance(entry.get(key), str):
-            entry[key] = absolute(entry[key])
-    if isinstance(entry.get("scans"), list):
-        entry["scans"] = [absolute(scan) if isinstance(scan, str) else scan for scan in entry["scans"]]
-    return entry
-
-
 def map_identity(entry: Mapping[str, Any]) -> dict[str, Any]:
-    """What a run id knows of its map: the entry with file contents hashed and, for a built-in source, the
-    generator version (`register_source(..., version=)`): a new generator gives new ids, as an edited file does."""
-    from slambench.maps import source_version
+    """What a run id knows of its map: the entry with file contents hashed and its source's generator version
+    (`register_source(..., version=)`): a new generator gives new ids, as an edited file does."""
+    from slambench.maps import parse_entry
 
-    identity = map_contents(entry)
-    if "map" not in entry:
-        version = source_version(str(entry.get("name")))
-        if version is not None:
-            identity["source_version"] = version
+    parsed = parse_entry(entry)
+    identity = _contents(parsed)
+    if parsed.source_version is not None:
+        identity["source_version"] = parsed.source_version
     return identity
 
 
 def map_contents(entry: Mapping[str, Any]) -> dict[str, Any]:
     """The map entry with each file path replaced by the sha256 of the file's bytes (the random stream's view)."""
-    identity = dict(entry)
-    for key in _path_keys(entry):
-        if isinstance(entry.get(key), str):
-            identity[key] = "sha256:" + _content_sha256(Path(entry[key]))
+    from slambench.maps import parse_entry
+
+    return _contents(parse_entry(entry))
+
+
+def _contents(parsed: Any) -> dict[str, Any]:
+    identity = parsed.entry
+    for key in parsed.path_keys:
+        if isinstance(identity.get(key), str):
+            identity[key] = "sha256:" + _content_sha256(Path(identity[key]))
     return identity
 
 

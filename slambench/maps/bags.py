@@ -14,7 +14,7 @@ in it, whose folder holds metadata.yaml).
   moves every map point alike, as it moves the query).
 - `map:` the robot's map: a map_server YAML file (maps.ros; a value ending in .yaml / .yml), or a
   nav_msgs/OccupancyGrid topic of the bag (its last message; cells above 65 occupied, map_server's threshold).
-  Without it the map is built from the other scans, as for a CARMEN log (maps.killian). Either way each
+  Without it the map is built from the other scans, as for a CARMEN log (maps.logs). Either way each
   instance's map is the region around its query scan, cut from that map.
 The bag's scans are then a log's: `scan: INDEX` (in the order of the kept scans) or `queries: N` (the rule of
 maps.suites), with the options of `real` (region, exclude, query_range, frame, holdout).
@@ -32,8 +32,10 @@ import numpy as np
 
 from slambench.errors import InputError
 from slambench.geometry import compose, wrap_angle
+from slambench.maps.carmen import PoseGraph, Scans
+from slambench.maps.logs import DATASET_OPTIONS, check_regional_options, regional_map_data
 from slambench.maps.options import check_counts, with_defaults
-from slambench.store.cache import content_hash
+from slambench.store.cache import MemoryCache, content_hash
 
 LASER_SCAN = "sensor_msgs/msg/LaserScan"
 POSE_TYPES = (
@@ -48,15 +50,22 @@ OCCUPIED = 65  # an OccupancyGrid cell above this (percent) is occupied (map_ser
 MAP_SUFFIXES = (".yaml", ".yml")
 
 
-def _bag_options() -> dict[str, Any]:
-    from slambench.maps.killian import DATASET_OPTIONS
-
-    return {"bag": None, "scan_topic": None, "pose_topic": None, "pose_frames": None, "map": None, **DATASET_OPTIONS}
+BAG_OPTIONS: dict[str, Any] = {
+    "bag": None,
+    "scan_topic": None,
+    "pose_topic": None,
+    "pose_frames": None,
+    "map": None,
+    **DATASET_OPTIONS,
+}
+# Per process: each bag file's digest while it is unchanged, and the graphs read from the bags.
+_FILE_DIGESTS: MemoryCache[str] = MemoryCache(32, "bag file digests")
+_GRAPHS: MemoryCache[PoseGraph] = MemoryCache(4, "bag graphs")
 
 
 @dataclass(frozen=True)
 class BagSource:
-    """A bag and what to read from it: the log-like source of maps.killian's regional maps (label, digest, graph)."""
+    """A bag and what to read from it: the log-like source of maps.logs' regional maps (label, digest, graph)."""
 
     label: str
     path: str
@@ -67,27 +76,25 @@ class BagSource:
     def digest(self) -> str:
         return content_hash(self.bag_digest, self.topics)
 
-    def graph(self) -> Any:
-        return _read_graph(self.path, self.topics, self.bag_digest)
+    def graph(self) -> PoseGraph:
+        return _GRAPHS.get_or_build(
+            (self.path, self.topics, self.bag_digest), lambda: _read_graph(self.path, self.topics)
+        )
 
 
 def bag_map(name: str, options: dict[str, Any], base_dir: Path) -> Any:
     """The map entry {name, bag: PATH, scan_topic, pose_topic | pose_frames, [map], scan: INDEX, ...}."""
-    from slambench.maps import killian
-
     resolved, source = resolve_bag_options(name, options, base_dir)
     if resolved["scan"] is None:
         raise InputError(
             "a bag entry needs 'scan:' (the query scan's index) or 'queries:' (a suite)", key=f"maps.{name}"
         )
-    return killian.regional_map_data(name, resolved, source)
+    return regional_map_data(name, resolved, source)
 
 
 def resolve_bag_options(name: str, options: dict[str, Any], base_dir: Path) -> tuple[dict[str, Any], BagSource]:
     """The options of a bag entry, checked, and its source."""
-    from slambench.maps.killian import check_regional_options
-
-    resolved = with_defaults(name, options, _bag_options())
+    resolved = with_defaults(name, options, BAG_OPTIONS)
     key = f"maps.{name}"
     bag = _path(resolved["bag"], base_dir, f"{key}.bag")
     resolved["bag"] = str(bag)
@@ -137,22 +144,20 @@ def _bag_digest(bag: Path, key: str) -> str:
     if not bag.exists():
         raise InputError("file not found", source=bag, key=key)
     files = _bag_files(bag)
-    return content_hash(*[_file_digest(str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in files])
+    return content_hash(*[_file_digest(p) for p in files])
 
 
-@functools.lru_cache(maxsize=32)
-def _file_digest(path: str, mtime_ns: int, size: int) -> str:
-    return content_hash(Path(path).read_bytes())
+def _file_digest(path: Path) -> str:
+    status = path.stat()
+    key = (str(path), status.st_mtime_ns, status.st_size)
+    return _FILE_DIGESTS.get_or_build(key, lambda: content_hash(path.read_bytes()))
 
 
 # ------------------------------------------------------------------------------------------------ reading
 
 
-@functools.lru_cache(maxsize=4)
-def _read_graph(path: str, topics_json: str, bag_digest: str) -> Any:
-    """The bag's scans at their poses (and its map) as a killian.PoseGraph, read once per process."""
-    from slambench.maps.killian import PoseGraph, Scans
-
+def _read_graph(path: str, topics_json: str) -> PoseGraph:
+    """The bag's scans at their poses (and its map) as a carmen.PoseGraph."""
     topics = json.loads(topics_json)
     name = topics["name"]
     try:

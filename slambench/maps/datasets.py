@@ -9,24 +9,25 @@ size and its FLASER line count. A file is found
 2. else in the platform cache folder (pooch.os_cache("slambench")/datasets), downloaded there by pooch with a
    progress bar on first use (`slambench data fetch NAME|all` does it ahead of time).
 Either way the file must have the registered sha256: every user runs the same bytes. A registered dataset is a
-built-in map (maps.killian registers one source per dataset), read like any `log:`.
+built-in map (maps.logs registers one source per dataset), read like any `log:`.
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from slambench.errors import InputError
+from slambench.store.cache import MemoryCache
 
 DATA_ENV = "SLAMBENCH_DATA"
 REPOSITORY = "acschaefer/ple"
 COMMIT = "cfcb5a7f12a793b616357381a688cfcc26eed347"
 BASE_URL = f"https://raw.githubusercontent.com/{REPOSITORY}/{COMMIT}/data/carmen/"
 SUFFIX = "-corrected.log.gz"
+_HASHES: MemoryCache[str] = MemoryCache(32, "dataset file hashes")
 
 
 @dataclass(frozen=True)
@@ -185,7 +186,8 @@ def fetch(name: str, *, progress: bool = True) -> Path:
 
 def _check_hash(entry: Dataset, path: Path) -> None:
     status = path.stat()
-    actual = _sha256(str(path), status.st_mtime_ns, status.st_size)
+    # Once per process while the file is unchanged: every instance of a suite resolves its dataset.
+    actual = _HASHES.get_or_build((str(path), status.st_mtime_ns, status.st_size), lambda: _sha256(path))
     if actual != entry.sha256:
         raise InputError(
             f"sha256 {actual[:12]}... is not the registered {entry.sha256[:12]}... of dataset {entry.name!r}: "
@@ -194,9 +196,7 @@ def _check_hash(entry: Dataset, path: Path) -> None:
         )
 
 
-@functools.lru_cache(maxsize=32)
-def _sha256(path: str, mtime_ns: int, size: int) -> str:
-    # Once per process while the file is unchanged: every instance of a suite resolves its dataset.
+def _sha256(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as stream:
         for block in iter(lambda: stream.read(1 << 20), b""):

@@ -9,7 +9,7 @@ import pytest
 
 from slambench.errors import InputError
 from slambench.geometry import transform_points
-from slambench.maps import killian, load_map
+from slambench.maps import carmen, load_map, logs
 from slambench.maps.laser import cast_rays, polygon_segments
 from slambench.maps.suites import instances
 
@@ -67,7 +67,7 @@ def ring(tmp_path_factory) -> tuple[Path, np.ndarray]:
 
 def test_flaser_lines_are_read_with_their_poses_and_beams(ring):
     path, poses = ring
-    scans = killian.read_g2o(path).scans
+    scans = carmen.read_g2o(path).scans
     assert len(scans) == len(poses)
     np.testing.assert_allclose(scans.pose, poses, atol=1e-6)
     assert np.allclose(scans.start_angle, -np.pi / 2) and np.allclose(scans.resolution, np.pi / 180)
@@ -80,7 +80,7 @@ def test_a_flaser_line_of_181_readings_spans_180_degrees_inclusive(tmp_path):
     pose = np.array([30.0, 4.0, 0.0])
     path = tmp_path / "one.log"
     path.write_text(flaser_line(pose, count=181) + "\n")
-    scans = killian.read_g2o(path).scans
+    scans = carmen.read_g2o(path).scans
     assert scans.resolution[0] == pytest.approx(np.pi / 180)
     points = transform_points(pose, scans.robot_points(0, 30.0))[0]
     assert wall_distance(points).max() < 1e-3
@@ -104,7 +104,7 @@ def test_a_log_suite_works_like_real_with_each_pass_held_out(ring):
         assert instance.id == f"scan-{instance.entry['scan']}" and instance.entry["holdout"] == "pass"
         data = load_map(instance.entry)
         assert wall_distance(transform_points(poses[instance.entry["scan"]], data.scan_points)[0]).max() < 1e-3
-        arrays = killian.regional_map(killian.read_g2o(path), instance.entry["scan"], 20.0, 10, 30.0, "pass")
+        arrays = logs.regional_map(carmen.read_g2o(path), instance.entry["scan"], 20.0, 10, 30.0, "pass")
         # The map comes from the other lap only: the query's own lap drove through the region once.
         assert np.all(arrays["sources"] // lap != instance.entry["scan"] // lap)
     with pytest.raises(InputError, match="maps.ring.queries: asked for 500 queries"):

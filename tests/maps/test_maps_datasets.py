@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 
 from slambench.cli import app
 from slambench.errors import InputError
-from slambench.maps import datasets, load_map, source_version
+from slambench.maps import datasets, load_map, parse_entry
 from slambench.maps.suites import capacity, instances
 
 runner = CliRunner()
@@ -81,7 +81,7 @@ def test_a_dataset_is_a_built_in_map_with_the_instances_of_its_log(carmen):
     # real's options work on a dataset.
     wide = load_map({"name": "intel", "scan": suite[0].entry["scan"], "region": 30.0, "frame": "log"})
     assert len(wide.map_points) > len(first.map_points)
-    assert source_version("intel").endswith(datasets.DATASETS["intel"].sha256[:16])
+    assert parse_entry("intel").source_version.endswith(datasets.DATASETS["intel"].sha256[:16])
 
 
 def test_dataset_entries_refuse_what_they_cannot_use(carmen):
@@ -238,10 +238,11 @@ def test_log_truth_checks_every_candidate_of_a_dataset_and_counts_the_refused_on
     # offset (the real offset plus 0.35 m), so that 4 solves make the test.
     import dataclasses
 
-    from slambench.engine import truth
+    from slambench.answers import truth
     from slambench.maps import suites
 
     monkeypatch.setattr(suites, "capacity", lambda entry, base_dir=".": 4)
+    monkeypatch.setattr(truth, "capacity", suites.capacity, raising=False)  # where truth imports it by name
     first = suites.instances({"name": "aces", "queries": 4, "truth": "log"})[0].entry["scan"]
     real_check = truth.check_instance
 

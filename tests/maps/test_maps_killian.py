@@ -11,7 +11,7 @@ from scipy.spatial import cKDTree
 import slambench
 from slambench.errors import InputError
 from slambench.geometry import transform_points
-from slambench.maps import killian, load_map
+from slambench.maps import carmen, killian, load_map, logs
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_the_laser_offset_is_applied_and_no_returns_are_dropped(tmp_path):
     path = write(
         tmp_path, ["VERTEX_SE2 0 10 20 0", laser_line(ranges, laser_pose="3.5 4 1.570796", robot_pose="3 4 0")]
     )
-    graph = killian.read_g2o(path)
+    graph = carmen.read_g2o(path)
     assert graph.scans.offset[0] == pytest.approx([0.5, 0.0, np.pi / 2], abs=1e-6)
     points = graph.scans.robot_points(0)
     assert points == pytest.approx(np.array([[0.5, 1.0]]), abs=1e-4)  # the file's angles have 6 decimals
@@ -72,7 +72,7 @@ def test_the_laser_offset_is_applied_and_no_returns_are_dropped(tmp_path):
 
 def test_a_log_without_vertices_uses_the_laser_lines_robot_poses(tmp_path):
     path = write(tmp_path, [laser_line(["2.0"] * 3, robot_pose="1 2 0.5", laser_pose="1 2 0.5")])
-    graph = killian.read_g2o(path)
+    graph = carmen.read_g2o(path)
     assert graph.scans.pose[0] == pytest.approx([1.0, 2.0, 0.5])
     assert len(graph.ids) == 0
 
@@ -80,7 +80,7 @@ def test_a_log_without_vertices_uses_the_laser_lines_robot_poses(tmp_path):
 def test_the_real_map_holds_out_the_query_scan_and_its_neighbours(graph, real):
     options = killian.DEFAULT_OPTIONS
     query, exclude = options["scan"], options["exclude"]
-    arrays = killian.regional_map(graph, query, options["region"], exclude, options["query_range"])
+    arrays = logs.regional_map(graph, query, options["region"], exclude, options["query_range"])
     origin = np.round(graph.poses[query][:2])  # the default frame: the region's centre, rounded to 1 m
     np.testing.assert_array_equal(arrays["map_points"] - origin, real.map_points)  # the cached map is this one
     sources = arrays["sources"]
@@ -151,13 +151,13 @@ GOOD_LASER = laser_line(["1.0", "2.0", "3.0"])
 def test_malformed_g2o_files_name_the_file_and_the_line(tmp_path, lines, bad_line, words):
     path = write(tmp_path, lines)
     with pytest.raises(InputError, match=words) as caught:
-        killian.read_g2o(path)
+        carmen.read_g2o(path)
     assert str(caught.value).startswith(f"{path}:{bad_line}: ")
 
 
 def test_a_missing_g2o_file_is_named(tmp_path):
     with pytest.raises(InputError, match="file not found") as caught:
-        killian.read_g2o(tmp_path / "absent.g2o")
+        carmen.read_g2o(tmp_path / "absent.g2o")
     assert str(tmp_path / "absent.g2o") in str(caught.value)
 
 

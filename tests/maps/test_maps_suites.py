@@ -15,9 +15,10 @@ from scipy.spatial import cKDTree
 
 from slambench.errors import InputError
 from slambench.geometry import transform_points
-from slambench.maps import killian, load_map, scene
+from slambench.maps import killian, load_map, logs, scene
 from slambench.maps.laser import segments_within
-from slambench.maps.suites import SPACING_M, instances, query_candidates
+from slambench.maps.log_queries import SPACING_M, query_candidates
+from slambench.maps.suites import instances
 
 REAL = {"name": "real", "queries": 5, "query_seed": 0}
 ARTIFICIAL = {"name": "artificial", "queries": 5, "query_seed": 0}
@@ -75,17 +76,17 @@ def test_killian_instances_are_scan_ids_with_their_whole_pass_held_out():
     for instance in suite:
         assert instance.entry["holdout"] == "pass" and "queries" not in instance.entry
         query = instance.entry["scan"]
-        arrays = killian.regional_map(graph, query, 20.0, 10, 30.0, "pass")
+        arrays = logs.regional_map(graph, query, 20.0, 10, 30.0, "pass")
         world = transform_points(arrays["truth"], arrays["scan_points"])[0]
-        low = np.minimum(arrays["box_lower"][:2], world.min(axis=0)) - 1.0 - killian.PASS_MARGIN
-        high = np.maximum(arrays["box_upper"][:2], world.max(axis=0)) + 1.0 + killian.PASS_MARGIN
+        low = np.minimum(arrays["box_lower"][:2], world.min(axis=0)) - 1.0 - logs.PASS_MARGIN
+        high = np.maximum(arrays["box_upper"][:2], world.max(axis=0)) + 1.0 + logs.PASS_MARGIN
         inside = np.all((graph.scans.pose[:, :2] >= low) & (graph.scans.pose[:, :2] <= high), axis=1)
         for source in arrays["sources"]:
             # Between any map scan and the query (in time) the robot left the query's surroundings.
             between = inside[min(source, query) : max(source, query) + 1]
             assert not between.all(), (query, source)
             assert abs(source - query) > 10
-        first, last = killian.query_pass(graph.scans.pose, query, low, high)
+        first, last = logs.query_pass(graph.scans.pose, query, low, high)
         longer_than_neighbours += (query - first > 10) or (last - query > 10)
     assert longer_than_neighbours > 0  # the pass rule holds out more than the +-10 time neighbours
 
