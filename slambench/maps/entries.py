@@ -340,24 +340,6 @@ class RosMapEntry(FileEntry):
     kind: ClassVar[str] = "ros-map"
 
 
-MapEntry = Annotated[
-    Annotated[SceneEntry, Tag("scene")]
-    | Annotated[RealEntry, Tag("real")]
-    | Annotated[DatasetEntry, Tag("dataset")]
-    | Annotated[SourceEntry, Tag("source")]
-    | Annotated[FileEntry, Tag("files")]
-    | Annotated[RosMapEntry, Tag("ros-map")]
-    | Annotated[LogEntry, Tag("log")]
-    | Annotated[BagEntry, Tag("bag")],
-    Discriminator(lambda entry: entry_kind(entry)),
-]
-_KINDS: dict[str, type[_Entry]] = {
-    kind.kind: kind
-    for kind in (SceneEntry, RealEntry, DatasetEntry, SourceEntry, FileEntry, RosMapEntry, LogEntry, BagEntry)
-}
-_ADAPTER: TypeAdapter[Any] = TypeAdapter(MapEntry)
-
-
 def entry_kind(entry: Mapping[str, Any]) -> str | None:
     """The kind of a map entry (a mapping with a name), None for a name no source registers."""
     from slambench.maps.datasets import DATASETS
@@ -380,6 +362,22 @@ def entry_kind(entry: Mapping[str, Any]) -> str | None:
     return "source" if name in _SOURCES else None
 
 
+MapEntry = Annotated[
+    Annotated[SceneEntry, Tag("scene")]
+    | Annotated[RealEntry, Tag("real")]
+    | Annotated[DatasetEntry, Tag("dataset")]
+    | Annotated[SourceEntry, Tag("source")]
+    | Annotated[FileEntry, Tag("files")]
+    | Annotated[RosMapEntry, Tag("ros-map")]
+    | Annotated[LogEntry, Tag("log")]
+    | Annotated[BagEntry, Tag("bag")],
+    Discriminator(entry_kind),
+]
+_KINDS = {kind.kind: kind for kind in (SceneEntry, RealEntry, DatasetEntry, SourceEntry, FileEntry, RosMapEntry)}
+_KINDS |= {kind.kind: kind for kind in (LogEntry, BagEntry)}
+_ADAPTER: TypeAdapter[Any] = TypeAdapter(MapEntry)
+
+
 def parse_entry(entry: str | Mapping[str, Any] | _Entry) -> MapEntry:
     """The typed entry of a map entry (a built-in name, or a mapping with at least `name`); InputError if bad."""
     if isinstance(entry, _Entry):
@@ -395,7 +393,6 @@ def parse_entry(entry: str | Mapping[str, Any] | _Entry) -> MapEntry:
     kind = entry_kind(entry)
     if kind is None:
         _Entry._check(entry)  # a suite of an unknown name is refused as a suite of no built-in map
-        _load_builtin_sources()
         known = ", ".join(sorted(_SOURCES))
         raise InputError(
             f"unknown map {name!r}; built-in maps are {known}, or give files with 'map:' and 'scan:'", key="maps"

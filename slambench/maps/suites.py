@@ -1,24 +1,14 @@
 """Instances: a map entry expands into the problem instances it stands for (a query scan with its truth on a map).
 
-An entry without `queries` or `scans` is one instance, as before suites existed. A suite is picked by
-a rule, never by hand, and without looking at how hard an instance is:
+An entry without `queries` or `scans` is one instance. A suite is picked by a rule, never by hand, and without
+looking at how hard an instance is: a log's (real, a dataset, `log:`, `bag:`) by maps.log_queries, ids
+`scan-<index>`; the artificial scene's by maps.scene_queries, ids `q00`, `q01`, ...; a file map's `scans:` one
+instance per scan file, id the file's stem. Both rules draw from `default_rng(SeedSequence([S, SUITE_STREAM]))`
+and take the first N of one sequence, so a larger N extends a smaller one.
 
-- `{name: real, queries: N, query_seed: S}` (or a registered dataset, a CARMEN log `{name: NAME, log: FILE,
-  queries: N}`, a bag): the log rule of maps.log_queries; ids `scan-<index>`.
-- `{name: artificial, queries: N, query_seed: S}`: the free-space rule of maps.scene_queries; ids `q00`, `q01`, ...
-- A file map with `scans: [file, ...]`: one instance per scan file, on the same map; id the file's stem.
-
-A log's entry (real, a registered dataset, `log:`, `bag:`) may say `truth: log` or `truth: checked` (the
-entry's `truth_mode`; the default: `log` for real and `log:`, `checked` for datasets and bags). `instances` strips
-it from the instances' entries (they load as before, their run ids unchanged) and, for a checked suite, takes an
-instance check that the log rule's step 3 asks too (answers.truth.CheckedTruth: maps cannot solve for a reference
-pose, so every caller above passes it explicitly): refused candidates are skipped like unusable ones. Given no
-check, a checked entry gives log's suite.
-
-Both rules draw from `numpy.random.default_rng(SeedSequence([S, SUITE_STREAM]))` and take the first N of one
-seeded sequence, so a larger N extends a smaller one. A suite is built once, cached on disk by the content of its
-definition and of the log it reads, and kept per process; the same definition gives the same instances on every
-machine.
+A log entry's `truth:` mode is stripped from its instances' entries; a checked suite takes an instance check
+(answers.truth.CheckedTruth, passed by every caller) that skips refused candidates like unusable ones. A suite
+is cached on disk by the content of its definition and of the log it reads, and kept per process.
 """
 
 from __future__ import annotations
@@ -100,7 +90,7 @@ def query_suite(entry: MapEntry, base_dir: Path, check: InstanceCheck | None = N
         digest = raw.digest
     else:
         digest = _scene_digest()
-    # A checked suite is cached apart (its key names the check); an unchecked one keeps its key of before.
+    # A checked suite is cached apart (its key names the check); an unchecked one's key has no check part.
     parts = (SUITE_VERSION, digest, json.dumps(entry.entry, sort_keys=True)) + (() if check is None else (check.key,))
     path = cache_dir() / f"suite-{content_hash(*parts)}.json"
     cached = _read_suite(path)

@@ -1,4 +1,4 @@
-"""Fixtures of the maps tests: the standard datasets' files, which live outside the project (../shared/carmen)."""
+"""Fixtures of the maps tests: the standard datasets' files, outside the project (SLAMBENCH_CARMEN names them)."""
 
 from __future__ import annotations
 
