@@ -73,6 +73,9 @@ buildings: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto
 
+# Every script in bench/; the last five at a small size (their defaults take minutes to an hour): one csm instance,
+# 20 file maps once, the Dask grids once, the store's 20,000-run folder written directly (not run by run),
+# five of Killian's instances for the truth check (the datasets' logs: SLAMBENCH_DATA, by hand).
 bench: $(STAMP)
 	$(BIN)/python bench/objective.py
 	$(BIN)/python bench/algorithms.py
@@ -81,6 +84,13 @@ bench: $(STAMP)
 	$(BIN)/python bench/bnb.py
 	$(BIN)/python bench/nearest.py
 	$(BIN)/python bench/references.py
+	$(BIN)/python bench/startup.py
+	$(BIN)/python bench/ert_coverage.py
+	$(BIN)/python bench/csm.py --instances 1
+	$(BIN)/python bench/prepare.py --maps 20 --repeat 1
+	$(BIN)/python bench/dask_overhead.py --repeat 1
+	$(BIN)/python bench/store.py --runs 4 20000 --direct 20000
+	$(BIN)/python bench/truth_offsets.py --logs real --queries 5 --out "$${TMPDIR:-/tmp}/slambench-truth-offsets.csv"
 
 lint: $(STAMP)
 	$(BIN)/ruff check slambench tests bench
