@@ -386,37 +386,10 @@ def maps(
     """List the built-in maps and the suites they give."""
     if context.invoked_subcommand is not None:
         return
-    from slambench.maps import builtin_maps, parse_entry
-    from slambench.maps.datasets import DATASETS, local_path
-    from slambench.maps.suites import capacity
+    from slambench.report.map_listing import map_listing
 
-    described = builtin_maps()
-    width = max(12, *map(len, described))
-    for name, description in described.items():
-        typer.echo(f"{name:{width}s} {description}")
-        if name in DATASETS and local_path(name) is None:
-            size = f"not local (`slambench data fetch {name}`, or SLAMBENCH_DATA=DIR)"
-        else:
-            largest = capacity({"name": name})
-            size = "any N (seeded free-space poses)" if largest is None else f"N up to {largest} (usable query scans)"
-        typer.echo(f"{'':{width}s} suite {{name: {name}, queries: N, query_seed: S}}: {size}")
-        mode = parse_entry(name).truth_mode
-        if mode is not None and (name not in DATASETS or local_path(name) is not None):
-            counts = _truth_counts(name) if truth else "`slambench maps --truth` counts its refusals"
-            typer.echo(f"{'':{width}s} truth: {mode} by default; {counts}")
-
-
-def _truth_counts(name: str) -> str:
-    """What the truth check finds over a log's usable query scans, for `slambench maps --truth`."""
-    import math
-
-    from slambench.answers.truth import log_truth
-
-    found = log_truth({"name": name})
-    return (
-        f"{found.checked} usable query scans checked, {found.refused} refused (a checked suite skips them), "
-        f"median offset {found.median_offset_m:.3f} m / {math.degrees(found.median_offset_rad):.2f} deg"
-    )
+    for line in map_listing(truth=truth):
+        typer.echo(line)
 
 
 @maps_app.command("show")
