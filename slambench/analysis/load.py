@@ -17,6 +17,7 @@ import pandas as pd
 from slambench.errors import ResultsError, SlambenchError
 from slambench.store.folder import ResultsFolder
 from slambench.store.schema import GENERATIONS_DIR, RUNS_DIR
+from slambench.store.targets import PoseTarget
 
 CELL = ["map", "problem"]
 GROUP = ["map", "problem", "algorithm"]
@@ -39,7 +40,6 @@ OPTIONAL_RUN_COLUMNS = (
     "truth_offset_m", "truth_offset_rad",
 )  # fmt: skip
 OPTIONAL_GENERATION_COLUMNS = ("cpu_s",)
-OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")
 _TEXT_COLUMNS = ("instance", "kernel", "outcome")
 
 
@@ -56,11 +56,14 @@ class Results:
         return self.runs[self.runs["status"] == "ok"]
 
 
-def load_results(folder: Path, *, generations: bool = True, require_generations: bool = True) -> Results:
+def load_results(
+    folder: Path, *, generations: bool = True, require_generations: bool = True, success: PoseTarget | None = None
+) -> Results:
     """Load a results folder; ResultsError (one line naming the folder) if it is missing, empty or foreign.
 
     require_generations=False: a folder without generation rows of ok runs loads with an empty generations table
-    (the report then has no hitting times) rather than failing; unreadable files still fail."""
+    rather than failing; unreadable files still fail. success: the ok runs carry the target columns judged by
+    these thresholds (ResultsFolder.read_runs computes those of runs stored without them)."""
     folder = Path(folder)
     if not folder.exists():
         raise ResultsError("no such results folder", source=folder)
@@ -69,7 +72,7 @@ def load_results(folder: Path, *, generations: bool = True, require_generations:
     results = ResultsFolder(folder)
     if not results.holds_runs_folder():
         raise ResultsError(f"not a slambench results folder (it has no {RUNS_DIR}/ folder)", source=folder)
-    runs = _read_table(results, RUNS_DIR, RUN_COLUMNS)
+    runs = _read_table(results, RUNS_DIR, RUN_COLUMNS, success)
     if runs is None:
         raise ResultsError(f"no runs stored yet (the {RUNS_DIR}/ folder is empty)", source=folder)
     table = pd.DataFrame(columns=list(GENERATION_COLUMNS))
@@ -104,7 +107,9 @@ def with_optional_columns(runs: pd.DataFrame) -> pd.DataFrame:
     return runs
 
 
-def _read_table(results: ResultsFolder, subfolder: str, required: tuple[str, ...]) -> pd.DataFrame | None:
+def _read_table(
+    results: ResultsFolder, subfolder: str, required: tuple[str, ...], success: PoseTarget | None = None
+) -> pd.DataFrame | None:
     """One of the folder's tables, read from its segments (and per-run files) in one pass; None when empty.
 
     A file that is not readable run rows fails the load (one line naming it); generation rows of runs without a
@@ -120,7 +125,7 @@ def _read_table(results: ResultsFolder, subfolder: str, required: tuple[str, ...
                     source=folder,
                 )
             raise ResultsError(problem.replace(" (", f" {path.name} (", 1), source=folder / subfolder)
-        table = results.read_runs(current_meaning=True)
+        table = results.read_runs(current_meaning=True, success=success)
     else:
         table = results.read_generations()
     if not table.num_rows:

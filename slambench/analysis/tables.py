@@ -83,36 +83,27 @@ class Report:
 
 
 def build_report(folder: Path) -> Report:
-    """Every table of the folder's report. ResultsError (one line) for a damaged store: an ok run without
-    generation rows while others have them (a finished ok run always has at least one), which the success rate
-    would count and the hitting times could not."""
-    results = load_results(Path(folder), generations=False)
-    grid = _grid(results.folder)
-    success = success_target(grid)
+    """Every table of the folder's report, read from one row per run. ResultsError (one line) where the store
+    cannot give the runs' target columns (analysis.load_results' success: an ok run without generation rows while
+    others have them). A folder whose ok runs have no generation rows to compute them from has no hitting times."""
+    success = success_target(_grid(Path(folder)))
+    results = load_results(Path(folder), generations=False, success=success)
     thresholds = {"translation_m": success.translation_m, "rotation_deg": success.rotation_deg}
     ceilings, within_reach = ceiling(results.runs, **thresholds), success_within_reach(results.runs, **thresholds)
     labels = kernel_labels(results.runs)
     results = split_by_kernel(results)
     targets = all_targets(success)
-    if carries_target_columns(results.runs, success) and len(results.ok_runs):
-        # one row per run: the worker stored each run's hitting times and fixed-budget values (store.targets)
-        hits, erts, budgets = _target_tables(None, results.runs, success, targets)
+    if len(results.ok_runs) and carries_target_columns(results.runs, success):
+        hits = hitting_times(results.runs, targets)
+        erts = ert_table(hits, targets)
+        budgets = fixed_budget_table(results.runs, success, FIXED_BUDGETS)
         success_hits = hits[hits["target"] == success.name]
-    else:  # runs stored before the target columns: the same tables from their generations
-        results = split_by_kernel(load_results(Path(folder), require_generations=False))
-        generations = results.generations
-        if generations.empty or "rotation_error_rad" not in generations.columns:
-            hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "failed", "success",
-                                         "hit", "spent", "logrank_evaluations", "spent_s"])  # fmt: skip
-            erts = pd.DataFrame(
-                columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS]
-            )
-            budgets = pd.DataFrame(columns=[*GROUP, "budget", "evaluations", "runs", "successes", "success_rate"])
-            success_hits = None
-        else:
-            _refuse_ok_runs_without_generations(results)
-            hits, erts, budgets = _target_tables(generations, results.runs, success, targets)
-            success_hits = hits[hits["target"] == success.name]
+    else:  # no ok run, or none with generation rows: no hitting times
+        hits = pd.DataFrame(columns=[*GROUP, "instance", "seed", "run_id", "target", "kind", "failed", "success",
+                                     "hit", "spent", "logrank_evaluations", "spent_s"])  # fmt: skip
+        erts = pd.DataFrame(columns=[*GROUP, "target", "runs", "hits", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS])
+        budgets = pd.DataFrame(columns=[*GROUP, "budget", "evaluations", "runs", "successes", "success_rate"])
+        success_hits = None
     runs = results.runs
     success_erts = erts[erts["target"] == success.name]
     ranking = ranking_table(runs, success_erts, success_hits)
@@ -122,24 +113,6 @@ def build_report(folder: Path) -> Report:
         pairwise=pairwise, hits=hits, erts=erts, budgets=budgets, instances=instance_table(results.runs),
         ceiling=ceilings, within_reach=within_reach, kernel_labels=labels,
     )  # fmt: skip
-
-
-def _target_tables(
-    generations: pd.DataFrame | None, runs: pd.DataFrame, success: PoseTarget, targets: tuple[Target, ...]
-) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """The hitting times, the ERTs and the fixed-budget table, from the generations or (None) the run rows."""
-    hits = hitting_times(generations, runs, targets)
-    return hits, ert_table(hits, targets), fixed_budget_table(generations, runs, success, FIXED_BUDGETS)
-
-
-def _refuse_ok_runs_without_generations(results: Results) -> None:
-    missing = results.ok_runs.loc[~results.ok_runs["run_id"].isin(results.generations["run_id"]), "run_id"]
-    if len(missing):
-        raise ResultsError(
-            f"damaged store: {len(missing)} ok run(s) have no generation rows in generations/ "
-            f"(e.g. {missing.iloc[0]}); remove their files in runs/ and run the grid again to redo them",
-            source=results.folder,
-        )
 
 
 def _grid(folder: Path) -> dict | None:

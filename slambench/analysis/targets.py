@@ -3,13 +3,13 @@
 A target is a pose target (the best-so-far pose within a translation and a rotation threshold of the ground
 truth) or an E target (best-so-far E <= E* (1 + eps), only for runs whose instance has a known certified
 optimum E*). A run's hitting time for a target is the cumulative evaluation count of the first generation whose
-best-so-far meets it (from the generations table), or none. ERT follows COCO: the evaluations of all runs of a
-group, each counted up to its hit or its end, divided by the number of hits (inf without one), pooled over the
-instances and seeds of a (map, problem, algorithm). A failed run (a timeout included) is one of those runs: an
-unsuccessful one, never a hit, which spent the cell's full budget unless it says otherwise.
-The same, on the CPU seconds of the search (`cpu_s` of the
-generation rows) in place of evaluations, is `ert_s`: one ERT function taking either spent column. Folders made
-before cpu_s existed have NaN seconds there, and so NaN `ert_s`.
+best-so-far meets it, or none: read from the run rows' target columns (store.targets), which the store gives for
+every ok run. ERT follows COCO: the evaluations of all runs of a group, each counted up to its hit or its end,
+divided by the number of hits (inf without one), pooled over the instances and seeds of a (map, problem,
+algorithm). A failed run (a timeout included) is one of those runs: an unsuccessful one, never a hit, which spent
+the cell's full budget unless it says otherwise. The same, on the CPU seconds of the search (`cpu_s`) in place of
+evaluations, is `ert_s`: one ERT function taking either spent column; runs without CPU seconds (stored before they
+were recorded) have NaN there, and so NaN `ert_s`.
 
 E targets compare the stored best-so-far E, which is under the run's `objective`, with E*, which is the exact
 (KD-tree) E. For objective "exact" the comparison is exact; for "field" (the default) the distance field
@@ -23,7 +23,6 @@ import numpy as np
 import pandas as pd
 
 from slambench.analysis.stats import ert_interval, expected_running_time
-from slambench.store.hitting import first_hits, last_within, run_starts
 from slambench.store.targets import (
     DEFAULT_SUCCESS,
     ERROR_TARGETS,
@@ -59,28 +58,28 @@ def all_targets(success: PoseTarget) -> tuple[Target, ...]:
     return (*poses, *ERROR_TARGETS)
 
 
-def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[Target, ...]) -> pd.DataFrame:
+def hitting_times(runs: pd.DataFrame, targets: tuple[Target, ...]) -> pd.DataFrame:
     """One row per (stored run, target): map, problem, algorithm, instance, seed, run_id, target (its name), kind
     ("pose" or "E"), failed, success (the run's final success), hit, hitting_evaluations (NaN without a hit),
     end_evaluations (the run's last cumulative count), spent (evaluations up to the hit or the end: ERT's) and
     logrank_evaluations (the hitting time, or where a run without a hit is censored: the cell's full budget, or
     the run's end if it ran past it; a run that stopped early has not hit within the budget, and never will).
     E targets only for runs whose instance has a known E*. The same in CPU seconds of the search:
-    hitting_cpu_s, end_cpu_s and spent_s (NaN where the generations have no cpu_s; a failed run's spend is the
-    cpu_s it stored).
+    hitting_cpu_s, end_cpu_s and spent_s (NaN where the runs have no cpu_s; a failed run's spend is the cpu_s it
+    stored).
 
     A failed run (status failed, a timeout included) is an unsuccessful run: never a hit, its spend the
     evaluations it reports, or the cell's full budget where it reports none (a failed row stores 0: what it
     spent before failing is not kept).
 
     `runs` are every stored run with the optional columns filled (analysis.with_optional_columns), each ok one
-    with its generation rows in `generations`.
+    with its target columns judged by the targets' success target (carries_target_columns).
     """
     keys = ["run_id", "map", "problem", "algorithm", "instance", "seed"]
     ok = runs[runs["status"] == "ok"]
-    per_run = _RowHits(ok, runs) if generations is None else _GenerationHits(generations, ok)
+    per_run = _RowHits(ok)
     end, end_s = per_run.end, per_run.end_s
-    budget = full_budgets(runs, generations)
+    budget = full_budgets(runs)
     base = ok[keys].set_index("run_id").loc[end.index].reset_index()
     base_budget = _cell_values(base, budget)
     base = base.assign(failed=False, success=base["run_id"].map(ok.set_index("run_id")["success"]).astype(bool))
@@ -121,55 +120,16 @@ def hitting_times(generations: pd.DataFrame, runs: pd.DataFrame, targets: tuple[
     return pd.concat(frames, ignore_index=True)[order]
 
 
-class _GenerationHits:
-    """The ok runs' first hits, computed from their generation rows (store.hitting.first_hits, the worker's own
-    computation) for folders stored without the target columns."""
-
-    def __init__(self, generations: pd.DataFrame, ok: pd.DataFrame) -> None:
-        table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(
-            ["run_id", "evaluations"], kind="stable"
-        )
-        if "cpu_s" not in table.columns:
-            table = table.assign(cpu_s=np.nan)
-        optimum = table["run_id"].map(ok.set_index("run_id")["optimum_error"]).to_numpy(dtype=float)
-        self.end = table.groupby("run_id", sort=True)["evaluations"].max().astype(float)  # indexed by run_id, sorted
-        self.end_s = table.groupby("run_id", sort=True)["cpu_s"].max().astype(float).reindex(self.end.index).to_numpy()
-        self._starts = run_starts(table["run_id"].to_numpy())
-        self._evaluations = table["evaluations"].to_numpy(dtype=float)
-        self._cpu_s = table["cpu_s"].to_numpy(dtype=float)
-        self._columns = (
-            table["translation_error_m"].to_numpy(dtype=float),
-            table["rotation_error_rad"].to_numpy(dtype=float),
-            table["best_so_far_error"].to_numpy(dtype=float),
-            optimum,
-        )
-
-    def first_hits(self, target: Target, run_ids: pd.Series) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per run of run_ids (those of self.end, in its order): hit, hitting evaluations and hitting CPU seconds
-        (NaN without a hit)."""
-        first = first_hits(self._starts, target.met(*self._columns))
-        hit = first >= 0
-        per_run = pd.DataFrame(
-            {
-                "hit": hit,
-                "evaluations": np.where(hit, self._evaluations[first], np.nan),
-                "cpu_s": np.where(hit, self._cpu_s[first], np.nan),
-            },
-            index=self.end.index,
-        ).loc[run_ids.to_numpy()]
-        return per_run["hit"].to_numpy(dtype=bool), per_run["evaluations"].to_numpy(), per_run["cpu_s"].to_numpy()
-
-
 class _RowHits:
-    """The ok runs' first hits, read from their run rows' target columns (store.targets), as the worker stored
-    them: the same values _GenerationHits computes (tests/analysis/test_targets_from_rows.py)."""
+    """The ok runs' first hits, read from their run rows' target columns (store.targets)."""
 
-    def __init__(self, ok: pd.DataFrame, runs: pd.DataFrame) -> None:
+    def __init__(self, ok: pd.DataFrame) -> None:
         self._ok = ok.set_index("run_id").sort_index(kind="stable")
         self.end = self._ok["evaluations"].astype(float)
         self.end_s = self._ok["cpu_s"].astype(float).to_numpy()
 
     def first_hits(self, target: Target, run_ids: pd.Series) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per run of run_ids: hit, hitting evaluations and hitting CPU seconds (NaN without a hit)."""
         columns = hit_columns(_stored_key(target))
         rows = self._ok.loc[run_ids.to_numpy()]
         hit = rows[columns.generation].notna().to_numpy()
@@ -187,8 +147,8 @@ def _stored_key(target: Target) -> str:
 
 
 def carries_target_columns(runs: pd.DataFrame, success: PoseTarget) -> bool:
-    """Whether every ok run of `runs` carries the target columns (store.targets) judged by `success`: then the
-    analysis reads them and needs no generation rows (runs stored before them have null thresholds)."""
+    """Whether every ok run of `runs` carries the target columns (store.targets) judged by `success`: the store
+    gives them (analysis.load_results' success) unless no ok run has generation rows to compute them from."""
     if not set(SUCCESS_THRESHOLD_COLUMNS) <= set(runs.columns):
         return False
     ok = runs[runs["status"] == "ok"]
@@ -234,26 +194,22 @@ def ert_table(hits: pd.DataFrame, targets: tuple[Target, ...]) -> pd.DataFrame:
     return table.sort_values([*GROUP, "target_order"], kind="stable").drop(columns="target_order")
 
 
-def full_budgets(runs: pd.DataFrame, generations: pd.DataFrame | None) -> pd.Series:
+def full_budgets(runs: pd.DataFrame) -> pd.Series:
     """Each (map, problem) cell's full budget: the grid's budget where the runs carry one, else the most
-    evaluations any run of the cell spent (from its generations, or None: from the ok runs' rows)."""
-    spent = _most_spent(runs, generations)
+    evaluations any ok run of the cell spent."""
+    spent = _most_spent(runs)
     budget = runs.groupby(["map", "problem"])["budget"].max().astype(float)
     return budget.fillna(spent.reindex(budget.index))
 
 
-def _most_spent(runs: pd.DataFrame, generations: pd.DataFrame | None) -> pd.Series:
+def _most_spent(runs: pd.DataFrame) -> pd.Series:
     """Per (map, problem) cell with ok runs: the most evaluations one of them spent (a run row's evaluations are
     its last generation's, and they are cumulative)."""
-    if generations is None:
-        ok = runs[runs["status"] == "ok"]
-        return ok.groupby(["map", "problem"])["evaluations"].max().astype(float)
-    ok_generations = generations[generations["run_id"].isin(runs.loc[runs["status"] == "ok", "run_id"])]
-    return ok_generations.groupby(["map", "problem"])["evaluations"].max().astype(float)
+    ok = runs[runs["status"] == "ok"]
+    return ok.groupby(["map", "problem"])["evaluations"].max().astype(float)
 
 
 def fixed_budget_table(
-    generations: pd.DataFrame | None,
     runs: pd.DataFrame,
     success: PoseTarget,
     budgets: tuple[int, ...] = FIXED_BUDGETS,
@@ -265,11 +221,11 @@ def fixed_budget_table(
     budget keeps its final pose. `budget` is "full" for the most evaluations a run of the cell actually spent,
     so that the full column is every run's final pose, as the ranking's success.
 
-    generations None: from the ok runs' rows (their values at FIXED_BUDGETS, store.targets; see
-    carries_target_columns), which gives the same table."""
+    Read from the ok runs' rows: their target columns at `budgets` (store.targets; see carries_target_columns)
+    and at the full budget their own pose."""
     ok = runs[runs["status"] == "ok"]
-    poses = _RowPoses(ok, success) if generations is None else _GenerationPoses(generations, ok, success)
-    spent = _most_spent(runs, generations)
+    poses = _RowPoses(ok, success)
+    spent = _most_spent(runs)
     rows = []
     for (map_name, problem), cell in runs.groupby(["map", "problem"], sort=True):
         if (map_name, problem) not in spent.index:
@@ -293,31 +249,9 @@ def fixed_budget_table(
     return pd.DataFrame(rows)
 
 
-class _GenerationPoses:
-    """The ok runs' best-so-far poses at a budget, from their generation rows."""
-
-    def __init__(self, generations: pd.DataFrame, ok: pd.DataFrame, success: PoseTarget) -> None:
-        self._table = generations[generations["run_id"].isin(ok["run_id"])].sort_values(
-            ["run_id", "evaluations"], kind="stable"
-        )
-        self._success = success
-
-    def group(self, map_name: str, problem: str, algorithm: str) -> pd.DataFrame:
-        table = self._table
-        return table[(table["map"] == map_name) & (table["problem"] == problem) & (table["algorithm"] == algorithm)]
-
-    def at(self, group: pd.DataFrame, label: str, budget: float) -> tuple[np.ndarray, np.ndarray]:
-        """Of each run with a pose within `budget` (store.hitting.last_within): whether it meets the success
-        target, and its translation error (NaN ones left out, as a median skips them)."""
-        last = last_within(run_starts(group["run_id"].to_numpy()), group["evaluations"].to_numpy(float), budget)
-        last = last[last >= 0]
-        translation = group["translation_error_m"].to_numpy(dtype=float)[last]
-        met = self._success.met(translation, group["rotation_error_rad"].to_numpy(dtype=float)[last], None, None)
-        return met, translation[~np.isnan(translation)]
-
-
 class _RowPoses:
-    """The same, from the ok runs' rows: their values at FIXED_BUDGETS, and at the full budget their own pose."""
+    """The ok runs' best-so-far poses at a budget, from their rows: their target columns at a fixed budget, and
+    at the full budget their own pose."""
 
     def __init__(self, ok: pd.DataFrame, success: PoseTarget) -> None:
         self._groups = {key: group for key, group in ok.groupby(GROUP, sort=False)}
@@ -328,6 +262,8 @@ class _RowPoses:
         return self._groups.get((map_name, problem, algorithm), self._empty)
 
     def at(self, group: pd.DataFrame, label: str, budget: float) -> tuple[np.ndarray, np.ndarray]:
+        """Of each run with a pose within `budget`: whether it meets the success target, and its translation
+        error (NaN ones left out, as a median skips them)."""
         if label == "full":  # every run whose evaluations are counted is within the most any run spent
             posed = group[group["evaluations"].astype(float) <= budget]
             translation = posed["translation_error_m"].to_numpy(dtype=float)

@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from slambench.errors import ResultsError
 from slambench.report.style import algorithm_color, algorithm_order
+from slambench.store.legacy import require_cpu_s
 
 ECDF_SIZE_IN = (8.5, 5.0)
 
@@ -71,12 +71,11 @@ def ecdf_figure(hits: pd.DataFrame, title: str, target_names: list[str], x: str 
 
 
 def ecdf_figures(hits: pd.DataFrame, target_names: list[str], x: str = "evaluations") -> list[tuple[str, Figure]]:
-    """(file stem, figure) per (map, problem) cell and one over all cells; x "seconds": CPU seconds, which runs
-    made before slambench stored cpu_s do not have (a ResultsError)."""
-    # A failed run never hits: only the ok runs' seconds draw the lines (a failed one stored before cpu_s has none).
-    ok = hits[~hits["failed"].astype(bool)] if "failed" in hits.columns else hits
-    if x == "seconds" and (ECDF_AXES[x].end not in hits.columns or ok[ECDF_AXES[x].end].isna().any()):
-        raise ResultsError("runs without cpu_s (stored before CPU time was recorded): no seconds axis; use evaluations")
+    """(file stem, figure) per (map, problem) cell and one over all cells; x "seconds": CPU seconds, which every
+    ok run must have (store.legacy.require_cpu_s: a ResultsError otherwise)."""
+    if x == "seconds":  # a failed run never hits: only the ok runs' seconds draw the lines
+        ok = hits[~hits["failed"].astype(bool)] if "failed" in hits.columns else hits
+        require_cpu_s(ok[ECDF_AXES[x].end] if ECDF_AXES[x].end in hits.columns else None)
     suffix = "_ecdf" if x == "evaluations" else f"_ecdf_{x}"
     figures = []
     for (map_name, problem), cell in hits.groupby(["map", "problem"], sort=True):

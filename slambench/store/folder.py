@@ -19,6 +19,7 @@ from slambench.store.atomic import write_bytes_atomically
 from slambench.store.encoding import EncodedRun
 from slambench.store.lock import FolderLock
 from slambench.store.schema import GENERATIONS_DIR, GRID_FILE, RUNS_DIR
+from slambench.store.targets import PoseTarget
 
 
 class ResultsFolder:
@@ -37,8 +38,8 @@ class ResultsFolder:
       only runs/*.parquet and generations/*.parquet are visible, each file whole (temporary names and .pending/
       are hidden), no run twice. After a kill, until the next run tidies, they may miss pending runs (never
       lost) and show generation rows of runs without a row, which every reader here ignores.
-    - Earlier versions are read: their loose per-run files and their missing columns (store.legacy), so every
-      table read here has the current schema.
+    - Earlier versions are read: their loose per-run files, their missing columns and, asked for, the target
+      columns of their runs (store.legacy), so every table read here has the current schema.
     - Unreadable files (zero bytes, not Parquet, not run rows) are skipped by the readers, named by
       `unreadable_files`, and set aside by `tidy`.
     """
@@ -77,13 +78,22 @@ class ResultsFolder:
         """Whether the folder has a runs/ folder (a results folder, or the remains of one)."""
         return (self.path / RUNS_DIR).is_dir()
 
-    def read_runs(self, columns: list[str] | None = None, *, current_meaning: bool = False) -> pa.Table:
+    def read_runs(
+        self, columns: list[str] | None = None, *, current_meaning: bool = False, success: PoseTarget | None = None
+    ) -> pa.Table:
         """The `columns` (default: all) of every readable run row, once each; null where a file lacks a column.
 
         current_meaning: the nulls of earlier versions read as they meant (store.legacy.with_current_meaning).
+        success: every ok run with the target columns judged by these thresholds (store.targets), all columns
+        read; those of runs stored without them computed from their generation rows (store.legacy).
         """
-        table = segments.read_runs(self.path, columns)
-        return legacy.with_current_meaning(table) if current_meaning else table
+        table = segments.read_runs(self.path, None if success is not None else columns)
+        if current_meaning:
+            table = legacy.with_current_meaning(table)
+        if success is not None and legacy.lacking_target_columns(table, success).any():
+            generations = self.read_generations(list(legacy.HITTING_COLUMNS))
+            table = legacy.with_target_columns(table, generations, success, source=self.path)
+        return table if columns is None else table.select(columns)
 
     def read_generations(self, columns: list[str] | None = None) -> pa.Table:
         """The `columns` of the generation rows of every stored run that has a row (each run's rows once)."""

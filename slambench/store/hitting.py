@@ -2,15 +2,15 @@
 
 A generation meets a target by its best-so-far pose or E (store.targets); a run's hit is its first generation
 that does; at a fixed budget b its pose is that of its last generation within b evaluations. `first_hits` and
-`last_within` compute these over the rows of many runs at once (each run's rows contiguous, in generation order);
-`target_columns` turns one finished run's rows into its run row's target columns (store.targets names them),
-which the worker stores so that the report reads one row per run. The analysis of generation rows stored without
-those columns calls the same two functions.
+`last_within` find these rows over many runs at once (each run's rows contiguous, in generation order), and
+`runs_target_columns` turns them into the run rows' target columns (store.targets names them). The worker stores
+them for each finished run (`target_columns`, one run's rows); store.legacy computes them, with the same
+function, for runs stored without them. The report reads one row per run.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -57,31 +57,60 @@ def last_within(starts: np.ndarray, evaluations: np.ndarray, budget: float) -> n
 def target_columns(rows: Sequence[Any], success: PoseTarget, optimum_error: float | None) -> dict[str, Any]:
     """The columns of an ok run whose generation rows (engine.one_run.Generation, in order) are `rows`, judged
     against the grid's `success` thresholds and the run's E* (None where unknown: no E target is met)."""
-    translation = np.array([row.translation_error_m for row in rows], dtype=float)
-    rotation = np.array([row.rotation_error_rad for row in rows], dtype=float)
-    error = np.array([row.best_so_far_error for row in rows], dtype=float)
-    evaluations = np.array([np.nan if row.evaluations is None else row.evaluations for row in rows], dtype=float)
-    optimum = np.full(len(rows), np.nan if optimum_error is None else float(optimum_error))
-    measures = (translation, rotation, error, optimum)
-    starts = np.zeros(1, dtype=np.int64)
+    evaluations = [np.nan if row.evaluations is None else row.evaluations for row in rows]
+    measures = {
+        "generation": np.array([row.generation for row in rows], dtype=float),
+        "evaluations": np.array(evaluations, dtype=float),
+        "cpu_s": np.array([row.cpu_s for row in rows], dtype=float),
+        "translation_error_m": np.array([row.translation_error_m for row in rows], dtype=float),
+        "rotation_error_rad": np.array([row.rotation_error_rad for row in rows], dtype=float),
+        "best_so_far_error": np.array([row.best_so_far_error for row in rows], dtype=float),
+        "optimum_error": np.full(len(rows), np.nan if optimum_error is None else float(optimum_error)),
+    }
+    return {name: values[0] for name, values in runs_target_columns(np.zeros(1, np.int64), measures, success).items()}
+
+
+def runs_target_columns(
+    starts: np.ndarray, measures: Mapping[str, np.ndarray], success: PoseTarget, budgets: Sequence[int] = FIXED_BUDGETS
+) -> dict[str, list[Any]]:
+    """The target columns of many ok runs at once: column -> one value per run (None: no hit, no pose within).
+
+    `measures` are the runs' generation rows as float arrays (NaN where unknown), each run's rows contiguous from
+    its start and in generation order: generation, evaluations, cpu_s, translation_error_m, rotation_error_rad,
+    best_so_far_error and the run's optimum_error (E*) on each of its rows. `budgets` the fixed budgets."""
+    met_by = (
+        measures["translation_error_m"],
+        measures["rotation_error_rad"],
+        measures["best_so_far_error"],
+        measures["optimum_error"],
+    )
     targets: list[tuple[str, Target]] = [(target.column_key, target) for target in POSE_TARGETS]
     targets += [(SUCCESS_KEY, success)] + [(target.column_key, target) for target in ERROR_TARGETS]
-    columns = no_target_columns(success)
+    columns = {name: [value] * len(starts) for name, value in no_target_columns(success).items()}
     for key, target in targets:
         names = hit_columns(key)
-        (index,) = first_hits(starts, target.met(*measures))
-        first = rows[index] if index >= 0 else None
-        columns[names.generation] = None if first is None else int(first.generation)
-        columns[names.evaluations] = None if first is None else first.evaluations
-        columns[names.cpu_s] = None if first is None else float(first.cpu_s)
-    for budget in FIXED_BUDGETS:
+        first = first_hits(starts, target.met(*met_by))
+        columns[names.generation] = _at(first, measures["generation"], int)
+        columns[names.evaluations] = _at(first, measures["evaluations"], _count)
+        columns[names.cpu_s] = _at(first, measures["cpu_s"], float)
+    translation, rotation = measures["translation_error_m"], measures["rotation_error_rad"]
+    for budget in budgets:
         names = budget_columns(budget)
-        (index,) = last_within(starts, evaluations, budget)  # a method that counts none is never within one
-        last = rows[index] if index >= 0 else None
-        met = None if last is None else bool(success.met(last.translation_error_m, last.rotation_error_rad, 0, 0))
-        columns[names.success] = met
-        columns[names.translation_error_m] = None if last is None else float(last.translation_error_m)
+        last = last_within(starts, measures["evaluations"], budget)  # a method that counts none is never within one
+        met = success.met(translation, rotation, 0, 0)
+        columns[names.success] = _at(last, met, bool)
+        columns[names.translation_error_m] = _at(last, translation, float)
     return columns
+
+
+def _at(indices: np.ndarray, values: np.ndarray, kind: Any) -> list[Any]:
+    """kind(values[i]) for each index i, None for -1 (no such row)."""
+    return [None if index < 0 else kind(values[index]) for index in indices]
+
+
+def _count(value: float) -> int | None:
+    """An evaluation count as stored: an integer, None for a method that counts none."""
+    return None if np.isnan(value) else int(value)
 
 
 def no_target_columns(success: PoseTarget) -> dict[str, Any]:

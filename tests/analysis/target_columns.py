@@ -1,5 +1,6 @@
 """Rewrite a results folder's run rows with or without the target columns (store.targets), so that the same runs
-can be analysed both ways: from one row per run, and from their generations (as folders stored before)."""
+can be analysed both ways: with the columns the worker stores, and with those the store computes for runs stored
+without them (store.legacy)."""
 
 from __future__ import annotations
 

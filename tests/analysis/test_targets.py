@@ -1,4 +1,7 @@
-"""Hitting times, ERT and fixed budgets against a table computed by hand, and ERT against a brute-force count."""
+"""Hitting times, ERT and fixed budgets against a table computed by hand, and ERT against a brute-force count.
+
+The runs are given as generation rows; their run rows' target columns are computed from them as the store does
+for runs stored without them (store.legacy.with_target_columns), and the analysis reads those rows."""
 
 from __future__ import annotations
 
@@ -6,6 +9,7 @@ import math
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -23,6 +27,8 @@ from slambench.analysis.targets import (
     fixed_budget_table,
     hitting_times,
 )
+from slambench.store.legacy import with_target_columns
+from slambench.store.targets import DEFAULT_SUCCESS, FIXED_BUDGETS
 
 DEG = math.pi / 180.0
 # Three runs of one (map, problem, algorithm); rows are (evaluations, translation m, rotation rad, best-so-far E).
@@ -59,22 +65,37 @@ EXPECTED_ERT = {
 
 
 def _tables(spec=RUNS, algorithm="alg"):
+    """The runs' rows (their own pose and evaluations their last generation's, as the worker stores them) and
+    their generation rows."""
     runs, generations = [], []
     for seed, (run_id, (instance, optimum, rows)) in enumerate(spec.items()):
+        last_evaluations, last_translation, last_rotation_deg, _ = rows[-1]
         runs.append({"run_id": run_id, "map": "m", "problem": "p", "algorithm": algorithm, "instance": instance,
                      "seed": seed, "optimum_error": np.nan if optimum is None else optimum, "status": "ok",
-                     "success": False, "budget": np.nan, "evaluations": rows[-1][0]})  # fmt: skip
-        for evaluations, translation, rotation_deg, error in rows:
+                     "success": False, "budget": np.nan, "evaluations": last_evaluations,
+                     "translation_error_m": last_translation,
+                     "rotation_error_rad": last_rotation_deg * DEG})  # fmt: skip
+        for generation, (evaluations, translation, rotation_deg, error) in enumerate(rows, 1):
             generations.append({"run_id": run_id, "map": "m", "problem": "p", "algorithm": algorithm,
-                                "evaluations": evaluations, "translation_error_m": translation,
-                                "rotation_error_rad": rotation_deg * DEG, "best_so_far_error": error})  # fmt: skip
+                                "generation": generation, "evaluations": evaluations,
+                                "translation_error_m": translation, "rotation_error_rad": rotation_deg * DEG,
+                                "best_so_far_error": error})  # fmt: skip
     return pd.DataFrame(runs), pd.DataFrame(generations)
+
+
+def _judged(runs, generations, success=DEFAULT_SUCCESS, budgets=FIXED_BUDGETS):
+    """The run rows with their target columns, computed from the generation rows by the store."""
+    table = pa.Table.from_pandas(runs, preserve_index=False)
+    filled = with_target_columns(
+        table, pa.Table.from_pandas(generations, preserve_index=False), success, budgets=budgets
+    )
+    return filled.to_pandas()
 
 
 def test_hitting_times_and_ert_equal_the_hand_computed_table():
     runs, generations = _tables()
     targets = (*POSE_TARGETS, *ERROR_TARGETS)
-    hits = hitting_times(generations, runs, targets)
+    hits = hitting_times(_judged(runs, generations), targets)
     for target, expected in EXPECTED_HITS.items():
         rows = hits[hits["target"] == target].set_index("run_id")
         assert set(rows.index) == set(expected), target  # E targets: only the runs whose E* is known
@@ -109,7 +130,7 @@ def test_a_failed_run_is_an_unsuccessful_run_that_spent_the_budget_and_misses_ar
     }
     runs = pd.concat([runs, pd.DataFrame([failed])], ignore_index=True)  # fmt: skip
     targets = (*POSE_TARGETS, *ERROR_TARGETS)
-    hits = hitting_times(generations, runs, targets)
+    hits = hitting_times(_judged(runs, generations), targets)
     rows = hits[hits["run_id"] == "F"]
     assert len(rows) == len(targets)  # every pose target, and the E targets: its instance's E* is known
     assert rows["failed"].all() and not rows["hit"].any() and set(rows["spent"]) == {40.0}
@@ -119,7 +140,7 @@ def test_a_failed_run_is_an_unsuccessful_run_that_spent_the_budget_and_misses_ar
     table = ert_table(hits, targets).set_index("target")
     assert table.loc["0.2 m, 2 deg", "ert"] == 110.0 and table.loc["0.2 m, 2 deg", "runs"] == 4
     assert table.loc["1 m, 10 deg", "ert"] == 42.5 and table.loc["E <= E* (1 + 1)", "ert"] == 80.0
-    budgets = fixed_budget_table(generations, runs, PoseTarget(0.5, 5.0), budgets=())
+    budgets = fixed_budget_table(_judged(runs, generations, PoseTarget(0.5, 5.0)), PoseTarget(0.5, 5.0), budgets=())
     assert budgets[["runs", "successes", "evaluations"]].values.tolist() == [[4, 2, 30.0]]  # at what was spent
 
 
@@ -129,7 +150,8 @@ def test_fixed_budget_values_equal_the_hand_computed_table():
     # the longest run): A 0.1 m (success), B 0.15 m at 30 deg (no), C 0.3 m at 1 deg (success); median 0.15 m.
     runs, generations = _tables()
     runs["budget"] = np.nan
-    table = fixed_budget_table(generations, runs, PoseTarget(0.5, 5.0), budgets=(12, 4))
+    success = PoseTarget(0.5, 5.0)
+    table = fixed_budget_table(_judged(runs, generations, success, budgets=(12, 4)), success, budgets=(12, 4))
     rows = table.set_index("budget")
     assert list(rows.index) == ["12", "4", "full"]
     assert rows.loc["12", "successes"] == 1 and rows.loc["12", "translation_error_median_m"] == 2.0
@@ -156,7 +178,7 @@ def test_ert_equals_a_brute_force_count(run_specs, target):
         evaluations = np.cumsum([spent for spent, _, _ in rows])
         spec[f"r{index}"] = ("i", None, [(int(e), t, r, 1.0) for e, (_, t, r) in zip(evaluations, rows, strict=True)])
     runs, generations = _tables(spec)
-    table = ert_table(hitting_times(generations, runs, (target,)), (target,))
+    table = ert_table(hitting_times(_judged(runs, generations), (target,)), (target,))
     # Brute force: walk every run's generations in order, counting evaluations until the first that meets it.
     total, hits = 0, 0
     for _, _, rows in spec.values():
@@ -232,7 +254,7 @@ def test_ert_in_seconds_equals_the_hand_computed_table():
     runs, generations = _tables()
     generations["cpu_s"] = [seconds for run in RUNS for seconds in CPU_S[run]]
     targets = (*POSE_TARGETS, *ERROR_TARGETS)
-    table = ert_table(hitting_times(generations, runs, targets), targets).set_index("target")
+    table = ert_table(hitting_times(_judged(runs, generations), targets), targets).set_index("target")
     for target, (ert_s, median_s) in EXPECTED_ERT_S.items():
         assert table.loc[target, "ert_s"] == pytest.approx(ert_s), target
         assert np.isnan(median_s) or table.loc[target, "hit_median_s"] == pytest.approx(median_s), target
@@ -245,7 +267,7 @@ def test_ert_in_seconds_equals_the_hand_computed_table():
 def test_ert_in_seconds_is_nan_for_runs_stored_without_cpu_s():
     runs, generations = _tables()  # no cpu_s column: a folder of an earlier version
     targets = (*POSE_TARGETS, *ERROR_TARGETS)
-    hits = hitting_times(generations, runs, targets)
+    hits = hitting_times(_judged(runs, generations), targets)
     assert hits["spent_s"].isna().all() and hits["hitting_cpu_s"].isna().all()
     table = ert_table(hits, targets)
     assert table[["ert_s", "ert_s_low", "ert_s_high", "hit_median_s"]].isna().all().all()

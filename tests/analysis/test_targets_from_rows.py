@@ -1,18 +1,25 @@
-"""The report's fixed-target and fixed-budget tables read from one row per run (the target columns the worker
-stores, store.targets) equal those computed from the generations, as for folders stored without the columns."""
+"""The report's fixed-target and fixed-budget tables from the target columns the worker stores (store.targets)
+equal those from the columns the store computes from the generation rows of runs stored without them
+(store.legacy), and the worker's columns by hand."""
 
 from __future__ import annotations
 
 import math
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
 import pytest
 from fixture_results import write_fixture_results
 from target_columns import rewritten
 
 from slambench.analysis.tables import build_report
 from slambench.engine.one_run import Generation
+from slambench.errors import ResultsError
+from slambench.store.folder import ResultsFolder
 from slambench.store.hitting import target_columns
+from slambench.store.legacy import with_target_columns
+from slambench.store.schema import TARGET_COLUMNS
 from slambench.store.targets import DEFAULT_SUCCESS, PoseTarget
 
 
@@ -34,10 +41,35 @@ def test_the_tables_from_run_rows_equal_those_from_generations(fixture, request,
     with_columns = rewritten(folder, tmp_path / "rows", success=DEFAULT_SUCCESS)
     without = rewritten(folder, tmp_path / "old", success=None)
     from_rows, from_generations = build_report(with_columns), build_report(without)
-    assert from_rows.results.generations.empty  # read one row per run
-    assert not from_generations.results.generations.empty  # an older folder: read, from its generations
+    assert from_rows.results.generations.empty and from_generations.results.generations.empty  # one row per run
     assert from_rows.hits["kind"].eq("E").any() == (fixture == "pristine_suite")
     assert_same_tables(from_rows, from_generations)
+    # the store's columns of the older folder are the worker's, column by column (the folder itself unchanged)
+    stored, computed = (ResultsFolder(path).read_runs(success=DEFAULT_SUCCESS) for path in (with_columns, without))
+    pd.testing.assert_frame_equal(
+        computed.select(TARGET_COLUMNS).to_pandas(), stored.select(TARGET_COLUMNS).to_pandas()
+    )
+    assert ResultsFolder(without).read_runs(TARGET_COLUMNS).to_pandas().isna().all().all()
+
+
+def test_runs_without_generation_rows_keep_their_null_columns_and_the_report_has_no_hitting_times(tmp_path):
+    folder = ResultsFolder(rewritten(write_fixture_results(tmp_path / "f"), tmp_path / "old", success=None))
+    runs = folder.read_runs()
+    (folder.path / "generations").rename(folder.path / "lost")
+    report = build_report(folder.path)
+    assert report.hits.empty and report.erts.empty and report.budgets.empty and len(report.ranking)
+    unchanged = folder.read_runs(success=DEFAULT_SUCCESS).select(TARGET_COLUMNS).to_pandas()
+    pd.testing.assert_frame_equal(unchanged, runs.select(TARGET_COLUMNS).to_pandas())
+
+
+def test_a_null_cpu_s_of_an_older_run_is_its_last_generations():
+    runs = pa.table({"run_id": ["a", "b"], "status": ["ok", "ok"], "cpu_s": [None, 2.0]})
+    generations = pa.table({"run_id": ["a", "a", "b"], "generation": [2, 1, 1], "cpu_s": [0.75, 0.25, 1.5]})
+    filled = with_target_columns(runs, generations, DEFAULT_SUCCESS)
+    assert filled.column("cpu_s").to_pylist() == [0.75, 2.0]  # b keeps its own
+    assert filled.column("hit_generation_success").to_pylist() == [None, None]  # no pose: no hit
+    with pytest.raises(ResultsError, match="damaged store: 1 ok run"):
+        with_target_columns(runs, generations.filter(pc.equal(generations["run_id"], "a")), DEFAULT_SUCCESS)
 
 
 def test_a_success_target_of_its_own_is_read_from_the_success_columns(tmp_path):
@@ -48,10 +80,10 @@ def test_a_success_target_of_its_own_is_read_from_the_success_columns(tmp_path):
     assert_same_tables(from_rows, build_report(folder))
 
 
-def test_rows_judged_by_other_thresholds_than_the_grids_fall_back_to_the_generations(tmp_path):
+def test_rows_judged_by_other_thresholds_than_the_grids_are_judged_again_from_their_generations(tmp_path):
     folder = write_fixture_results(tmp_path / "own", grid_extra="success:\n  translation_m: 0.3\n  rotation_deg: 3\n")
     stale = build_report(rewritten(folder, tmp_path / "rows", success=DEFAULT_SUCCESS))
-    assert not stale.results.generations.empty
+    assert set(stale.results.runs.loc[stale.results.runs["status"] == "ok", "success_translation_m"]) == {0.3}
     assert_same_tables(stale, build_report(folder))
 
 

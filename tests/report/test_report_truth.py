@@ -187,7 +187,6 @@ def test_the_engines_run_rows_give_the_tables_the_generations_give(scripted_fold
 
     assert report.results.generations.empty  # the engine stored the target columns: one row per run
     older = build_report(rewritten(scripted_folder, tmp_path / "older", success=None))
-    assert not older.results.generations.empty
     assert_same_tables(report, older)
 
 
