@@ -22,11 +22,11 @@ import numpy as np
 import pandas as pd
 
 from slambench.analysis.stats import wilson_interval
+from slambench.store.schema import OUTCOMES
 
 DEFAULT_TRANSLATION_M = 0.2  # the grid's default success thresholds (SuccessThresholds)
 DEFAULT_ROTATION_DEG = 2.0
 CEILING_CELL = ["map", "problem", "kernel"]
-OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")
 
 
 def _with_optimum(runs: pd.DataFrame) -> pd.DataFrame:

@@ -16,9 +16,10 @@ from itertools import combinations
 import numpy as np
 import pandas as pd
 
-from slambench.analysis.load import CELL, GROUP, OUTCOMES
+from slambench.analysis.load import CELL, GROUP
 from slambench.analysis.stats import fisher_p, holm, logrank_p, wilson_interval
 from slambench.analysis.targets import SECONDS_COLUMNS
+from slambench.store.schema import OUTCOMES
 
 OUTCOME_COLUMNS = {outcome: "outcome_" + outcome.replace("-", "_") for outcome in OUTCOMES}
 

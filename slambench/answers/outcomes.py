@@ -15,9 +15,10 @@ import math
 import numpy as np
 
 from slambench.answers.optimum import Optimum, optimum_errors
+from slambench.store.schema import OUTCOMES
 
 OUTCOME_TOLERANCE = 0.01  # a run within 1% of E* reached the global minimum
-OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")
+SOLVED, OPTIMUM_ELSEWHERE, NOT_CONVERGED = OUTCOMES
 
 
 def outcome_columns(
@@ -60,7 +61,7 @@ def classify_outcome(
 ) -> str:
     """ "solved", "optimum-elsewhere" or "not-converged" (see the module docstring)."""
     if run_translation_m <= translation_threshold_m and run_rotation_rad <= rotation_threshold_rad:
-        return "solved"
+        return SOLVED
     if math.isfinite(run_exact_error) and run_exact_error <= optimum.error * (1.0 + OUTCOME_TOLERANCE):
-        return "optimum-elsewhere"
-    return "not-converged"
+        return OPTIMUM_ELSEWHERE
+    return NOT_CONVERGED

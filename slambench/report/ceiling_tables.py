@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from slambench.analysis.ceiling import OUTCOMES
+from slambench.store.schema import OUTCOMES
 
 CEILING_NOTES = """\
 Under each kernel E is a different objective, with its own certified optimum E*

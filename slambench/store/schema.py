@@ -123,6 +123,7 @@ RUN_SCHEMA = pa.schema(
     ]
 )
 
+OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")  # the values of a run row's `outcome` (answers.outcomes)
 DEFAULT_KERNEL = "squared"  # the `kernel` of rows stored before there was one (slambench.search.kernels)
 # The only columns that may differ between identical runs (of the runs and of the generations tables).
 TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at", *HIT_CPU_COLUMNS)

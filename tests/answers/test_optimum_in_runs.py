@@ -8,11 +8,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from slambench.answers.outcomes import OUTCOMES
 from slambench.engine.grid_file import load_grid
 from slambench.engine.identity import expand
 from slambench.engine.runner import run_grid
 from slambench.geometry import pose_errors
+from slambench.store.schema import OUTCOMES
 
 OPTIMUM_COLUMNS = ["optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha"]
 OPTIMUM_COLUMNS += ["optimum_translation_m", "optimum_rotation_rad", "outcome"]
