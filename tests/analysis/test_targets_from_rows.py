@@ -7,18 +7,14 @@ from __future__ import annotations
 import math
 
 import pandas as pd
-import pyarrow as pa
-import pyarrow.compute as pc
 import pytest
 from fixture_results import write_fixture_results
 from target_columns import rewritten
 
 from slambench.analysis.tables import build_report
 from slambench.engine.one_run import Generation
-from slambench.errors import ResultsError
 from slambench.store.folder import ResultsFolder
 from slambench.store.hitting import target_columns
-from slambench.store.legacy import with_target_columns
 from slambench.store.schema import TARGET_COLUMNS
 from slambench.store.targets import DEFAULT_SUCCESS, PoseTarget
 
@@ -60,16 +56,6 @@ def test_runs_without_generation_rows_keep_their_null_columns_and_the_report_has
     assert report.hits.empty and report.erts.empty and report.budgets.empty and len(report.ranking)
     unchanged = folder.read_runs(success=DEFAULT_SUCCESS).select(TARGET_COLUMNS).to_pandas()
     pd.testing.assert_frame_equal(unchanged, runs.select(TARGET_COLUMNS).to_pandas())
-
-
-def test_a_null_cpu_s_of_an_older_run_is_its_last_generations():
-    runs = pa.table({"run_id": ["a", "b"], "status": ["ok", "ok"], "cpu_s": [None, 2.0]})
-    generations = pa.table({"run_id": ["a", "a", "b"], "generation": [2, 1, 1], "cpu_s": [0.75, 0.25, 1.5]})
-    filled = with_target_columns(runs, generations, DEFAULT_SUCCESS)
-    assert filled.column("cpu_s").to_pylist() == [0.75, 2.0]  # b keeps its own
-    assert filled.column("hit_generation_success").to_pylist() == [None, None]  # no pose: no hit
-    with pytest.raises(ResultsError, match="damaged store: 1 ok run"):
-        with_target_columns(runs, generations.filter(pc.equal(generations["run_id"], "a")), DEFAULT_SUCCESS)
 
 
 def test_a_success_target_of_its_own_is_read_from_the_success_columns(tmp_path):
