@@ -182,6 +182,8 @@ def _with_values(table: pa.Table, name: str, where: list[int], values: list) -> 
     """`table` whose column `name` (added as nulls where it lacks it, of the run schema's type) holds `values` at
     the rows `where`."""
     present = name in table.column_names
+    if present and not where:
+        return table
     kind = (
         table.schema.field(name).type if present else RUN_SCHEMA.field(name).type if name in RUN_SCHEMA.names else None
     )
