@@ -117,6 +117,7 @@ def test_suite_report_counts_outcomes_and_ranks_on_the_suite(suite_folder):
     assert set(report.instances["instance"]) == {"q0", "q1", "q2"}
 
 
+@pytest.mark.slow
 def test_report_md_csv_html_from_the_suite(suite_folder):
     from slambench.report.summary import report_folder
 

@@ -9,6 +9,7 @@ import io
 import re
 
 import pandas as pd
+import pytest
 from PIL import Image
 
 from slambench.analysis.tables import build_report
@@ -54,6 +55,7 @@ def test_the_page_shows_the_worst_solved_instances_poses_and_links_the_others(su
     )
 
 
+@pytest.mark.slow
 def test_the_page_embeds_palette_pngs(suite_folder):
     report_folder(suite_folder, fmt="html")
     page = (suite_folder / "report.html").read_text()

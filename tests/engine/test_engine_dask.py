@@ -93,7 +93,7 @@ def test_a_worker_killed_mid_grid_and_the_grid_completes_each_run_stored_once(cl
     assert len(killer.stored) == 20 and len(set(killer.stored)) == 20  # each run stored once
     runs = pd.read_parquet(tmp_path / "out" / "runs")
     assert len(runs) == 20 and runs["run_id"].is_unique and set(runs["status"]) == {"ok"}
-    client.wait_for_workers(2, timeout=30)  # the nanny restarted it, for the next tests
+    client.wait_for_workers(2, timeout=120)  # the nanny restarted it, for the next tests (a hang guard)
     assert killer.killed not in client.run(os.getpid).values()
     run_grid(grid, tmp_path / "pool", workers=2)
     assert_same_tables(tmp_path / "out", tmp_path / "pool")

@@ -222,6 +222,7 @@ def test_tf_frames_are_a_pose_source(ring):
         load_map({**entry, "pose_frames": ["map", "x"], "scan": 3})
 
 
+@pytest.mark.slow
 def test_a_map_server_map_or_an_occupancy_grid_topic_is_the_map(ring, tmp_path):
     folder, poses, _ = ring
     resolution = 0.05
