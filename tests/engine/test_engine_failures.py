@@ -165,7 +165,13 @@ def entry_points(monkeypatch, room):
 
     monkeypatch.syspath_prepend(str(room))
     points: list[importlib.metadata.EntryPoint] = []
-    monkeypatch.setattr(algorithms.base, "entry_points", lambda group: [p for p in points if p.group == group])
+
+    def installed(group: str) -> list[importlib.metadata.EntryPoint]:
+        return [p for p in points if p.group == group]
+
+    # The registry reads importlib.metadata.entry_points when it looks for plugins (or a name bound to it).
+    monkeypatch.setattr(importlib.metadata, "entry_points", installed)
+    monkeypatch.setattr(algorithms.base, "entry_points", installed, raising=False)
     monkeypatch.setattr(algorithms.base, "_loaded", False)
 
     def use(**modules: str) -> None:
@@ -194,7 +200,8 @@ def test_an_entry_point_registers_algorithms(entry_points, make_grid, room, doub
 
 def test_an_entry_point_raising_at_import_is_one_line_exit_2(entry_points, make_grid, room, doubles):
     entry_points(broken_entry="raise ValueError('the package is broken')\n")
-    result = invoke("run", make_grid(), "--out", room / "out")
+    # A name no built-in module or SLAMBENCH_PLUGINS module registers: the registry looks at the entry points.
+    result = invoke("run", make_grid(algorithms=["entry-walk"]), "--out", room / "out")
     line = one_error_line(result)
     assert result.exit_code == 2 and not (room / "out").exists()
     assert "algorithm plugin 'broken_entry' (broken_entry)" in line and "ValueError: the package is broken" in line
