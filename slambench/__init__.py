@@ -1,18 +1,12 @@
 """slambench: benchmark pose-search algorithms on 2D laser scan-to-map localization.
 
-`Problem` and `load_problem` are loaded on first use (module __getattr__): they pull in scipy and the
-map sources, which `import slambench` and `slambench --help` should not pay for.
+`Problem`, `load_problem` and `__version__` are loaded on first use (module __getattr__): they pull in scipy,
+the map sources and importlib.metadata, which `import slambench`, `--help` and `status` should not pay for.
 """
 
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-try:
-    __version__ = version("slambench")
-except PackageNotFoundError:  # running from a source tree without an install
-    __version__ = "0.0.0"
-
-from slambench.errors import InputError, SlambenchError  # noqa: E402
+from slambench.errors import InputError, SlambenchError
 
 _LAZY = {"Problem": "slambench.search.problem", "load_problem": "slambench.search.problem"}
 
@@ -20,6 +14,15 @@ __all__ = ["InputError", "Problem", "SlambenchError", "__version__", "load_probl
 
 
 def __getattr__(name: str) -> Any:
+    if name == "__version__":  # read from the installed metadata on first use: importlib.metadata is slow to import
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("slambench")
+        except PackageNotFoundError:  # running from a source tree without an install
+            value = "0.0.0"
+        globals()["__version__"] = value
+        return value
     if name in _LAZY:
         import importlib
 

@@ -57,14 +57,15 @@ import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib.metadata import entry_points
-from typing import Any, ClassVar, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from slambench.errors import SlambenchError
-from slambench.search.problem import Problem
+
+if TYPE_CHECKING:  # an annotation only: listing a grid's run ids must not load the problem's machinery
+    from slambench.search.problem import Problem
 
 
 @dataclass(frozen=True)
@@ -229,6 +230,8 @@ def load_algorithms() -> None:
         return
     for module in BUILTIN_MODULES:
         importlib.import_module(module)
+    from importlib.metadata import entry_points  # only when plugins are looked for: a slow import
+
     for point in entry_points(group=ENTRY_POINT_GROUP):
         try:
             point.load()
