@@ -42,7 +42,7 @@ def build(folder: Path, runs: int, generations: int, direct: bool = False) -> fl
     from slambench.engine import runner
     from slambench.engine.grid import Grid
     from slambench.engine.identity import expand
-    from slambench.engine.one_run import Generation, _generations, _run_row
+    from slambench.engine.one_run import Generation, run_generations, run_row
     from slambench.store import schema
     from slambench.store.encoding import encode_run
     from slambench.store.folder import ResultsFolder
@@ -83,11 +83,11 @@ def build(folder: Path, runs: int, generations: int, direct: bool = False) -> fl
                        "evaluations": 10 * generations, "elapsed_s": 0.01 * generations, "setup_s": 0.001,
                        "cpu_s": 0.005 * generations, **target_columns(rows, spec_success(spec), None)}  # fmt: skip
             if direct:
-                batch.append((_run_row(spec, outcome), _generations(spec, rows)))
+                batch.append((run_row(spec, outcome), run_generations(spec, rows)))
                 if len(batch) == runner.SEGMENT_EVERY_RUNS:
                     publish(batch)
                 continue
-            writer.add(encode_run(_run_row(spec, outcome), _generations(spec, rows)))
+            writer.add(encode_run(run_row(spec, outcome), run_generations(spec, rows)))
         writer.flush()
         publish(batch)
     return time.perf_counter() - started

@@ -152,7 +152,7 @@ def run_one(spec: RunSpec) -> RunResult:
                 if spec.timeout_s is not None and elapsed > spec.timeout_s:
                     raise RunTimedOut(spec.timeout_s)
         outcome = _ok_outcome(spec, problem, rows, optimum) | {"setup_s": clock.setup_s} | _truth_offset(spec)
-        return RunResult(run=_run_row(spec, outcome), generations=_generations(spec, rows))
+        return RunResult(run=run_row(spec, outcome), generations=run_generations(spec, rows))
     except RunTimedOut as error:
         return _failed(spec, str(error), started, clock)
     except Exception as error:  # a failure is data: the grid goes on
@@ -263,7 +263,8 @@ def _ok_outcome(spec: RunSpec, problem: Any, rows: list[Generation], optimum: Op
     }
 
 
-def _generations(spec: RunSpec, rows: list[Generation]) -> pa.Table:
+def run_generations(spec: RunSpec, rows: list[Generation]) -> pa.Table:
+    """The generations table of one run: its rows under the run's cell columns (public for bench/store.py)."""
     columns = dict(zip(Generation._fields, zip(*rows, strict=True), strict=True)) if rows else None
     return encoding.generations_table(_cell_columns(spec), columns or dict.fromkeys(Generation._fields, ()))
 
@@ -287,7 +288,7 @@ def _failed(spec: RunSpec, message: str, started: float, clock: SearchClock) -> 
         "setup_s": clock.setup_s,
         **no_target_columns(PoseTarget(spec.success.translation_m, spec.success.rotation_deg)),
     }
-    return RunResult(run=_run_row(spec, outcome), generations=_generations(spec, []))
+    return RunResult(run=run_row(spec, outcome), generations=run_generations(spec, []))
 
 
 @contextlib.contextmanager
@@ -339,7 +340,8 @@ _VERSIONS = {
 }
 
 
-def _run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
+def run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
+    """The run row of one run: its cell, identity, settings and versions around the measured `outcome`."""
     return {
         **_cell_columns(spec),
         "name": spec.grid_name,
