@@ -37,8 +37,9 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.geometry import pose_errors
 from slambench.maps.suites import capacity, instances
+from slambench.search.kernels import parse_kernel
 
-REFERENCE_KERNEL = {"name": "truncated", "c": 0.3}  # the robust kernel, as a grid writes it (parse_kernel)
+REFERENCE_KERNEL = parse_kernel({"name": "truncated", "c": 0.3})  # the robust kernel of the rule
 REFERENCE_HALF_WIDTH = np.array([0.5, 0.5, math.radians(5.0)])
 REFERENCE_RHO_M = 0.05  # the certificate's resolution (answers.optimum's defaults): the boundary's thickness
 REFERENCE_RHO_DEG = 0.5
@@ -79,10 +80,10 @@ class TruthCheck:
 def check_problem(problem: Any) -> TruthCheck:
     """The check of a problem's (map, scan, truth): the truth's box and kernel are the rule's, not the problem's."""
     from slambench.answers.optimum import reference_pose
-    from slambench.search.kernels import parse_kernel
 
-    kernel = parse_kernel(REFERENCE_KERNEL)
-    optimum = reference_pose(problem, REFERENCE_HALF_WIDTH, kernel, rho_m=REFERENCE_RHO_M, rho_deg=REFERENCE_RHO_DEG)
+    optimum = reference_pose(
+        problem, REFERENCE_HALF_WIDTH, REFERENCE_KERNEL, rho_m=REFERENCE_RHO_M, rho_deg=REFERENCE_RHO_DEG
+    )
     truth = np.asarray(problem.truth, dtype=float)
     translation, rotation = pose_errors(optimum.pose, truth)
     thickness = np.array([REFERENCE_RHO_M, REFERENCE_RHO_M, math.radians(REFERENCE_RHO_DEG)])
