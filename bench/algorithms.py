@@ -9,7 +9,7 @@ Run: .venv/bin/python bench/algorithms.py [--generations 130] [--repeats 20]
    (that is the method, not the objective).
 2. Throughput: evaluations per second of whole 130-generation runs on the artificial global problem
    with its configured objective (the distance field), the embedded `artificial` map; the paper's
-   artificial map (../shared/paper-data) when the embedded map is not available.
+   artificial map (the paper's original data) when the embedded map is not available.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Run: .venv/bin/python bench/objective.py [--populations 20] [--repeats 15] [--paper-data DIR]
 
 For each map (the embedded `artificial` and `real`, and the paper's two original maps when
-../shared/paper-data is there), at population 30 and uniform random poses in the global box, the
+--paper-data DIR holds them), at population 30 and uniform random poses in the global box, the
 nanoseconds per scan point of
   (a) one cKDTree query per pose, what a user writes by hand,
   (b) one batched cKDTree query per population (the exact backend),

@@ -1,11 +1,11 @@
 """The truth check's offsets measured over the logs' instances (answers.truth).
 
-For Killian (`real`) and each registered dataset found locally (SLAMBENCH_DATA=../shared/carmen), the suite of
+For Killian (`real`) and each registered dataset found locally (SLAMBENCH_DATA=DIR or the download cache), the suite of
 min(capacity, --queries) instances in log mode (the rule's instances, none skipped) is checked: each instance's
 reference pose, its offset from the log's pose, whether it lies on the small box's boundary. Prints one row per
 instance (CSV to --out) and per log: instances, refused under the rule's bounds, median and 95th percentile offset.
 
-    SLAMBENCH_DATA=../shared/carmen PYTHONPATH=$PWD nice .venv/bin/python bench/truth_offsets.py --queries 30
+    SLAMBENCH_DATA=DIR nice .venv/bin/python bench/truth_offsets.py --queries 30
 """
 
 from __future__ import annotations
