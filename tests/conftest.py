@@ -1,4 +1,8 @@
-"""Shared fixtures. The paper's original data lives outside the project, in ../shared/paper-data."""
+"""Shared fixtures. The paper's original data lives outside the project, in ../shared/paper-data.
+
+The fixtures of the engine's room and doubles and of the synthetic results folders come from the support
+package (pytest_plugins below), so that every test folder has them whatever order the folders are collected in.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +11,9 @@ from pathlib import Path
 
 import pytest
 import yaml
+
+pytest.register_assert_rewrite("support")  # the helpers' asserts explain their failures as a test's do
+pytest_plugins = ["support.engine", "support.results"]
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 PAPER_DATA = Path(os.environ.get("SLAMBENCH_PAPER_DATA", PROJECT_ROOT.parent / "shared" / "paper-data"))

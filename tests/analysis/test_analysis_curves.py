@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from fixture_results import FAILED_RUN
+from support.results import FAILED_RUN
 
 from slambench.analysis.curves import curves
 from slambench.analysis.load import load_results

@@ -115,23 +115,3 @@ def test_suite_report_counts_outcomes_and_ranks_on_the_suite(suite_folder):
     assert len(report.hits[report.hits["target"] == report.success.name]) == len(runs)  # failed runs too
     assert report.suites() == {"artificial", "real"}
     assert set(report.instances["instance"]) == {"q0", "q1", "q2"}
-
-
-@pytest.mark.slow
-def test_report_md_csv_html_from_the_suite(suite_folder):
-    from slambench.report.summary import report_folder
-
-    markdown = report_folder(suite_folder, "md")
-    for heading in ("### Ranking: success, then ERT", "### Pairwise tests", "### ERT per target", "### Fixed budgets",
-                    "### Final E (the paper's measure, over the ok runs)", "### Success per instance"):  # fmt: skip
-        assert heading in markdown
-    assert markdown.index("### Ranking") < markdown.index("### Final E")  # the paper's measure below
-    summary = pd.read_csv(suite_folder / "summary.csv")
-    assert list(summary.columns[:6]) == ["map", "problem", "algorithm", "rank", "success_rate", "ert"]
-    assert len(summary) == len(summary[["map", "problem", "algorithm"]].drop_duplicates()) == 8
-    assert summary["success_rate"].between(0, 1).all() and (summary["ert"] >= 0).all()
-    assert np.isinf(summary["ert"]).any()  # "inf" without a hit, read back as a float
-    page = report_folder(suite_folder, "html")
-    assert page == (suite_folder / "report.html").read_text()
-    assert page.count("data:image/png;base64,") >= 3 * 2 + 1 + 3 * 2  # ECDF, curves, box plot per cell; poses
-    assert "http://" not in page and "https://" not in page and 'src="file' not in page  # self-contained

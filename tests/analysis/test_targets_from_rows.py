@@ -8,8 +8,8 @@ import math
 
 import pandas as pd
 import pytest
-from fixture_results import write_fixture_results
-from target_columns import rewritten
+from support.results import write_fixture_results
+from support.target_columns import assert_same_tables, rewritten
 
 from slambench.analysis.tables import build_report
 from slambench.engine.one_run import Generation
@@ -17,18 +17,6 @@ from slambench.store.folder import ResultsFolder
 from slambench.store.hitting import target_columns
 from slambench.store.schema import TARGET_COLUMNS
 from slambench.store.targets import DEFAULT_SUCCESS, PoseTarget
-
-
-def assert_same_tables(from_rows, from_generations) -> None:
-    hits = ["run_id", "target"]
-    pd.testing.assert_frame_equal(
-        from_rows.hits.sort_values(hits).reset_index(drop=True),
-        from_generations.hits.sort_values(hits).reset_index(drop=True),
-    )
-    for name in ("erts", "budgets", "ranking", "pairwise", "summary"):
-        pd.testing.assert_frame_equal(
-            getattr(from_rows, name).reset_index(drop=True), getattr(from_generations, name).reset_index(drop=True)
-        )
 
 
 @pytest.mark.parametrize("fixture", ["pristine_results", "pristine_suite"])

@@ -21,7 +21,7 @@ OPTIMUM_COLUMNS += ["optimum_translation_m", "optimum_rotation_rad", "outcome"]
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> pd.DataFrame:
     import yaml
-    from engine_support import grid_data, write_room
+    from support.engine import grid_data, write_room
 
     room = tmp_path_factory.mktemp("optimum-room")
     _, scan_path = write_room(room)
@@ -52,7 +52,7 @@ def test_the_optimum_is_no_worse_than_any_run_nor_the_truth(runs):
 
 
 def test_the_optimum_pose_columns_are_its_distance_from_the_truth(runs):
-    from engine_support import TRUTH
+    from support.engine import TRUTH
 
     poses = runs[["optimum_x", "optimum_y", "optimum_alpha"]].to_numpy()
     translation, rotation = pose_errors(poses, TRUTH)

@@ -1,6 +1,6 @@
 """The truth check (answers.truth): a log's pose against the reference pose its data give, and the rule's refusals.
 
-A ring corridor log simulated in the artificial way (tests/maps/test_maps_carmen.py): the scans are cast from the
+A ring corridor log simulated in the artificial way (tests/support/carmen_logs.py): the scans are cast from the
 true poses, and the log's written pose of one scan is moved by a known amount, so the reference pose must find the
 true pose back and the offset must be the move (within the certificate's resolution, 5 cm and 0.5 degrees).
 """
@@ -8,17 +8,14 @@ true pose back and the offset must be the move (within the certificate's resolut
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from support.carmen_logs import lap_poses, write_log
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "maps"))
-from test_maps_carmen import lap_poses, write_log  # noqa: E402
-
-from slambench.answers.truth import (  # noqa: E402
+from slambench.answers.truth import (
     MAX_OFFSET_M,
     MAX_OFFSET_RAD,
     REFERENCE_HALF_WIDTH,
@@ -26,10 +23,10 @@ from slambench.answers.truth import (  # noqa: E402
     check_instance,
     truth_refused,
 )
-from slambench.engine.grid_file import load_grid  # noqa: E402
+from slambench.engine.grid_file import load_grid
 from slambench.engine.identity import expand
-from slambench.errors import SlambenchError  # noqa: E402
-from slambench.maps.suites import instances  # noqa: E402
+from slambench.errors import SlambenchError
+from slambench.maps.suites import instances
 
 CORNER = 52  # the pose at (56, 4): a corner of the ring, where both directions are constrained
 RESOLUTION_M, RESOLUTION_RAD = 0.05, math.radians(0.5)

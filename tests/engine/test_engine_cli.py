@@ -1,4 +1,5 @@
-"""The command line: exit codes, one-line errors for bad grids (nothing written), determinism, status."""
+"""`slambench run` and `slambench status` on the command line: exit codes, one-line errors for bad grids (nothing
+written), determinism, status."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from engine_support import comparable, grid_data, slambench, write_older_layout
+from support.engine import comparable, grid_data, slambench, write_older_layout
 from typer.testing import CliRunner
 
 from slambench.cli import app
@@ -223,50 +224,6 @@ def test_run_defaults_to_results_name(make_grid, room, doubles, monkeypatch):
     assert result.exit_code == 0 and (room / "results" / "room" / "runs").is_dir()
 
 
-def test_plot_and_report_without_results_exit_2(room, monkeypatch):
-    monkeypatch.chdir(room)
-    for command in ("plot", "report"):
-        result = invoke(command)
-        assert result.exit_code == 2 and result.stderr.startswith("slambench: error: no results under results/")
-
-
-def test_report_and_plot_act_on_every_results_folder(make_grid, room, doubles, monkeypatch):
-    monkeypatch.chdir(room)
-    invoke("run", make_grid(), "--workers", "1")
-    invoke("run", make_grid("second.yaml", name="second"), "--workers", "1")
-    report = invoke("report")
-    assert report.exit_code == 0, report.output
-    assert "== results/room" in report.stdout and "== results/second" in report.stdout
-    assert (room / "results" / "room" / "summary.md").is_file()
-    plot = invoke("plot", "results/room", "--format", "svg")
-    assert plot.exit_code == 0, plot.output
-    figures = plot.stdout.splitlines()[1:]
-    assert figures and all(Path(line.strip()).suffix == ".svg" for line in figures)
-    assert invoke("plot", "--x", "minutes").exit_code == 2
-
-
-@pytest.mark.parametrize(
-    "args", [[], ["run"], ["status"], ["plot"], ["report"], ["maps"], ["maps", "show"]], ids=lambda a: " ".join(a)
-)
-def test_help_everywhere(args):
-    result = invoke(*args, "--help")
-    assert result.exit_code == 0 and "Usage" in result.stdout
-
-
-def test_version():
-    from slambench import __version__
-
-    result = invoke("--version")
-    assert result.exit_code == 0 and result.stdout.strip() == f"slambench {__version__}"
-
-
-def test_maps_lists_and_refuses_unknown_names(tmp_path):
-    listed = invoke("maps")
-    assert listed.exit_code == 0 and "artificial" in listed.stdout
-    result = invoke("maps", "show", "atlantis", "--out", tmp_path / "x.png")
-    assert result.exit_code == 2 and len(result.stderr.splitlines()) == 1 and "atlantis" in result.stderr
-
-
 def test_the_real_algorithms_run_through_the_pool(make_grid, room):
     grid = make_grid(algorithms=["icp", "sga", "pso", "qiga", "gaqpr"], generations=6, population=8)
     result = invoke("run", grid, "--out", room / "out")
@@ -274,33 +231,6 @@ def test_the_real_algorithms_run_through_the_pool(make_grid, room):
     runs = pd.read_parquet(room / "out" / "runs")
     assert len(runs) == 20 and set(runs["status"]) == {"ok"}
     assert all(math.isfinite(value) for value in runs["exact_best_error"])
-
-
-def test_report_claims_writes_the_claims_table(make_grid, room, doubles, monkeypatch):
-    monkeypatch.chdir(room)
-    invoke("run", make_grid(), "--workers", "1")
-    result = invoke("report", "results/room", "--claims")
-    assert result.exit_code == 0, result.output
-    assert "# The paper's claims against results/room" in result.stdout
-    assert (room / "results" / "room" / "claims.md").read_text() in result.stdout
-
-
-@pytest.mark.parametrize(
-    "args",
-    [
-        ["run", "grid.yaml", "--workers", "0"],
-        ["plot", "--format", "jpg"],
-        ["plot", "--x", "minutes"],
-        ["run"],
-        ["nope"],
-    ],
-    ids=" ".join,
-)
-def test_a_bad_option_is_one_line_exit_2(args, room):
-    process = slambench(*args, cwd=room)
-    stdout, stderr = process.communicate(timeout=60)
-    assert process.returncode == 2 and stdout == ""
-    assert stderr.count("\n") == 1 and stderr.startswith("slambench: error: "), stderr
 
 
 def test_out_naming_a_file_is_one_line_exit_2(make_grid, room, doubles):

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from engine_support import write_room
+from support.engine import write_room
 
 from slambench.engine.grid import Grid
 from slambench.engine.grid_file import load_grid

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from engine_support import HERE, comparable, slambench, wait_for
+from support.engine import TESTS, comparable, slambench, wait_for
 from typer.testing import CliRunner
 
 from slambench.cli import app
@@ -30,7 +30,7 @@ SLOWER_WALK = {"name": "engine-walk", "label": "walk-slower", "params": {"delay_
 def cluster():
     """A LocalCluster of 2 worker processes (one thread each) that can import the test doubles, and a client."""
     with pytest.MonkeyPatch.context() as patch:  # the workers are spawned: they see PYTHONPATH, not our sys.path
-        patch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(HERE), os.environ.get("PYTHONPATH")])))
+        patch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(TESTS), os.environ.get("PYTHONPATH")])))
         local = distributed.LocalCluster(
             n_workers=2, processes=True, threads_per_worker=1, dashboard_address=":0", silence_logs=logging.ERROR
         )

@@ -149,7 +149,7 @@ def test_an_os_error_inside_a_run_is_a_failed_row(make_grid, doubles, monkeypatc
 def test_a_plugin_raising_at_import_is_one_line_exit_2(make_grid, room, doubles, monkeypatch):
     (room / "broken_plugin.py").write_text("raise ValueError('the plugin is broken')\n")
     monkeypatch.syspath_prepend(str(room))
-    monkeypatch.setenv("SLAMBENCH_PLUGINS", "engine_doubles,broken_plugin")
+    monkeypatch.setenv("SLAMBENCH_PLUGINS", "support.engine_doubles,broken_plugin")
     result = invoke("run", make_grid(), "--out", room / "out")
     line = one_error_line(result)
     assert result.exit_code == 2 and not (room / "out").exists()
@@ -188,7 +188,7 @@ def entry_points(monkeypatch, room):
 def test_an_entry_point_registers_algorithms(entry_points, make_grid, room, doubles):
     entry_points(
         entry_walk=(
-            "from engine_doubles import RandomWalk\n"
+            "from support.engine_doubles import RandomWalk\n"
             "from slambench.algorithms.base import register\n"
             "register('entry-walk')(type('EntryWalk', (RandomWalk,), {'version': '1'}))\n"
         )

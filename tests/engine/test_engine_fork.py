@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from engine_support import slambench, wait_for
+from support.engine import slambench, wait_for
 
 from slambench.store import lock, schema
 
@@ -74,7 +74,7 @@ def test_clean_workers_import_the_plugins_and_give_the_same_tables(make_grid, do
     import multiprocessing
 
     import pandas as pd
-    from engine_support import comparable
+    from support.engine import comparable
 
     from slambench.engine import runner
     from slambench.engine.executors import pool
@@ -109,7 +109,7 @@ def test_beyond_preload_keys_the_workers_prepare_the_problems_with_the_same_tabl
     import multiprocessing
 
     import pandas as pd
-    from engine_support import comparable
+    from support.engine import comparable
 
     from slambench.engine import runner
     from slambench.engine.executors import pool

@@ -53,7 +53,7 @@ def test_every_registered_method_declares_its_own_version():
 
 
 def test_an_algorithm_version_changes_the_ids_not_the_streams(make_grid, doubles, monkeypatch):
-    from engine_doubles import RandomWalk
+    from support.engine_doubles import RandomWalk
 
     before = expand(load_grid(make_grid()))
     monkeypatch.setattr(RandomWalk, "version", "2")
@@ -110,7 +110,7 @@ def test_a_two_parameter_sweep_is_the_product_in_order():
 def test_runs_of_another_algorithm_version_are_refused_in_one_line_and_replaced_by_force(
     make_grid, room, doubles, monkeypatch
 ):
-    from engine_doubles import RandomWalk
+    from support.engine_doubles import RandomWalk
     from typer.testing import CliRunner
 
     from slambench.cli import app

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from engine_support import grid_data, write_room
+from support.engine import grid_data, write_room
 
 from slambench.engine.grid_file import load_grid
 from slambench.engine.identity import expand

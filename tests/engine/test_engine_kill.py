@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from engine_support import comparable, slambench, wait_for
+from support.engine import comparable, slambench, wait_for
 
 from slambench.store import atomic, schema
 from slambench.store.folder import ResultsFolder

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from engine_support import comparable
+from support.engine import comparable
 
 from slambench.engine.grid_file import load_grid
 from slambench.engine.identity import expand

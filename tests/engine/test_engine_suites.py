@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from engine_support import comparable, slambench, wait_for
+from support.engine import comparable, slambench, wait_for
 from typer.testing import CliRunner
 
 from slambench.cli import app

@@ -62,7 +62,7 @@ def test_outside_the_main_thread_the_deadline_is_checked_between_steps(make_grid
     (spec, *_) = expand(load_grid(grid))  # imports the doubles' plugin
     clock = FakeWallClock()
     monkeypatch.setattr(one_run, "time", clock.time_module())
-    monkeypatch.setattr(sys.modules["engine_doubles"], "time", clock.time_module())
+    monkeypatch.setattr(sys.modules["support.engine_doubles"], "time", clock.time_module())
     results = []
     worker = threading.Thread(target=lambda: results.append(run_one(spec)))  # no signals here: as on Dask
     worker.start()

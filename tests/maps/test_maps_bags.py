@@ -13,7 +13,7 @@ from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
-from test_maps_carmen import WALLS, lap_poses, wall_distance
+from support.carmen_logs import WALLS, lap_poses, wall_distance
 from typer.testing import CliRunner
 
 from slambench.cli import app

@@ -13,7 +13,7 @@ import threading
 import numpy as np
 import pytest
 import yaml
-from test_maps_carmen import lap_poses, write_log
+from support.carmen_logs import lap_poses, write_log
 from typer.testing import CliRunner
 
 from slambench.cli import app

@@ -1,7 +1,7 @@
 """The report tells the truth about failures, early stops and ties, on a grid of scripted test-double
 methods run by the engine, against values computed by hand.
 
-Budget 60, population 10 (six steps of 10 evaluations), seeds 0..3; tests/analysis/report_doubles.py scripts each
+Budget 60, population 10 (six steps of 10 evaluations), seeds 0..3; tests/support/report_doubles.py scripts each
 seed. The success target's hitting times, by hand ("-": no hit; a failed run spends the budget, 60):
 
   label       plan for seeds 0..3                 success  failed  spent            hits  ERT
@@ -20,7 +20,6 @@ Counting only ok runs, flaky would read 2/2 with ERT 10 and tie steady for first
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import sys
 from pathlib import Path
@@ -30,6 +29,8 @@ import pandas as pd
 import pytest
 import yaml
 from scipy.stats import chi2, norm
+from support.engine import write_room
+from support.target_columns import assert_same_tables, rewritten
 
 from slambench.analysis.tables import build_report
 from slambench.engine.grid_file import load_grid
@@ -37,8 +38,7 @@ from slambench.engine.runner import run_grid
 from slambench.errors import ResultsError
 from slambench.report.markdown import pairwise_rows, ranking_rows, to_markdown
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "analysis"))  # target_columns, test_targets_from_rows: the analysis tests'
+DOUBLES = "support.report_doubles"
 PLANS = {
     "steady": ["hit@1"],
     "twin": ["hit@1", "hit@1"],  # the same runs as steady, under other parameters
@@ -64,20 +64,13 @@ EXPECTED = {  # label: (successes, runs, failed, hits, ERT, rank, hit then left)
 Z = norm.ppf(0.975)
 
 
-def _engine_support():
-    spec = importlib.util.spec_from_file_location("report_engine_support", HERE.parent / "engine" / "engine_support.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def scripted_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The grid above, run once in this process (timeouts need the main thread's alarm)."""
     from slambench.algorithms import base
 
     room = tmp_path_factory.mktemp("scripted")
-    _engine_support().write_room(room)
+    write_room(room)
     algorithms = [{"name": "report-script", "label": label, "params": {"plan": plan}} for label, plan in PLANS.items()]
     algorithms[list(PLANS).index("single")]["seeds"] = [0]
     grid = {
@@ -88,13 +81,12 @@ def scripted_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = room / "grid.yaml"
     path.write_text(yaml.safe_dump(grid, sort_keys=False))
     patch = pytest.MonkeyPatch()
-    patch.setenv("SLAMBENCH_PLUGINS", "report_doubles")
-    patch.syspath_prepend(str(HERE))
+    patch.setenv("SLAMBENCH_PLUGINS", DOUBLES)
     try:
         run_grid(load_grid(path), room / "out", workers=1)
     finally:
         base.unregister("report-script")
-        sys.modules.pop("report_doubles", None)
+        sys.modules.pop(DOUBLES, None)
         patch.undo()
     return room / "out"
 
@@ -182,17 +174,12 @@ def test_the_notes_say_how_intervals_and_ties_are_built(report):
 
 
 def test_the_engines_run_rows_give_the_tables_the_generations_give(scripted_folder, report, tmp_path):
-    from target_columns import rewritten
-    from test_targets_from_rows import assert_same_tables
-
     assert report.results.generations.empty  # the engine stored the target columns: one row per run
     older = build_report(rewritten(scripted_folder, tmp_path / "older", success=None))
     assert_same_tables(report, older)
 
 
 def test_an_ok_run_without_generation_rows_is_a_damaged_store(scripted_folder, tmp_path):
-    from target_columns import rewritten
-
     # A folder stored before the target columns, whose report needs the generations (with them it reads none).
     folder = rewritten(scripted_folder, tmp_path / "damaged", success=None)
     runs = pd.read_parquet(folder / "runs")

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from objective_maps import global_poses, local_poses
+from support.objective_maps import global_poses, local_poses
 
 import slambench
 from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel

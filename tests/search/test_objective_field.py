@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from objective_maps import global_poses, local_poses, room_map, room_scan
 from scipy.optimize import minimize
+from support.objective_maps import global_poses, local_poses, room_map, room_scan
 
 from slambench.geometry import pose_errors
 from slambench.search.field import FieldObjective, field_for
@@ -121,13 +121,14 @@ def test_second_construction_loads_the_field_from_the_cache(tmp_path: Path, monk
 
 def test_another_process_loads_the_cached_field(tmp_path: Path) -> None:
     script = (
-        "import numpy as np, sys; sys.path.insert(0, sys.argv[1]); from objective_maps import room_map, room_scan; "
+        "import numpy as np, sys; sys.path.insert(0, sys.argv[1]); "
+        "from support.objective_maps import room_map, room_scan; "
         "from slambench.search.field import FieldObjective; "
         "print(FieldObjective(room_map(), room_scan(seed=5)).loaded_from_cache)"
     )
     environment = {**os.environ, "SLAMBENCH_CACHE": str(tmp_path)}
-    here = str(Path(__file__).parent)
-    command = [sys.executable, "-c", script, here]
+    tests = str(Path(__file__).parents[1])  # the folder of the support package
+    command = [sys.executable, "-c", script, tests]
     runs = [subprocess.run(command, env=environment, capture_output=True, text=True, check=True) for _ in range(2)]
     assert [run.stdout.strip() for run in runs] == ["False", "True"]
 

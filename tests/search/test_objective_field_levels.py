@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from objective_maps import room_map, room_scan
 from scipy.spatial import cKDTree
+from support.objective_maps import room_map, room_scan
 
 from slambench.search import field_energy
 from slambench.search.field import FieldObjective, field_for, squared_distances

@@ -7,7 +7,7 @@ import pickle
 
 import numpy as np
 import pytest
-from objective_maps import room_map, room_scan
+from support.objective_maps import room_map, room_scan
 
 import slambench
 from slambench.algorithms.base import create

@@ -7,7 +7,7 @@ import pandas as pd
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
-from engine_support import comparable
+from support.engine import comparable
 from typer.testing import CliRunner
 
 from slambench.cli import app

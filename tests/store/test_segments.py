@@ -16,7 +16,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from engine_support import cli_env, comparable, write_older_layout
+from support.engine import cli_env, comparable, write_older_layout
 
 from slambench.store import schema
 from slambench.store.folder import ResultsFolder

@@ -11,7 +11,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from fixture_results import write_fixture_results
+from support.results import write_fixture_results
 
 from slambench.analysis.kernel_cells import cell_problem, kernel_columns, kernel_labels, split_by_kernel
 from slambench.analysis.load import load_results

@@ -1,4 +1,5 @@
-"""A small synthetic results folder with the exact stored schema (slambench/store.py), for the analysis tests.
+"""A small synthetic results folder with the exact stored schema (slambench.store), for the analysis and report
+tests, and its fixtures: the folder written once a session, and a private copy per test.
 
 Two (map, problem) cells, four algorithm labels (ICP stops early and spends one evaluation per generation; the
 others spend a population per generation; "pso-fast" is a label of pso, to exercise the fallback colour), a few
@@ -9,12 +10,14 @@ seed so that ranking by median and by mean disagree.
 from __future__ import annotations
 
 import json
+import shutil
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+import pytest
 
 from slambench.store.schema import GENERATION_SCHEMA, GENERATIONS_DIR, GRID_FILE, RUN_SCHEMA, RUNS_DIR
 
@@ -187,3 +190,25 @@ def _run_row(run_id, map_name, problem, label, seed, spec, generations, generati
         "evaluations": last["evaluations"],
         "elapsed_s": last["elapsed_s"],
     }
+
+
+@pytest.fixture(scope="session")
+def pristine_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_fixture_results(tmp_path_factory.mktemp("analysis") / "fixture")
+
+
+@pytest.fixture
+def results_folder(pristine_results: Path, tmp_path: Path) -> Path:
+    # Report and plot write into the folder; each test gets its own copy so tests stay independent.
+    return Path(shutil.copytree(pristine_results, tmp_path / "fixture"))
+
+
+@pytest.fixture(scope="session")
+def pristine_suite(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The fixture as a suite (instance, E*, outcome columns): three instances per map, E* known for two."""
+    return write_fixture_results(tmp_path_factory.mktemp("analysis") / "suite", seeds=6, suite=True)
+
+
+@pytest.fixture
+def suite_folder(pristine_suite: Path, tmp_path: Path) -> Path:
+    return Path(shutil.copytree(pristine_suite, tmp_path / "suite"))

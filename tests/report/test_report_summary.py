@@ -1,4 +1,5 @@
-"""The summary table and report against an independent computation on the fixture folder."""
+"""The summary (summary.csv, summary.md, report.html of `slambench report`) against an independent computation on
+the fixture folder, and its sections on the suite fixture."""
 
 from __future__ import annotations
 
@@ -7,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from fixture_results import FAILED_RUN
 from scipy.stats import mannwhitneyu
+from support.results import FAILED_RUN
 
 from slambench.errors import SlambenchError
 from slambench.report.summary import report_folder
@@ -138,26 +139,6 @@ def test_header_names_the_grids_success_thresholds(results_folder):
     assert "within the grid's thresholds" in report_folder(results_folder)
 
 
-def test_an_algorithm_without_ok_runs_is_listed_unranked_and_untested(pristine_results):
-    from slambench.analysis.final_error import summary_table
-    from slambench.analysis.load import load_results
-
-    runs = load_results(pristine_results, generations=False).runs.copy()
-    all_failed = (runs["map"] == "real") & (runs["algorithm"] == "pso")
-    runs.loc[all_failed, "status"] = "failed"
-    runs.loc[all_failed, ["best_error", "translation_error_m", "elapsed_s"]] = np.nan
-    table = summary_table(runs)
-    cell = table[table["map"] == "real"]
-    row = cell[cell["algorithm"] == "pso"].iloc[0]
-    assert (row["runs_ok"], row["runs_failed"], row["success"]) == (0, 5, "0/0")
-    assert pd.isna(row["rank"]) and np.isnan(row["p_value_holm"]) and np.isnan(row["best_error_mean"])
-    assert cell["algorithm"].iloc[-1] == "pso"  # listed last
-    assert sorted(cell["rank"].dropna().astype(int)) == [1, 2, 3]
-    # Holm now corrects over the two comparisons that could be made.
-    low, high = sorted(cell["p_value"].dropna())
-    assert sorted(cell["p_value_holm"].dropna()) == pytest.approx([min(1, 2 * low), max(min(1, 2 * low), high)])
-
-
 def _with_cpu_seconds(folder: Path) -> None:
     """Give every generation row cpu_s = 0.8 x elapsed_s, as a folder of this version has one."""
     import pyarrow as pa
@@ -208,3 +189,21 @@ def test_summary_has_ert_s_next_to_ert_equal_to_a_count_by_hand(results_folder):
             else row["success_median_s"] == pytest.approx(np.median(hit_seconds), rel=1e-12)
         )
     assert "| ERT (CPU s) | CPU s to success (median) |" in (results_folder / "summary.md").read_text()
+
+
+@pytest.mark.slow
+def test_report_md_csv_html_from_the_suite(suite_folder):
+    markdown = report_folder(suite_folder, "md")
+    for heading in ("### Ranking: success, then ERT", "### Pairwise tests", "### ERT per target", "### Fixed budgets",
+                    "### Final E (the paper's measure, over the ok runs)", "### Success per instance"):  # fmt: skip
+        assert heading in markdown
+    assert markdown.index("### Ranking") < markdown.index("### Final E")  # the paper's measure below
+    summary = pd.read_csv(suite_folder / "summary.csv")
+    assert list(summary.columns[:6]) == ["map", "problem", "algorithm", "rank", "success_rate", "ert"]
+    assert len(summary) == len(summary[["map", "problem", "algorithm"]].drop_duplicates()) == 8
+    assert summary["success_rate"].between(0, 1).all() and (summary["ert"] >= 0).all()
+    assert np.isinf(summary["ert"]).any()  # "inf" without a hit, read back as a float
+    page = report_folder(suite_folder, "html")
+    assert page == (suite_folder / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= 3 * 2 + 1 + 3 * 2  # ECDF, curves, box plot per cell; poses
+    assert "http://" not in page and "https://" not in page and 'src="file' not in page  # self-contained

@@ -1,4 +1,4 @@
-"""Test doubles for the engine tests, importable as a plugin (SLAMBENCH_PLUGINS=engine_doubles).
+"""Test doubles for the engine tests, importable as a plugin (SLAMBENCH_PLUGINS=support.engine_doubles).
 
 - engine-walk: a seeded random search over the box, optionally sleeping `delay_s` per generation;
 - engine-fail: raises at its second generation;

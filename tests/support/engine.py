@@ -1,6 +1,7 @@
-"""Helpers of the engine tests: small file maps written to tmp_path, grid files, the test-double plugin.
+"""The engine tests' small room, grid files and test-double plugin, and their fixtures (room, make_grid, doubles).
 
-A plain module, not conftest.py: `from conftest import` would find another test folder's conftest.
+Runs fill results folders in the engine, store, answers and report tests alike, so the helpers and fixtures live
+here, named in tests/conftest.py's pytest_plugins; subprocesses find the doubles through cli_env's PYTHONPATH.
 """
 
 from __future__ import annotations
@@ -12,14 +13,21 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
+import yaml
 
-HERE = Path(__file__).resolve().parent
+TESTS = Path(__file__).resolve().parents[1]  # the folder that holds the support package: on every test's path
 
 
-PLUGIN = "engine_doubles"
+PLUGIN = "support.engine_doubles"
 
 
-DOUBLES = ("engine-walk", "engine-fail", "engine-gate", "engine-crash")  # engine_doubles.NAMES, not imported here
+DOUBLES = (
+    "engine-walk",
+    "engine-fail",
+    "engine-gate",
+    "engine-crash",
+)  # engine_doubles registers them
 
 
 TRUTH = np.array([3.0, 2.5, 0.4])
@@ -66,7 +74,7 @@ def cli_env() -> dict[str, str]:
     """The environment of a `python -m slambench.cli` subprocess that can import the doubles."""
     env = dict(os.environ)
     env["SLAMBENCH_PLUGINS"] = PLUGIN
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(HERE), env.get("PYTHONPATH")]))
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(TESTS), env.get("PYTHONPATH")]))
     return env
 
 
@@ -120,3 +128,35 @@ def write_older_layout(folder: Path) -> None:
         own = generations.filter(pc.equal(generations.column("run_id"), run_id))
         if own.num_rows:
             pq.write_table(own, folder / schema.GENERATIONS_DIR / f"{run_id}.parquet", **options)
+
+
+@pytest.fixture
+def room(tmp_path: Path) -> Path:
+    """tmp_path with the room's map and scan in it."""
+    write_room(tmp_path)
+    return tmp_path
+
+
+@pytest.fixture
+def make_grid(room: Path):
+    """make_grid(**overrides) -> path of a grid file beside the room's files."""
+
+    def make(filename: str = "grid.yaml", **overrides) -> Path:
+        path = room / filename
+        path.write_text(yaml.safe_dump(grid_data(**overrides), sort_keys=False))
+        return path
+
+    return make
+
+
+@pytest.fixture
+def doubles(monkeypatch: pytest.MonkeyPatch):
+    """The test doubles registered here and, through SLAMBENCH_PLUGINS, in every worker; removed afterwards."""
+    from slambench.algorithms import base
+
+    monkeypatch.setenv("SLAMBENCH_PLUGINS", PLUGIN)
+    monkeypatch.syspath_prepend(str(TESTS))
+    yield
+    for name in DOUBLES:
+        base.unregister(name)
+    sys.modules.pop(PLUGIN, None)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fixture_results import CELLS, write_fixture_results
+from support.results import CELLS, write_fixture_results
 
 from slambench.analysis.load import load_results
 from slambench.errors import SlambenchError

@@ -1,6 +1,6 @@
 """Rewrite a results folder's run rows with or without the target columns (store.targets), so that the same runs
 can be analysed both ways: with the columns the worker stores, and with those the store computes for runs stored
-without them (store.legacy)."""
+without them (store.legacy); and the check that both give the same report tables."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 
 from slambench.engine.one_run import Generation
@@ -52,3 +53,15 @@ def rewritten(folder: Path, out: Path, *, success: PoseTarget | None) -> Path:
         shutil.rmtree(out / table)
     folder.add_segment(pa.Table.from_pylist(runs), generations)
     return out
+
+
+def assert_same_tables(from_rows, from_generations) -> None:
+    hits = ["run_id", "target"]
+    pd.testing.assert_frame_equal(
+        from_rows.hits.sort_values(hits).reset_index(drop=True),
+        from_generations.hits.sort_values(hits).reset_index(drop=True),
+    )
+    for name in ("erts", "budgets", "ranking", "pairwise", "summary"):
+        pd.testing.assert_frame_equal(
+            getattr(from_rows, name).reset_index(drop=True), getattr(from_generations, name).reset_index(drop=True)
+        )

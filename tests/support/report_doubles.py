@@ -1,4 +1,4 @@
-"""A scripted test-double method for the report tests, importable as a plugin (SLAMBENCH_PLUGINS=report_doubles).
+"""A scripted test-double method for the report tests, a plugin (SLAMBENCH_PLUGINS=support.report_doubles).
 
 `report-script` follows, for seed s, the step plan `plan[s % len(plan)]`, one population of evaluations a step:
 - "hit@G": from step G on, its best-so-far pose is the ground truth (until then 3 m off);
