@@ -15,8 +15,8 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test,dask]"
-	@# open3d (the extra `field`) where a wheel exists; without it open3d-ransac and open3d-fgr are refused
-	$(BIN)/python -m pip install --quiet -e ".[field]" || echo "no open3d wheel here: open3d-ransac and open3d-fgr unavailable"
+	@# the extra `field` (Open3D, small_gicp, OpenKarto, Nav2 AMCL) where wheels exist; without it their methods are refused
+	$(BIN)/python -m pip install --quiet -e ".[field]" || echo "the extra field did not install here: the methods that wrap the field's libraries are refused"
 	touch $(STAMP)
 
 reproduce: $(STAMP)

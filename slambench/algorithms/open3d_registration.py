@@ -18,10 +18,9 @@ import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
-from slambench.errors import SlambenchError
+from slambench.algorithms.extras import import_extra
 from slambench.search.problem import Problem
 
-EXTRA = "field"
 NORMAL_RADIUS = 2.0  # Open3D's pipeline, in voxels: normals
 FEATURE_RADIUS = 5.0  # FPFH
 RANSAC_DISTANCE = 1.5  # RANSAC's correspondence distance
@@ -32,14 +31,7 @@ NORMAL_NN, FEATURE_NN = 30, 100
 
 def import_open3d() -> Any:
     """The open3d module, or a one-line SlambenchError naming the extra that installs it."""
-    try:
-        import open3d
-    except (ImportError, OSError) as error:  # OSError: a wheel whose system library is missing (libusb)
-        raise SlambenchError(
-            f'the open3d methods need the optional extra {EXTRA!r}: pip install "slambench[{EXTRA}]" '
-            f"(import open3d failed: {error})"
-        ) from None
-    return open3d
+    return import_extra("open3d", "open3d methods")
 
 
 def median_spacing(points: np.ndarray) -> float:

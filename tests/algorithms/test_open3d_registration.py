@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import builtins
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -27,14 +27,7 @@ needs_open3d = pytest.mark.skipif(not open3d_installed(), reason="needs the opti
 
 @pytest.mark.parametrize("name", ["open3d-ransac", "open3d-fgr"])
 def test_without_open3d_they_are_refused_in_one_line_naming_the_extra(name, monkeypatch):
-    real_import = builtins.__import__
-
-    def no_open3d(module, *args, **kwargs):
-        if module == "open3d" or module.startswith("open3d."):
-            raise ImportError("No module named 'open3d'")
-        return real_import(module, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_open3d)
+    monkeypatch.setitem(sys.modules, "open3d", None)  # what an interpreter without the package gives: ImportError
     with pytest.raises(SlambenchError) as error:
         create(name)
     message = str(error.value)
