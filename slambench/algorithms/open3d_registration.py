@@ -4,6 +4,9 @@ Koltun 2016), each refined by point-to-plane ICP. Neither evaluates E, so they a
 Open3D is the optional extra `field` (pip install "slambench[field]"); without it both are refused
 in one line.
 
+A transformation that leaves the plane (the scan mirrored: a rotation about an axis in the plane) is no 2D pose:
+it is refused (`NotPlanar`), and the run becomes a failed row whose message says so.
+
 open3d-ransac is not a function of its seed: Open3D runs the RANSAC iterations in parallel threads, and two
 runs of configs/benchmark.yaml gave different results on 19 of 300 open3d-ransac runs. The other methods are
 reproducible bit for bit.
@@ -19,6 +22,7 @@ from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.algorithms.extras import import_extra
+from slambench.errors import SlambenchError
 from slambench.search.problem import Problem
 
 NORMAL_RADIUS = 2.0  # Open3D's pipeline, in voxels: normals
@@ -27,6 +31,11 @@ RANSAC_DISTANCE = 1.5  # RANSAC's correspondence distance
 FGR_DISTANCE = 0.5  # FGR's
 ICP_DISTANCE = 0.4  # the point-to-plane refinement's
 NORMAL_NN, FEATURE_NN = 30, 100
+PLANAR_R33 = 0.99  # a rotation whose z axis tilts by more than 8 degrees has left the plane
+
+
+class NotPlanar(SlambenchError):
+    """A registration's transformation is not a motion of the plane z = 0: refused, never projected."""
 
 
 def import_open3d() -> Any:
@@ -79,7 +88,17 @@ class Cloud:
 
 
 def pose_of(transformation: np.ndarray) -> np.ndarray:
-    """The 2D pose (x, y, alpha) of a 4x4 transformation of the plane z = 0."""
+    """The 2D pose (x, y, alpha) of a 4x4 transformation of the plane z = 0.
+
+    A transformation whose rotation takes the z axis away from itself (R33 < PLANAR_R33; about -1 for a mirrored
+    scan) is not one: NotPlanar, rather than dropping its tilt.
+    """
+    r33 = float(transformation[2, 2])
+    if not r33 >= PLANAR_R33:  # NaN too
+        raise NotPlanar(
+            f"the transformation left the plane (R33 = {r33:.3f} < {PLANAR_R33}: the scan mirrored or tilted); "
+            "refused, not read as a 2D pose"
+        )
     return np.array(
         [transformation[0, 3], transformation[1, 3], math.atan2(transformation[1, 0], transformation[0, 0])]
     )
@@ -101,7 +120,9 @@ class Open3DRegistration(Algorithm):
     `voxel` is Open3D's `voxel_size` (its tutorial: 0.05 m), here scaled to the map's resolution:
     `voxel_factor` times the median distance between neighbouring map points, unless `voxel_m` gives it.
 
-    The 3D transformation is read as a 2D pose (its translation's x, y and the rotation's angle about z). One
+    The 3D transformation is read as a 2D pose (its translation's x, y and the rotation's angle about z) when
+    it stays in the plane (`pose_of`); one that leaves it raises NotPlanar, a failed run with its reason: the
+    method has no other answer (no start pose, no earlier step) that the run could honestly end with. One
     step runs the whole pipeline and the method finishes. Its `evaluations` are null; its rows report E (the
     run's objective, uncounted) at its final pose. The map's downsampled cloud and features are computed in
     `setup`, per map, as a robot would once. Open3D's RANSAC draws from its global generator, seeded
@@ -154,7 +175,7 @@ class Open3DRegistration(Algorithm):
 
 @register("open3d-ransac")
 class Open3DRansac(Open3DRegistration):
-    version = "1"  # bump when a run with the same parameters and seed could change
+    version = "2"  # bump when a run with the same parameters and seed could change
 
     def global_stage(self, source: Cloud) -> Any:
         registration = self.o3d.pipelines.registration
@@ -178,7 +199,7 @@ class Open3DRansac(Open3DRegistration):
 
 @register("open3d-fgr")
 class Open3DFastGlobal(Open3DRegistration):
-    version = "1"  # bump when a run with the same parameters and seed could change
+    version = "2"  # bump when a run with the same parameters and seed could change
 
     def global_stage(self, source: Cloud) -> Any:
         registration = self.o3d.pipelines.registration

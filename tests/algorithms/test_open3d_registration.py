@@ -10,7 +10,10 @@ import pytest
 
 from slambench.algorithms import open3d_registration
 from slambench.algorithms.base import create, registered
-from slambench.algorithms.open3d_registration import median_spacing, planar_normals, pose_of
+from slambench.algorithms.open3d_registration import NotPlanar, median_spacing, planar_normals, pose_of
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
+from slambench.engine.one_run import run_one
 from slambench.errors import SlambenchError
 
 
@@ -46,6 +49,49 @@ def test_the_pose_of_a_planar_transformation():
     transformation[:2, :2] = [[math.cos(alpha), -math.sin(alpha)], [math.sin(alpha), math.cos(alpha)]]
     transformation[:2, 3] = [1.5, -2.0]
     np.testing.assert_allclose(pose_of(transformation), [1.5, -2.0, alpha])
+
+
+def mirrored(alpha: float = 0.7) -> np.ndarray:
+    """A rotation by pi about the x axis after a turn by alpha about z: the scan mirrored (R33 = -1)."""
+    turn = np.eye(4)
+    turn[:2, :2] = [[math.cos(alpha), -math.sin(alpha)], [math.sin(alpha), math.cos(alpha)]]
+    flip = np.diag([1.0, -1.0, -1.0, 1.0])
+    transformation = turn @ flip
+    transformation[:2, 3] = [1.5, -2.0]
+    return transformation
+
+
+def test_a_mirrored_transformation_is_refused_with_its_reason_not_projected():
+    with pytest.raises(NotPlanar, match=r"left the plane \(R33 = -1\.000 < 0\.99"):
+        pose_of(mirrored())
+    tilted = np.eye(4)
+    tilt = math.radians(10.0)  # R33 = cos 10 degrees = 0.985: refused too; 5 degrees (0.996) is read
+    tilted[1:3, 1:3] = [[math.cos(tilt), -math.sin(tilt)], [math.sin(tilt), math.cos(tilt)]]
+    with pytest.raises(NotPlanar):
+        pose_of(tilted)
+    tilt = math.radians(5.0)
+    tilted[1:3, 1:3] = [[math.cos(tilt), -math.sin(tilt)], [math.sin(tilt), math.cos(tilt)]]
+    np.testing.assert_allclose(pose_of(tilted), [0.0, 0.0, 0.0], atol=1e-12)
+
+
+@needs_open3d
+@pytest.mark.parametrize("name", ["open3d-ransac", "open3d-fgr"])
+def test_a_run_whose_transformation_left_the_plane_is_a_failed_row_that_says_why(name, make_grid, monkeypatch):
+    import open3d
+
+    class Mirrored:
+        transformation = mirrored()
+
+    monkeypatch.setattr(open3d.pipelines.registration, "registration_icp", lambda *args, **kwargs: Mirrored())
+    (spec,) = expand(load_grid(make_grid(seeds=1, problems=["global"], algorithms=[name])))
+    result = run_one(spec)
+    assert result.run["status"] == "failed" and result.run["success"] is False
+    assert result.run["message"].startswith("NotPlanar: the transformation left the plane (R33 = -1.000")
+    assert result.generations.num_rows == 0
+
+
+def test_the_methods_version_counts_the_refusal():
+    assert registered()["open3d-ransac"].version == registered()["open3d-fgr"].version == "2"
 
 
 def test_normals_lie_in_the_plane_across_the_line_and_face_the_given_point():
