@@ -217,9 +217,17 @@ BUILTIN_MODULES = (
     "slambench.algorithms.csm",
     "slambench.algorithms.mcl",
     "slambench.algorithms.open3d_registration",
+    "slambench.algorithms.gicp",
+    "slambench.algorithms.nav2_amcl",
 )
 
-_MODULE_OF = {"random": "random_search", "open3d-ransac": "open3d_registration", "open3d-fgr": "open3d_registration"}
+_MODULE_OF = {
+    "random": "random_search",
+    "open3d-ransac": "open3d_registration",
+    "open3d-fgr": "open3d_registration",
+    "vgicp": "gicp",
+    "amcl": "nav2_amcl",
+}
 _loaded = False
 
 

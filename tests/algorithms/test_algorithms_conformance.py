@@ -5,6 +5,7 @@ Each algorithm runs with its defaults (the authors' behaviour) and with each tex
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import threading
 
@@ -33,9 +34,11 @@ OPTIONS = {
 # Methods that may stop before their budget by design: icp's and plicp's single start, hybrid out of distinct
 # starts, bnb once certified, csm once its branch and bound and refinement are done, open3d after its one pass.
 FINISH_EARLY = {"icp", "plicp", "hybrid", "bnb", "csm", "open3d-ransac", "open3d-fgr"}
+FINISH_EARLY |= {"gicp", "vgicp"}  # one registration on the local problem
 # What one step spends when it is not one population: ICP one iteration; CMA-ES grows at its restarts;
 # bnb a batch of nodes (bounds and E at their centres); csm a batch of scored poses and E at its answer.
 SPEND_PER_STEP = {"icp": 2, "plicp": 2, "cmaes": None, "bnb": None, "csm": None}  # bnb, csm: varying
+SPEND_PER_STEP |= {"gicp": None, "vgicp": None}  # the library's iterations per registration
 CASES = [(name, {}) for name in registered()] + [
     (name, params) for name, options in OPTIONS.items() for params in options
 ]
@@ -58,6 +61,8 @@ def _skip_methods_whose_extra_is_absent(request: pytest.FixtureRequest) -> None:
     name = callspec.params.get("name", "") if callspec else ""
     if name.startswith("open3d") and not open3d_installed():
         pytest.skip(f"{name} needs the optional extra 'field' (open3d)")
+    if name in {"gicp", "vgicp"} and importlib.util.find_spec("small_gicp") is None:
+        pytest.skip(f"{name} needs the optional extra 'field' (small_gicp)")
 
 
 @pytest.fixture(params=["local", "global"])
