@@ -1,21 +1,34 @@
-"""Monte Carlo localisation from one scan: AMCL's global localisation (Thrun, Burgard and Fox, Probabilistic
-Robotics, ch. 8; the likelihood field model of section 6.4, as ROS's and Nav2's amcl compute it), with Nav2's
-defaults, low-variance resampling and roughening (the robot does not move, so resampling alone would collapse
-the set). The rows report E of the particles, as every method does; amcl's own estimate is kept beside them.
+"""Monte Carlo localisation from one scan: a single-scan particle filter with AMCL's likelihood field model
+(Thrun, Burgard and Fox, Probabilistic Robotics, ch. 8; the model of section 6.4 as ROS's and Nav2's amcl compute
+it, with Nav2's defaults). It is not AMCL's filter: AMCL never updates without motion, resamples multinomially
+with a KLD-adaptive particle count and no roughening, draws its global particles over the map's free cells and
+reports the mean of its heaviest cluster. This method updates one scan repeatedly at a fixed count, roughening
+the resampled set (the robot does not move, so resampling alone would collapse it); options bring three of
+AMCL's choices in (`init: free`, `resample: multinomial`, `estimate: cluster`).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.algorithms.tracking import BestSoFar
-from slambench.geometry import transform_points
+from slambench.errors import SlambenchError
+from slambench.geometry import transform_points, wrap_angle
 from slambench.search.problem import Problem
+
+# AMCL's cluster histogram (pf_kdtree_alloc): cells of 0.5 m x 0.5 m x 10 degrees
+CLUSTER_CELL = np.array([0.5, 0.5, math.radians(10.0)])
+FREE_DRAW_ROUNDS = 1000  # rejection rounds for `init: free` before the box is declared to hold no free cell
+# Options added after runs of this method were stored: left out of its canonical parameters at their defaults,
+# so that the ids of grids that do not use them stay as they were (as the grid keys of engine.identity are).
+ADDED_OPTIONS = ("init", "estimate", "resample")
 
 
 def beam_indices(count: int, max_beams: int) -> np.ndarray:
@@ -37,34 +50,95 @@ def low_variance_indices(weights: np.ndarray, r: float) -> np.ndarray:
     return np.minimum(np.searchsorted(cumulative, pointers, side="left"), count - 1)
 
 
+def multinomial_indices(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """AMCL's resampler (pf_update_resample): M independent draws by weight, as numpy's multinomial counts."""
+    weights = np.asarray(weights, dtype=float)
+    counts = rng.multinomial(weights.size, weights / weights.sum())
+    return np.repeat(np.arange(weights.size), counts)
+
+
+def cluster_estimate(particles: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """AMCL's estimate: the weighted mean of the heaviest cluster of `particles` (n, 3).
+
+    As pf_kdtree_cluster and pf_cluster_stats: particles share a cell of CLUSTER_CELL (keys floor(pose / cell),
+    the angle as stored, not wrapped); occupied cells that touch (the 26 neighbours) form a cluster; a
+    cluster's weight is its particles' sum, its mean the weighted mean of x and y and the angle
+    atan2(sum w sin, sum w cos). Of equal weights the first cluster (by its lowest key) wins.
+    """
+    keys = np.floor(particles / CLUSTER_CELL).astype(np.int64)
+    cells, cell_of = np.unique(keys, axis=0, return_inverse=True)
+    cell_of = cell_of.ravel()
+    touching = np.all(np.abs(cells[:, None, :] - cells[None, :, :]) <= 1, axis=2)
+    rows, columns = np.nonzero(touching)
+    graph = coo_matrix((np.ones(rows.size), (rows, columns)), shape=(len(cells), len(cells)))
+    _, cluster_of_cell = connected_components(graph, directed=False)
+    cluster = cluster_of_cell[cell_of]
+    totals = np.bincount(cluster, weights=weights)
+    members = cluster == int(np.argmax(totals))
+    w = weights[members]
+    chosen = particles[members]
+    x, y = w @ chosen[:, :2] / w.sum()
+    alpha = math.atan2(float(w @ np.sin(chosen[:, 2])), float(w @ np.cos(chosen[:, 2])))
+    return np.array([x, y, alpha])
+
+
+def occupied_keys(points: np.ndarray, cell: float) -> np.ndarray:
+    """The sorted keys of the `cell` x `cell` squares (origin 0) that hold at least one of `points` (k, 2)."""
+    return np.unique(_cell_keys(points, cell))
+
+
+def _cell_keys(points: np.ndarray, cell: float) -> np.ndarray:
+    index = np.floor(np.asarray(points, dtype=float) / cell).astype(np.int64)
+    return index[:, 0] * (1 << 32) + (index[:, 1] + (1 << 31))
+
+
+def in_occupied_cell(points: np.ndarray, keys: np.ndarray, cell: float) -> np.ndarray:
+    """Whether each of `points` (k, 2) falls in a square of `keys` (occupied_keys)."""
+    wanted = _cell_keys(points, cell)
+    at = np.minimum(np.searchsorted(keys, wanted), max(len(keys) - 1, 0))
+    return keys[at] == wanted if len(keys) else np.zeros(len(points), dtype=bool)
+
+
 @register("mcl")
 class MonteCarloLocalisation(Algorithm):
-    """AMCL's global localisation from one scan, one sensor update per generation.
+    """A particle filter on one scan with AMCL's likelihood field model, one sensor update per generation.
 
-    - Start: `population` particles uniform in the search box (amcl's `global_localization` spreads them over
-      the map's free space; the box is what the benchmark knows of it).
+    - Start (`init`): `population` particles uniform in the search box (`box`, the default), or (`free`) uniform
+      over the box's free cells, as amcl's `global_localization` spreads them over the map's free space: a cell
+      of the map's grid (squares of the map's median point spacing, its resolution) is occupied when it holds a
+      map point, free otherwise (a point map knows no unknown space: outside the walls is free too). amcl puts
+      each particle at a free cell's centre; here it is uniform within the cell (drawn in the box, redrawn
+      while it falls in an occupied cell).
     - One generation = one sensor update: every particle is scored by the likelihood field model on at most
       `max_beams` of the scan's points (amcl's subsampling: every ((m - 1) // (max_beams - 1))-th point). Per
       beam, d is the distance of its end point to the nearest map point (capped at `likelihood_max_dist`), and
       pz = z_hit exp(-d^2 / (2 sigma_hit^2)) + z_rand / max_range. amcl combines the beams by its ad hoc
       p = 1 + sum pz^3 (`combine: amcl`, the default, as Nav2 runs it); `combine: product` is the textbook
       prod pz (computed in logs). With amcl's resample_interval 1 the weights are those of the last update.
-    - Then low-variance resampling (Thrun's Table 4.4, `low_variance_indices`) and, since the robot does not
-      move and amcl's motion noise is zero without motion, roughening (Gordon, Salmond and Smith 1993, section
-      4.3 of Probabilistic Robotics): each resampled particle gets Gaussian noise of standard deviation
-      K E_j N^(-1/3) in dimension j, E_j the range of the resampled set in j, N the particles, K = `roughening`
-      (0.2, Gordon's); never less than `min_sigma_m` / `min_sigma_deg`, so that a set collapsed to copies of
-      one particle still explores around it. Roughened particles are clipped to the box.
+    - Then resampling at the fixed count: Thrun's low-variance sampler (`resample: low-variance`, the default,
+      Table 4.4, `low_variance_indices`) or M independent draws by weight (`multinomial`, amcl's, whose
+      low-variance sampler is commented out; `multinomial_indices`); amcl's KLD-adaptive count is not offered.
+      Since the robot does not move (amcl would not update at all), roughening (Gordon, Salmond and Smith
+      1993, section 4.3 of Probabilistic Robotics): each resampled particle gets Gaussian noise of standard
+      deviation K E_j N^(-1/3) in dimension j, E_j the range of the resampled set in j, N the particles,
+      K = `roughening` (0.2, Gordon's); never less than `min_sigma_m` / `min_sigma_deg`, so that a set
+      collapsed to copies of one particle still explores around it. Roughened particles are clipped to the box.
 
     Nav2's defaults (configuring-amcl): z_hit 0.5, z_rand 0.5, sigma_hit 0.2 m, laser_likelihood_max_dist
     2.0 m, laser_max_range 100 m, max_beams 60. The particle count is the grid's population (Nav2 runs 500 to
     2000).
 
-    Evaluations: one per particle scored (its grid lookups, like bnb's bounds). Each scored particle's E (the
-    run's objective, `Problem.error`) is what the rows report: the generation's best and mean over the
-    particles, and the best so far, the lowest-E particle scored so far (what every method reports). amcl's
-    own estimate, the particle of the largest weight at the last update, is `estimate` (with `estimate_error`,
-    its E). The distances of the sensor model come from the same objective (`Problem.map_distances`).
+    The answer (`estimate`):
+    - `particle` (the default): each scored particle's E (the run's objective, `Problem.error`) is what the rows
+      report: the generation's best and mean over the particles, and the best so far, the lowest-E particle
+      scored so far. Evaluations: one per particle scored (its grid lookups, like bnb's bounds). amcl-like
+      bookkeeping beside it: `estimate` is the particle of the largest weight at the last update.
+    - `cluster`: amcl's estimate, the mean of the heaviest cluster (`cluster_estimate`) of the resampled set
+      (equal weights, before roughening), as pf_update_resample computes the clusters amcl reports. E is
+      evaluated at that estimate only: the generation's best and mean error are its E, and the best so far is
+      the estimate of lowest E so far (the best-so-far every method reports). Evaluations: one per particle
+      scored plus one for E at the estimate. Its angle is written nearest the box's centre angle.
+    The distances of the sensor model come from the same objective (`Problem.map_distances`).
     """
 
     class Params(AlgorithmParams):
@@ -78,9 +152,27 @@ class MonteCarloLocalisation(Algorithm):
         roughening: float = Field(0.2, ge=0.0, description="Gordon's K: sigma_j = K range_j N^(-1/3)")
         min_sigma_m: float = Field(0.005, ge=0.0, description="the roughening's least deviation, metres")
         min_sigma_deg: float = Field(0.1, ge=0.0, description="the roughening's least deviation, degrees")
+        init: Literal["box", "free"] = Field("box", description="particles over the box, or its free cells")
+        estimate: Literal["particle", "cluster"] = Field(
+            "particle", description="the lowest-E particle, or amcl's heaviest-cluster mean"
+        )
+        resample: Literal["low-variance", "multinomial"] = Field(
+            "low-variance", description="Thrun's low-variance sampler, or amcl's multinomial draws"
+        )
+
+        @model_serializer(mode="wrap")
+        def _added_options_left_out_at_default(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+            data = handler(self)
+            for name in ADDED_OPTIONS:
+                if name in data and getattr(self, name) == type(self).model_fields[name].default:
+                    del data[name]
+            return data
 
     version = "1"  # bump when a run with the same parameters and seed could change
-    stays_in_box = True  # uniform in the box, roughened particles clipped to it
+
+    @property
+    def stays_in_box(self) -> bool:  # particles are, roughened ones clipped; a cluster's mean angle may not be
+        return self.config.estimate == "particle"
 
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
@@ -89,7 +181,10 @@ class MonteCarloLocalisation(Algorithm):
         self.rng = rng
         self.lower = np.asarray(problem.lower, dtype=float)
         self.upper = np.asarray(problem.upper, dtype=float)
-        self.particles = self.lower + rng.random((population, 3)) * (self.upper - self.lower)
+        if self.config.init == "free":
+            self.particles = self.free_particles(population)
+        else:
+            self.particles = self.lower + rng.random((population, 3)) * (self.upper - self.lower)
         scan = np.asarray(problem.scan_points, dtype=float)
         beams = scan[beam_indices(len(scan), self.config.max_beams)]
         self.beams = beams[np.hypot(beams[:, 0], beams[:, 1]) < self.config.max_range]  # amcl skips max-range
@@ -100,6 +195,30 @@ class MonteCarloLocalisation(Algorithm):
         self.weights = np.full(population, 1.0 / population)
         self.estimate = self.particles[0].copy()
         self.estimate_error = math.inf
+
+    def free_cell(self) -> float:
+        """The side of the map's grid: its median distance between neighbouring points (its resolution)."""
+        from scipy.spatial import cKDTree
+
+        points = np.asarray(self.problem.map_points, dtype=float)
+        distances, _ = cKDTree(points).query(points, k=2)
+        spacing = float(np.median(distances[:, 1]))
+        return spacing if spacing > 0.0 else 0.05
+
+    def free_particles(self, count: int) -> np.ndarray:
+        """`count` poses uniform over the box's free cells (positions), angles uniform in the box."""
+        self.cell = self.free_cell()
+        self.occupied = occupied_keys(self.problem.map_points, self.cell)
+        kept: list[np.ndarray] = []
+        found = 0
+        for _ in range(FREE_DRAW_ROUNDS):
+            draw = self.lower + self.rng.random((count, 3)) * (self.upper - self.lower)
+            free = draw[~in_occupied_cell(draw[:, :2], self.occupied, self.cell)]
+            kept.append(free)
+            found += len(free)
+            if found >= count:
+                return np.concatenate(kept)[:count]
+        raise SlambenchError(f"mcl init: free: no free cell of the map's grid in the box (cell {self.cell:g} m)")
 
     def likelihoods(self, poses: np.ndarray) -> np.ndarray:
         """The likelihood field model's weight of each pose (amcl's p, or the product of the pz), unnormalised."""
@@ -117,21 +236,38 @@ class MonteCarloLocalisation(Algorithm):
         return np.exp(logs - logs.max())
 
     def step(self) -> StepReport:
-        errors = self.problem.error(self.particles)  # one evaluation per particle scored
+        cluster = self.config.estimate == "cluster"
+        if cluster:
+            self.problem.count_evaluations(len(self.particles))  # the particles scored; E only at the estimate
+        else:
+            errors = self.problem.error(self.particles)  # one evaluation per particle scored
         weights = self.likelihoods(self.particles)
         if not np.isfinite(weights).all() or weights.sum() <= 0.0:
             weights = np.ones_like(weights)  # no information (z_rand = 0 and every beam far): keep them all
         self.weights = weights / weights.sum()
-        heaviest = int(np.argmax(self.weights))
-        self.estimate = self.particles[heaviest].copy()
-        self.estimate_error = float(errors[heaviest])
-        report = self.best.report(self.particles, errors)
-        self.resample_and_roughen()
+        chosen = self.particles[self.resampled_indices()]
+        if cluster:
+            estimate = cluster_estimate(chosen, np.full(len(chosen), 1.0 / len(chosen)))
+            centre = 0.5 * (self.lower[2] + self.upper[2])
+            estimate[2] = centre + wrap_angle(estimate[2] - centre)  # the same angle, written near the box's
+            error = self.problem.error(estimate[None, :])
+            self.estimate, self.estimate_error = estimate, float(error[0])
+            report = self.best.report(estimate[None, :], error, evaluations=len(self.particles) + 1)
+        else:
+            heaviest = int(np.argmax(self.weights))
+            self.estimate = self.particles[heaviest].copy()
+            self.estimate_error = float(errors[heaviest])
+            report = self.best.report(self.particles, errors)
+        self.roughen(chosen)
         return report
 
-    def resample_and_roughen(self) -> None:
-        count = len(self.particles)
-        chosen = self.particles[low_variance_indices(self.weights, self.rng.random() / count)]
+    def resampled_indices(self) -> np.ndarray:
+        if self.config.resample == "multinomial":
+            return multinomial_indices(self.weights, self.rng)
+        return low_variance_indices(self.weights, self.rng.random() / len(self.weights))
+
+    def roughen(self, chosen: np.ndarray) -> None:
+        count = len(chosen)
         spread = chosen.max(axis=0) - chosen.min(axis=0)
         sigma = np.maximum(self.config.roughening * spread * count ** (-1.0 / 3.0), self.floor)
         moved = chosen + self.rng.standard_normal(chosen.shape) * sigma

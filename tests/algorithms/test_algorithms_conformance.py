@@ -30,6 +30,7 @@ OPTIONS = {
     "de": [{"strategy": "rand1bin", "mutation_min": 0.5, "mutation_max": 0.5}],  # DE/rand/1/bin, constant F
     "cmaes": [{"popsize_factor": 1.0}],  # restarts without growth
     "hybrid": [{"global": "de"}],  # a global stage driven from a helper thread
+    "mcl": [{"init": "free"}, {"resample": "multinomial"}],  # estimate: cluster spends one more: in test_mcl.py
 }
 # Methods that may stop before their budget by design: icp's and plicp's single start, hybrid out of distinct
 # starts, bnb once certified, csm once its branch and bound and refinement are done, open3d after its one pass.

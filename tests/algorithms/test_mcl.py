@@ -1,4 +1,4 @@
-"""mcl: AMCL's global localisation on one scan (slambench/algorithms/mcl.py)."""
+"""mcl: a single-scan particle filter with AMCL's likelihood field model (slambench/algorithms/mcl.py)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from slambench.algorithms.base import create
-from slambench.algorithms.mcl import beam_indices, low_variance_indices
+from slambench.algorithms.base import canonical_params, create, explicit_params
+from slambench.algorithms.mcl import (
+    beam_indices,
+    cluster_estimate,
+    in_occupied_cell,
+    low_variance_indices,
+    multinomial_indices,
+    occupied_keys,
+)
 from slambench.geometry import transform_points
 from slambench.maps import MapData
 from slambench.search.problem import problem_from_map
@@ -130,3 +137,99 @@ def test_map_distances_of_the_field_objective_agree_with_its_e(small_problem):
     pose = problem.truth + 0.05
     world = transform_points(pose, problem.scan_points)[0]
     assert problem.objective(pose[None, :])[0] == pytest.approx(np.sum(problem.map_distances(world) ** 2), rel=1e-9)
+
+
+def test_the_options_default_to_the_methods_own_choices():
+    config = create("mcl").config
+    assert (config.init, config.estimate, config.resample) == ("box", "particle", "low-variance")
+
+
+def test_the_options_at_their_defaults_leave_the_run_identity_as_it_was():
+    # The canonical parameters (run ids) of a grid that does not use the options are those stored before them.
+    before = ["z_hit", "z_rand", "sigma_hit", "likelihood_max_dist", "max_range", "max_beams", "combine"]
+    before += ["roughening", "min_sigma_m", "min_sigma_deg"]
+    written_out = {"init": "box", "estimate": "particle", "resample": "low-variance"}
+    assert list(canonical_params("mcl", {})) == before == list(canonical_params("mcl", written_out))
+    assert explicit_params("mcl", written_out) == {}
+    chosen = {"init": "free", "estimate": "cluster", "resample": "multinomial"}
+    assert canonical_params("mcl", chosen) == {**canonical_params("mcl", {}), **chosen}
+    assert explicit_params("mcl", chosen) == chosen
+
+
+def test_init_free_starts_no_particle_in_an_occupied_cell(small_problem):
+    problem = small_problem("global")
+    free = create("mcl", {"init": "free"})
+    free.setup(problem, np.random.default_rng(0), population=3000)
+    assert free.cell == pytest.approx(0.1)  # the small room's point spacing
+    cells = {tuple(cell) for cell in np.floor(problem.map_points / free.cell).astype(int)}
+    assert not any(tuple(cell) in cells for cell in np.floor(free.particles[:, :2] / free.cell).astype(int))
+    assert np.all(free.particles >= problem.lower) and np.all(free.particles <= problem.upper)
+    box = create("mcl")
+    box.setup(problem, np.random.default_rng(0), population=3000)
+    assert in_occupied_cell(box.particles[:, :2], occupied_keys(problem.map_points, free.cell), free.cell).sum() > 20
+
+
+def test_occupied_cells_are_the_squares_holding_a_point():
+    keys = occupied_keys(np.array([[0.05, 0.05], [-0.05, 0.15], [1.01, -2.0]]), 0.1)
+    inside = np.array([[0.09, 0.01], [-0.01, 0.11], [1.09, -1.95], [0.11, 0.05], [-0.05, 0.05], [-1e9, 0.0]])
+    np.testing.assert_array_equal(in_occupied_cell(inside, keys, 0.1), [True, True, True, False, False, False])
+
+
+def test_the_cluster_estimate_is_the_weighted_mean_of_the_heaviest_cluster():
+    # Cluster A: three particles in two touching cells (total weight 0.6); B: one particle of weight 0.4, the
+    # heaviest single particle, 5 m away. AMCL reports A's weighted mean, not B's particle.
+    a = np.array([[1.1, 1.1, 0.10], [1.2, 1.3, 0.12], [1.6, 1.2, 0.20]])  # x cells 2, 2, 3: touching
+    b = np.array([[6.0, 6.0, -1.0]])
+    particles = np.vstack([a, b])
+    weights = np.array([0.1, 0.2, 0.3, 0.4])
+    w = weights[:3] / 0.6
+    expected = [w @ a[:, 0], w @ a[:, 1], math.atan2(w @ np.sin(a[:, 2]), w @ np.cos(a[:, 2]))]
+    np.testing.assert_allclose(cluster_estimate(particles, weights), expected)
+    apart = particles.copy()
+    apart[2, 0] = 2.1  # x cell 4: no longer touching cell 2, so A splits (0.3 and 0.3) and B (0.4) wins
+    np.testing.assert_allclose(cluster_estimate(apart, weights), b[0])
+
+
+def test_multinomial_resampling_is_numpys_multinomial_draw_and_not_low_variances():
+    weights = np.array([0.05, 0.3, 0.0, 0.125, 0.4, 0.125])
+    counts = np.bincount(multinomial_indices(weights, np.random.default_rng(5)), minlength=6)
+    np.testing.assert_array_equal(counts, np.random.default_rng(5).multinomial(6, weights))
+    low_variance = np.bincount(low_variance_indices(weights, np.random.default_rng(5).random() / 6), minlength=6)
+    assert counts.sum() == low_variance.sum() == 6 and not np.array_equal(counts, low_variance)
+    assert counts[2] == 0
+
+
+def test_resample_multinomial_changes_the_run_and_still_converges(small_problem, run):
+    problem = small_problem("local")
+    default = run(create("mcl"), problem, 1, 40, 30)
+    multinomial = run(create("mcl", {"resample": "multinomial"}), small_problem("local"), 1, 40, 30)
+    assert not np.array_equal(default[-1].best_so_far_pose, multinomial[-1].best_so_far_pose)
+    assert np.hypot(*(multinomial[-1].best_so_far_pose[:2] - problem.truth[:2])) < 0.05
+
+
+def test_estimate_cluster_reports_the_cluster_mean_and_counts_its_e(small_problem):
+    problem = small_problem("local")
+    algorithm = create("mcl", {"estimate": "cluster"})
+    algorithm.setup(problem, np.random.default_rng(1), population=30)
+    assert not algorithm.stays_in_box
+    reports = []
+    for update in range(1, 41):
+        reports.append(algorithm.step())
+        assert reports[-1].evaluations == 31 * update == problem.evaluations  # the particles scored, E at the mean
+        assert reports[-1].best_error == reports[-1].mean_error == algorithm.estimate_error
+    best = np.array([r.best_so_far_error for r in reports])
+    assert np.all(np.diff(best) <= 0)
+    last = reports[-1]
+    assert problem.objective(last.best_so_far_pose[None, :])[0] == pytest.approx(last.best_so_far_error)
+    assert np.hypot(*(last.best_so_far_pose[:2] - problem.truth[:2])) < 0.05
+    # not a particle: the mean of the resampled particles of its cluster
+    assert not any(np.array_equal(last.best_so_far_pose, particle) for particle in algorithm.particles)
+
+
+def test_the_first_cluster_estimate_is_the_answer_after_one_update(small_problem):
+    problem = small_problem("global")
+    algorithm = create("mcl", {"estimate": "cluster"})
+    algorithm.setup(problem, np.random.default_rng(2), population=50)
+    report = algorithm.step()
+    np.testing.assert_array_equal(report.best_so_far_pose, algorithm.estimate)
+    assert report.best_so_far_error == algorithm.estimate_error
