@@ -36,10 +36,12 @@ OPTIONS = {
 # starts, bnb once certified, csm once its branch and bound and refinement are done, open3d after its one pass.
 FINISH_EARLY = {"icp", "plicp", "hybrid", "bnb", "csm", "open3d-ransac", "open3d-fgr"}
 FINISH_EARLY |= {"gicp", "vgicp"}  # one registration on the local problem
+FINISH_EARLY |= {"amcl"}  # after max_updates updates of its one scan: one E each
 # What one step spends when it is not one population: ICP one iteration; CMA-ES grows at its restarts;
 # bnb a batch of nodes (bounds and E at their centres); csm a batch of scored poses and E at its answer.
 SPEND_PER_STEP = {"icp": 2, "plicp": 2, "cmaes": None, "bnb": None, "csm": None}  # bnb, csm: varying
 SPEND_PER_STEP |= {"gicp": None, "vgicp": None}  # the library's iterations per registration
+SPEND_PER_STEP |= {"amcl": 1}  # E at the library's estimate after each update
 CASES = [(name, {}) for name in registered()] + [
     (name, params) for name, options in OPTIONS.items() for params in options
 ]
