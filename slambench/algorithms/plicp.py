@@ -5,22 +5,68 @@ j1, j2; one KD-tree pass, counted as one evaluation as icp's nearest-neighbour p
 the rigid motion minimising the squared point-to-line distances in Censi's exact closed form
 (`point_to_line_motion`), not the linearised least squares: one iteration lands exactly on a pose that puts
 every scan point on its line. Everything else is icp's `variant: standard` (slambench.algorithms.icp): the
-random start, the two evaluations per iteration, the composed pose update and the stopping rule. Censi's
-trimming of the worst correspondences is not applied (the paper's ICP trims nothing either).
+random start, the two evaluations per iteration, the composed pose update and the stopping rule.
+
+By default every pair counts (the paper's ICP trims nothing either). `outliers: censi` applies Censi's outlier
+rules with his csm's defaults (sm_options.c, icp_outliers.c): a pair only within `max_correspondence_dist`
+(2 m) of its nearest map point; of several scan points paired with one map point only those within 3 times the
+nearest one's distance (`outliers_remove_doubles`); then trimming: the distances to the pairs' segments above
+the 95th order statistic (`outliers_maxPerc` 0.95) or above 2 times the 70th (`outliers_adaptive_order` 0.7,
+`outliers_adaptive_mult` 2) are dropped; fewer than 20 % of the scan's points left ends the descent, as csm
+stops its loop. Either way a point's line runs through its two nearest map points (a point map has no rays for
+csm's adjacent-ray j2), not csm's consecutive rays.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, Literal
 
 import numpy as np
 from numpy.polynomial import polynomial
-from pydantic import Field
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer
 
 from slambench.algorithms.base import AlgorithmParams, register
 from slambench.algorithms.icp import Descent, IterativeClosestPoint, updated_pose
 
 DEGENERATE_M = 1e-12  # two nearest map points closer than this give no line: point-to-point for that pair
+# Censi's csm defaults (sm_options.c; kill_outliers_double's fixed threshold; icp_loop's 20 % floor)
+CENSI_MAX_CORRESPONDENCE_M = 2.0
+CENSI_MAX_PERC = 0.95
+CENSI_ADAPTIVE_ORDER = 0.7
+CENSI_ADAPTIVE_MULT = 2.0
+CENSI_DOUBLE_THRESHOLD = 3.0
+CENSI_LEAST_VALID = 0.2
+
+
+def segment_distances(world: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """The distance of each world point to the segment (first_i, second_i) (csm's dist_to_segment_d)."""
+    direction = second - first
+    squared = np.einsum("ij,ij->i", direction, direction)
+    along = np.einsum("ij,ij->i", world - first, direction) / np.maximum(squared, DEGENERATE_M**2)
+    closest = first + np.clip(along, 0.0, 1.0)[:, None] * direction
+    return np.hypot(*(world - closest).T)
+
+
+def censi_kept(
+    world: np.ndarray, first: np.ndarray, second: np.ndarray, distance: np.ndarray, j1: np.ndarray
+) -> np.ndarray:
+    """Which pairs Censi's rules keep (a boolean mask), given each point's distance to its nearest map point j1.
+
+    csm's order: the correspondence distance, then double correspondences, then the adaptive trimming of the
+    distances to the segments.
+    """
+    kept = distance <= CENSI_MAX_CORRESPONDENCE_M
+    nearest = np.full(int(j1.max()) + 1 if j1.size else 0, np.inf)
+    np.minimum.at(nearest, j1[kept], np.square(distance[kept]))
+    kept &= np.square(distance) <= CENSI_DOUBLE_THRESHOLD**2 * nearest[j1]
+    dist = segment_distances(world, first, second)
+    valid = np.sort(dist[kept])
+    if valid.size:
+        order = min(max(math.floor(valid.size * CENSI_MAX_PERC), 0), valid.size - 1)
+        order2 = min(max(math.floor(valid.size * CENSI_ADAPTIVE_ORDER), 0), valid.size - 1)
+        kept &= dist <= min(valid[order], CENSI_ADAPTIVE_MULT * valid[order2])
+    return kept
 
 
 def line_normals(world: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
@@ -96,9 +142,18 @@ def _circle_minimum(s: np.ndarray, h: np.ndarray) -> float:
 class LineDescent(Descent):
     """icp's Descent with the point-to-line move: lines through the two nearest map points, Censi's step."""
 
-    def moved(self, pose: np.ndarray, world: np.ndarray) -> np.ndarray:
-        _, pair = self.problem.exact.tree.query(world, k=2, workers=1)
+    def __init__(self, problem: Any, pose: np.ndarray, tolerance: float, outliers: str = "none") -> None:
+        super().__init__(problem, pose, "standard", tolerance)
+        self.outliers = outliers
+
+    def moved(self, pose: np.ndarray, world: np.ndarray) -> np.ndarray | None:
+        distances, pair = self.problem.exact.tree.query(world, k=2, workers=1)
         first, second = self.problem.map_points[pair[:, 0]], self.problem.map_points[pair[:, 1]]
+        if self.outliers == "censi":
+            kept = censi_kept(world, first, second, distances[:, 0], pair[:, 0])
+            if kept.sum() < CENSI_LEAST_VALID * len(world):  # csm: "Failed: after trimming, only n correspondences"
+                return None
+            world, first, second = world[kept], first[kept], second[kept]
         theta, translation = point_to_line_motion(world, first, line_normals(world, first, second))
         return updated_pose(pose, theta, translation, "standard")
 
@@ -109,6 +164,15 @@ class PointToLineICP(IterativeClosestPoint):
 
     class Params(AlgorithmParams):
         tolerance: float = Field(5e-4, ge=0.0, description="stop when successive errors differ by less")
+        outliers: Literal["none", "censi"] = Field("none", description="every pair, or Censi's csm outlier rules")
+
+        @model_serializer(mode="wrap")
+        def _added_option_left_out_at_default(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+            # Added after runs were stored: at its default it stays out of the run id, as engine.identity's grid keys.
+            data = handler(self)
+            if data.get("outliers") == "none":
+                del data["outliers"]
+            return data
 
     def descent_from(self, start: np.ndarray) -> Descent:
-        return LineDescent(self.problem, start, "standard", self.config.tolerance)
+        return LineDescent(self.problem, start, self.config.tolerance, self.config.outliers)

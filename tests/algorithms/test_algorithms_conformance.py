@@ -31,6 +31,7 @@ OPTIONS = {
     "cmaes": [{"popsize_factor": 1.0}],  # restarts without growth
     "hybrid": [{"global": "de"}],  # a global stage driven from a helper thread
     "mcl": [{"init": "free"}, {"resample": "multinomial"}],  # estimate: cluster spends one more: in test_mcl.py
+    "plicp": [{"outliers": "censi"}],
 }
 # Methods that may stop before their budget by design: icp's and plicp's single start, hybrid out of distinct
 # starts, bnb once certified, csm once its branch and bound and refinement are done, open3d after its one pass.
@@ -154,7 +155,12 @@ def test_best_so_far_error_is_the_error_of_the_reported_pose(name, params, kind,
 
 @over_cases
 def test_every_reported_pose_and_error_is_finite(name, params, kind, small_problem, run):
-    for report in run(create(name, params), small_problem(kind), 6, GENERATIONS):
+    try:
+        reports = run(create(name, params), small_problem(kind), 6, GENERATIONS)
+    except SlambenchError as refused:  # an answer refused with its reason (a mirrored scan): a failed run, no pose
+        assert name.startswith("open3d") and "left the plane" in str(refused)
+        return
+    for report in reports:
         assert np.all(np.isfinite(report.best_so_far_pose)) and report.best_so_far_pose.shape == (3,)
         assert np.isfinite([report.best_error, report.mean_error, report.best_so_far_error]).all()
 

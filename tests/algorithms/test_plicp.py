@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from slambench.algorithms.base import create
+from slambench.algorithms.base import canonical_params, create, explicit_params
 from slambench.algorithms.icp import uniform_pose
-from slambench.algorithms.plicp import line_normals, point_to_line_motion
+from slambench.algorithms.plicp import censi_kept, line_normals, point_to_line_motion, segment_distances
 from slambench.geometry import rotation, transform_points
 from slambench.maps import MapData
 from slambench.search.problem import problem_from_map
@@ -22,7 +22,7 @@ def _line(start, end, spacing):
     return np.linspace(start, end, count)
 
 
-def walls_problem(start_offset: np.ndarray) -> object:
+def walls_problem(start_offset: np.ndarray, extra: np.ndarray | None = None) -> object:
     """Three straight walls (no corner points near the scan) mapped densely; the scan sees them sparsely.
 
     The scan's points lie between the map's points, so no scan point has an exact point-to-point partner:
@@ -32,6 +32,8 @@ def walls_problem(start_offset: np.ndarray) -> object:
     map_points = np.concatenate(walls)
     seen = np.concatenate([_line((1.013, 0), (7.013, 0), 0.37), _line((0, 1.021), (0, 5.021), 0.41)])
     seen = np.concatenate([seen, _line((2.017, 6 + 1.017 * 3 / 7), (7.017, 6 + 6.017 * 3 / 7), 0.43)])
+    if extra is not None:  # world points added to the scan (outliers)
+        seen = np.concatenate([seen, extra])
     scan = (seen - TRUTH[:2]) @ rotation(TRUTH[2])  # R^T (w - t), row-wise
     assert np.allclose(transform_points(TRUTH, scan)[0], seen)
     start = TRUTH + start_offset
@@ -43,7 +45,54 @@ def walls_problem(start_offset: np.ndarray) -> object:
 
 def test_defaults():
     config = create("plicp").config
-    assert config.tolerance == 5e-4 and create("plicp").population_method is False
+    assert config.tolerance == 5e-4 and config.outliers == "none" and create("plicp").population_method is False
+
+
+def test_outliers_at_its_default_leaves_the_run_identity_as_it_was():
+    assert canonical_params("plicp", {}) == {"tolerance": 5e-4} == canonical_params("plicp", {"outliers": "none"})
+    assert explicit_params("plicp", {"outliers": "none"}) == {}
+    assert canonical_params("plicp", {"outliers": "censi"}) == {"tolerance": 5e-4, "outliers": "censi"}
+    assert explicit_params("plicp", {"outliers": "censi"}) == {"outliers": "censi"}
+
+
+GROSS_OUTLIER = np.array([[4.0, 1.0]])  # 1 m off the wall y = 0: within csm's 2 m, so trimming must drop it
+
+
+def test_censis_rules_drop_a_gross_outliers_correspondence_and_the_pose_is_unaffected(run):
+    offset = np.array([0.04, -0.03, 0.02])
+    clean = create("plicp", {"outliers": "censi"})
+    run(clean, walls_problem(offset, GROSS_OUTLIER), 0, 1)
+    np.testing.assert_allclose(clean.pose, TRUTH, rtol=0, atol=1e-9)  # as without the outlier
+    pulled = create("plicp")
+    run(pulled, walls_problem(offset, GROSS_OUTLIER), 0, 1)
+    assert np.abs(pulled.pose - TRUTH).max() > 5e-3
+
+
+def test_censis_trimming_drops_what_lies_beyond_the_95th_order_statistic():
+    # 20 points 1 to 20 cm above one segment, each its own j1 (no doubles): floor(0.95 k) is the last, all kept;
+    # a 21st at 1 m is beyond the 95th order statistic (0.20 m) and beyond 2 x the 70th (0.30 m): dropped.
+    heights = np.append(0.01 * np.arange(1, 21), 1.0)
+    world = np.column_stack([np.linspace(0.1, 0.9, 21), heights])
+    first, second = np.zeros((21, 2)), np.tile([1.0, 0.0], (21, 1))
+    distances = np.hypot(*(world - first).T)
+    kept = censi_kept(world[:20], first[:20], second[:20], distances[:20], np.arange(20))
+    assert kept.all()
+    kept = censi_kept(world, first, second, distances, np.arange(21))
+    np.testing.assert_array_equal(kept, np.arange(21) < 20)
+
+
+def test_censis_correspondence_distance_and_double_rules():
+    first = np.array([[0.0, 0.0], [0.0, 0.0], [5.0, 0.0], [9.0, 0.0]])
+    second = first + [1.0, 0.0]
+    world = np.array([[0.5, 0.1], [0.5, 1.8], [5.5, 0.1], [9.5, 2.5]])  # the second pair shares j1 with the first
+    distances = np.hypot(*(world - first).T)
+    j1 = np.array([0, 0, 1, 2])
+    kept = censi_kept(world, first, second, distances, j1)
+    # 1.87 m from j1 against the first one's 0.51 m: beyond 3 times it, a double; the last is beyond 2 m
+    np.testing.assert_array_equal(kept, [True, False, True, False])
+    assert segment_distances(np.array([[2.0, 1.0]]), np.zeros((1, 2)), np.array([[1.0, 0.0]]))[0] == pytest.approx(
+        math.sqrt(2.0)
+    )
 
 
 def test_the_closed_form_is_exact_for_points_on_known_lines():
