@@ -217,6 +217,7 @@ BUILTIN_MODULES = (
     "slambench.algorithms.csm",
     "slambench.algorithms.mcl",
     "slambench.algorithms.open3d_registration",
+    "slambench.algorithms.karto",
     "slambench.algorithms.gicp",
     "slambench.algorithms.nav2_amcl",
 )

@@ -38,11 +38,13 @@ OPTIONS = {
 FINISH_EARLY = {"icp", "plicp", "hybrid", "bnb", "csm", "open3d-ransac", "open3d-fgr"}
 FINISH_EARLY |= {"gicp", "vgicp"}  # one registration on the local problem
 FINISH_EARLY |= {"amcl"}  # after max_updates updates of its one scan: one E each
+FINISH_EARLY |= {"karto"}  # one match on the local problem, the last window on the global one
 # What one step spends when it is not one population: ICP one iteration; CMA-ES grows at its restarts;
 # bnb a batch of nodes (bounds and E at their centres); csm a batch of scored poses and E at its answer.
 SPEND_PER_STEP = {"icp": 2, "plicp": 2, "cmaes": None, "bnb": None, "csm": None}  # bnb, csm: varying
 SPEND_PER_STEP |= {"gicp": None, "vgicp": None}  # the library's iterations per registration
 SPEND_PER_STEP |= {"amcl": 1}  # E at the library's estimate after each update
+SPEND_PER_STEP |= {"karto": None}  # local: E at its one match; global: E at each window's match
 CASES = [(name, {}) for name in registered()] + [
     (name, params) for name, options in OPTIONS.items() for params in options
 ]
@@ -67,6 +69,8 @@ def _skip_methods_whose_extra_is_absent(request: pytest.FixtureRequest) -> None:
         pytest.skip(f"{name} needs the optional extra 'field' (open3d)")
     if name in {"gicp", "vgicp"} and importlib.util.find_spec("small_gicp") is None:
         pytest.skip(f"{name} needs the optional extra 'field' (small_gicp)")
+    if name == "karto" and importlib.util.find_spec("karto_scanmatcher") is None:
+        pytest.skip(f"{name} needs the optional extra 'field' (karto_scanmatcher)")
 
 
 @pytest.fixture(params=["local", "global"])
