@@ -60,7 +60,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, SerializerFunctionWrapHandler, ValidationError, model_serializer
 
 from slambench.errors import SlambenchError
 
@@ -78,9 +78,23 @@ class StepReport:
 
 
 class AlgorithmParams(BaseModel):
-    """Base of every algorithm's parameter model: unknown or mistyped parameters are refused."""
+    """Base of every algorithm's parameter model: unknown or mistyped parameters are refused.
+
+    `added_later` names the options a method gained after runs of it were stored: at their default they are left
+    out of the serialised parameters (so of a run's id), the rule engine.identity applies to grid keys, so that a
+    grid that does not use them keeps its ids. Set one to any other value and it is written out like the rest.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    added_later: ClassVar[tuple[str, ...]] = ()
+
+    @model_serializer(mode="wrap")
+    def _added_later_left_out_at_default(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        data = handler(self)
+        for name in self.added_later:
+            if name in data and getattr(self, name) == type(self).model_fields[name].default:
+                del data[name]
+        return data
 
 
 class Algorithm(ABC):

@@ -10,10 +10,10 @@ AMCL's choices in (`init: free`, `resample: multinomial`, `estimate: cluster`).
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import ClassVar, Literal
 
 import numpy as np
-from pydantic import Field, SerializerFunctionWrapHandler, model_serializer
+from pydantic import Field
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -26,9 +26,6 @@ from slambench.search.problem import Problem
 # AMCL's cluster histogram (pf_kdtree_alloc): cells of 0.5 m x 0.5 m x 10 degrees
 CLUSTER_CELL = np.array([0.5, 0.5, math.radians(10.0)])
 FREE_DRAW_ROUNDS = 1000  # rejection rounds for `init: free` before the box is declared to hold no free cell
-# Options added after runs of this method were stored: left out of its canonical parameters at their defaults,
-# so that the ids of grids that do not use them stay as they were (as the grid keys of engine.identity are).
-ADDED_OPTIONS = ("init", "estimate", "resample")
 
 
 def beam_indices(count: int, max_beams: int) -> np.ndarray:
@@ -142,6 +139,7 @@ class MonteCarloLocalisation(Algorithm):
     """
 
     class Params(AlgorithmParams):
+        added_later: ClassVar[tuple[str, ...]] = ("init", "estimate", "resample")
         z_hit: float = Field(0.5, ge=0.0, description="weight of the hit Gaussian (Nav2: 0.5)")
         z_rand: float = Field(0.5, ge=0.0, description="weight of random measurements (Nav2: 0.5)")
         sigma_hit: float = Field(0.2, gt=0.0, description="the hit Gaussian's deviation, metres (Nav2: 0.2)")
@@ -159,14 +157,6 @@ class MonteCarloLocalisation(Algorithm):
         resample: Literal["low-variance", "multinomial"] = Field(
             "low-variance", description="Thrun's low-variance sampler, or amcl's multinomial draws"
         )
-
-        @model_serializer(mode="wrap")
-        def _added_options_left_out_at_default(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
-            data = handler(self)
-            for name in ADDED_OPTIONS:
-                if name in data and getattr(self, name) == type(self).model_fields[name].default:
-                    del data[name]
-            return data
 
     version = "1"  # bump when a run with the same parameters and seed could change
 

@@ -20,11 +20,11 @@ csm's adjacent-ray j2), not csm's consecutive rays.
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numpy.polynomial import polynomial
-from pydantic import Field, SerializerFunctionWrapHandler, model_serializer
+from pydantic import Field
 
 from slambench.algorithms.base import AlgorithmParams, register
 from slambench.algorithms.icp import Descent, IterativeClosestPoint, updated_pose
@@ -163,16 +163,9 @@ class PointToLineICP(IterativeClosestPoint):
     version = "1"  # bump when a run with the same parameters and seed could change
 
     class Params(AlgorithmParams):
+        added_later: ClassVar[tuple[str, ...]] = ("outliers",)
         tolerance: float = Field(5e-4, ge=0.0, description="stop when successive errors differ by less")
         outliers: Literal["none", "censi"] = Field("none", description="every pair, or Censi's csm outlier rules")
-
-        @model_serializer(mode="wrap")
-        def _added_option_left_out_at_default(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
-            # Added after runs were stored: at its default it stays out of the run id, as engine.identity's grid keys.
-            data = handler(self)
-            if data.get("outliers") == "none":
-                del data["outliers"]
-            return data
 
     def descent_from(self, start: np.ndarray) -> Descent:
         return LineDescent(self.problem, start, self.config.tolerance, self.config.outliers)
