@@ -71,6 +71,10 @@ def _skip_methods_whose_extra_is_absent(request: pytest.FixtureRequest) -> None:
         pytest.skip(f"{name} needs the optional extra 'field' (small_gicp)")
     if name == "karto" and importlib.util.find_spec("karto_scanmatcher") is None:
         pytest.skip(f"{name} needs the optional extra 'field' (karto_scanmatcher)")
+    if name == "karto" and callspec.params.get("kind") == "global":
+        # each evaluation is a whole Karto match (0.06 s): 701 of them cost minutes a test; test_karto.py runs
+        # the global contract at a small budget
+        pytest.skip("karto's global contract is tested at a small budget in test_karto.py")
 
 
 @pytest.fixture(params=["local", "global"])

@@ -87,6 +87,19 @@ def test_the_global_box_is_tiled_with_windows_of_the_local_size():
     assert len(algorithm.windows) == 10 * 7 * 6  # 6 m / 0.6, 4 m / 0.6 rounded up, 360 / 60 degrees
 
 
+def test_a_global_run_keeps_the_contract_at_a_small_budget():
+    # The conformance suite runs karto on the local problem only: on the global one each evaluation is a whole
+    # Karto match (about 0.06 s), so its 701-evaluation budget costs minutes. The same properties, at 25.
+    problem = problem_from_map(corridor_room(), "global", objective="exact")
+    algorithm = create("karto")
+    reports = list(iterate(algorithm, problem, np.random.default_rng(0), population=10, generations=None, budget=25))
+    evaluations = [report.evaluations for report in reports]
+    best = [report.best_so_far_error for report in reports]
+    assert evaluations[-1] == problem.evaluations <= 25 + 10 and evaluations == sorted(evaluations)
+    assert all(np.isfinite(best)) and best == sorted(best, reverse=True)
+    assert best[-1] == pytest.approx(float(problem.error(reports[-1].best_so_far_pose[None, :])[0]))
+
+
 def test_without_the_library_it_is_refused_in_one_line(monkeypatch):
     monkeypatch.setitem(sys.modules, "karto_scanmatcher", None)
     with pytest.raises(SlambenchError, match="optional extra 'field'") as refused:
