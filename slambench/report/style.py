@@ -32,6 +32,10 @@ FIELD_COLORS = {
     "mcl": "#8c6d31",
     "open3d-ransac": "#843c39",
     "open3d-fgr": "#7b4173",
+    "gicp": "#3182bd",
+    "vgicp": "#6baed6",
+    "karto": "#e6550d",
+    "amcl": "#31a354",
 }
 KNOWN_COLORS = {**PAPER_COLORS, **REFERENCE_COLORS, **FIELD_COLORS}
 FALLBACK_COLORS = ("#aec7e8", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#ffbb78")
