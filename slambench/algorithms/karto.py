@@ -40,6 +40,7 @@ from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, re
 from slambench.algorithms.extras import import_extra
 from slambench.geometry import wrap_angle
 from slambench.search.problem import LOCAL_HALF_WIDTH, Problem
+from slambench.search.spacing import median_spacing
 
 LATTICE_TOLERANCE_M = 1e-3  # a scan whose bearings sit on a lattice to within this (at their range) keeps it
 REFERENCE_BEAM_RAD = math.radians(0.25)  # the virtual scans' ray-casting beams
@@ -49,15 +50,6 @@ MIN_RANGE = 1e-3  # readings below it are empty beams (Karto drops them)
 
 def import_karto() -> Any:
     return import_extra("karto_scanmatcher", "karto method")
-
-
-def point_spacing(points: np.ndarray) -> float:
-    """The median distance from each map point to its nearest other one."""
-    from scipy.spatial import cKDTree
-
-    distances, _ = cKDTree(points).query(points, k=2)
-    spacing = float(np.median(distances[:, 1]))
-    return spacing if spacing > 0.0 else 0.05
 
 
 def beam_lattice(ranges: np.ndarray, bearings: np.ndarray, fallback: float) -> tuple[float, float]:
@@ -195,7 +187,7 @@ class Karto(Algorithm):
         first, spacing = beam_lattice(ranges, bearings, math.radians(config.beam_deg))
         self.beam_spacing = spacing
         self.query = self._scan(beam_readings(ranges, bearings, first, spacing), first, spacing, np.zeros(2))
-        self.spacing = point_spacing(problem.map_points)
+        self.spacing = median_spacing(problem.map_points)
         self._references: tuple[tuple[float, float], list[Any]] | None = None
         self.next_window = 0
         self.evaluations = 0

@@ -22,6 +22,7 @@ from slambench.algorithms.tracking import BestSoFar
 from slambench.errors import SlambenchError
 from slambench.geometry import transform_points, wrap_angle
 from slambench.search.problem import Problem
+from slambench.search.spacing import median_spacing
 
 # AMCL's cluster histogram (pf_kdtree_alloc): cells of 0.5 m x 0.5 m x 10 degrees
 CLUSTER_CELL = np.array([0.5, 0.5, math.radians(10.0)])
@@ -188,12 +189,7 @@ class MonteCarloLocalisation(Algorithm):
 
     def free_cell(self) -> float:
         """The side of the map's grid: its median distance between neighbouring points (its resolution)."""
-        from scipy.spatial import cKDTree
-
-        points = np.asarray(self.problem.map_points, dtype=float)
-        distances, _ = cKDTree(points).query(points, k=2)
-        spacing = float(np.median(distances[:, 1]))
-        return spacing if spacing > 0.0 else 0.05
+        return median_spacing(self.problem.map_points)
 
     def free_particles(self, count: int) -> np.ndarray:
         """`count` poses uniform over the box's free cells (positions), angles uniform in the box."""

@@ -24,6 +24,7 @@ from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, re
 from slambench.algorithms.extras import import_extra
 from slambench.errors import SlambenchError
 from slambench.search.problem import Problem
+from slambench.search.spacing import median_spacing
 
 NORMAL_RADIUS = 2.0  # Open3D's pipeline, in voxels: normals
 FEATURE_RADIUS = 5.0  # FPFH
@@ -41,15 +42,6 @@ class NotPlanar(SlambenchError):
 def import_open3d() -> Any:
     """The open3d module, or a one-line SlambenchError naming the extra that installs it."""
     return import_extra("open3d", "open3d methods")
-
-
-def median_spacing(points: np.ndarray) -> float:
-    """The median distance from each point to its nearest other point: the map's resolution."""
-    from scipy.spatial import cKDTree
-
-    distances, _ = cKDTree(points).query(points, k=2)
-    spacing = float(np.median(distances[:, 1]))
-    return spacing if spacing > 0.0 else 0.05
 
 
 def planar_normals(points: np.ndarray, radius: float, max_nn: int, towards: np.ndarray) -> np.ndarray:

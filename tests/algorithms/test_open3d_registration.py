@@ -10,11 +10,12 @@ import pytest
 
 from slambench.algorithms import open3d_registration
 from slambench.algorithms.base import create, registered
-from slambench.algorithms.open3d_registration import NotPlanar, median_spacing, planar_normals, pose_of
+from slambench.algorithms.open3d_registration import NotPlanar, planar_normals, pose_of
 from slambench.engine.grid_file import load_grid
 from slambench.engine.identity import expand
 from slambench.engine.one_run import run_one
 from slambench.errors import SlambenchError
+from slambench.search.spacing import median_spacing
 
 
 def open3d_installed() -> bool:
