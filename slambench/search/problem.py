@@ -17,7 +17,7 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.maps import MapData, load_map
 from slambench.search.degeneracy import degeneracy
-from slambench.search.kernels import SQUARED_KERNEL, Kernel
+from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, ExactObjective, Objective, check_objective, make_objective
 from slambench.store.cache import MemoryCache
 
@@ -185,16 +185,19 @@ def load_problem(
     *,
     objective: str = DEFAULT_OBJECTIVE,
     base_dir: str | Path = ".",
-    kernel: Kernel = SQUARED_KERNEL,
+    kernel: Kernel | str | Mapping[str, Any] = SQUARED_KERNEL,
 ) -> Problem:
-    """The Problem of a map entry (as in a grid file) and a kind, "local" or "global", under `kernel` (parsed
-    by slambench.search.kernels.parse_kernel).
+    """The Problem of a map entry (as in a grid file) and a kind, "local" or "global", under `kernel` (a Kernel,
+    or a spec as a grid writes it, parsed here: this is the Python API's edge, as load_grid is the grid's).
 
     Built once per process for each (entry, kind, objective, kernel), its objectives once per (entry, objective,
     kernel); every call returns it with a fresh evaluation counter.
     """
     if not isinstance(kernel, Kernel):
-        raise TypeError(f"kernel is a Kernel (slambench.search.kernels.parse_kernel), not {type(kernel).__name__}")
+        try:
+            kernel = parse_kernel(kernel)
+        except KernelError as error:
+            raise InputError(str(error), key="kernel") from None
     entry_json = json.dumps(map_entry, sort_keys=True, default=str)
     base = str(Path(base_dir).resolve())
 

@@ -10,6 +10,7 @@ import pytest
 from support.objective_maps import global_poses, local_poses
 
 import slambench
+from slambench.errors import InputError
 from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel
 from slambench.search.problem import Problem
 from slambench.search.rho import rho_at
@@ -176,6 +177,12 @@ def test_the_field_marks_non_finite_poses_under_a_kernel():
     assert np.isnan(values[:2]).all() and np.isfinite(values[2])
 
 
-def test_load_problem_takes_a_parsed_kernel_only():
-    with pytest.raises(TypeError, match="kernel is a Kernel"):
-        slambench.load_problem("real", "global", kernel={"name": "truncated", "c": 0.3})
+def test_load_problem_takes_a_kernel_or_its_spec_and_refuses_a_bad_one_in_one_line():
+    spec = slambench.load_problem("real", "local", kernel={"name": "truncated", "c": 0.3})
+    parsed = slambench.load_problem("real", "local", kernel=parse_kernel({"name": "truncated", "c": 0.3}))
+    assert spec.kernel == parsed.kernel
+    pose = np.array([[*spec.truth]]) + 0.05
+    assert spec.error(pose) == pytest.approx(parsed.error(pose))
+    with pytest.raises(InputError) as refused:
+        slambench.load_problem("real", "local", kernel={"name": "nonsense"})
+    assert "\n" not in str(refused.value)
