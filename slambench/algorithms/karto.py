@@ -11,11 +11,16 @@ What the method gives it, since a problem holds map points and scan points, not 
   bearings sit on one (a real laser's: the median gap, every point within 1 mm of its beam), else beams
   `beam_deg` apart (0.25 degrees: a point moves by at most 2.2 cm at 10 m), the nearest point where two share
   a beam; empty beams read 0, below the minimum range (Karto's cost grows with the beams, empty ones included);
-- the references: per window, virtual scans from its centre and its four translation corners (heading 0, a
-  full turn): the map points within range that are visible, ray-cast against discs of the map's half point
-  spacing on beams 0.25 degrees apart (a point is seen when within one spacing of the nearest disc on a beam
-  it covers), each on its own beam of a full turn 10^-4 rad apart (placed to within 0.5 mm at 10 m); Karto
-  then keeps those facing the window's centre.
+- the references (`reference`): on a map cut from a log, the log's own scans the map was made of (`log`:
+  the other passes' scans, each at its laser's position, its points within the map's area), those whose
+  laser stood within the range threshold of the window's centre; on any other map (`map`; `auto`, the
+  default, takes `log` where it can), per window, virtual scans synthesised from the map: from the window's
+  centre and its four translation corners (heading 0, a full turn), the map points within range that are
+  visible, ray-cast against discs of the map's half point spacing on beams 0.25 degrees apart (a point is
+  seen when within one spacing of the nearest disc on a beam it covers). Either way each reference point is
+  a reading on its own beam of a full turn 10^-4 rad apart around its viewpoint (placed to within 0.5 mm at
+  10 m); Karto then keeps those facing the window's centre. On a log map both give the same match
+  (tests/algorithms/test_karto.py).
 - the window: the local problem's box (its centre, its half-widths: `search_size_m` = twice the larger half
   width, `search_angle_offset_deg` = the angle half-width), one match; the global problem's box tiled with
   such windows (the local box's size: 0.6 m, +-30 degrees; centres on a grid spaced by the window, position
@@ -31,7 +36,7 @@ and `covariance` are the last match's. Deterministic: the rng is not used.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -132,8 +137,11 @@ class Karto(Algorithm):
             0.25, gt=0.0, le=5.0, description="the query's beam spacing when its bearings are on no lattice"
         )
         batch: int | None = Field(None, ge=1, description="global windows matched per step (default: the population)")
+        reference: Literal["auto", "log", "map"] = Field(
+            "auto", description="the log's own scans (log), scans synthesised from the map (map), log where it can"
+        )
 
-    version = "1"  # bump when a run with the same parameters and seed could change
+    version = "2"  # bump when a run with the same parameters and seed could change
     deterministic = True
     population_method = False  # one match per window, not a population
     long_steps = True  # a step is `batch` whole matches
@@ -189,6 +197,9 @@ class Karto(Algorithm):
         self.query = self._scan(beam_readings(ranges, bearings, first, spacing), first, spacing, np.zeros(2))
         self.spacing = median_spacing(problem.map_points)
         self._references: tuple[tuple[float, float], list[Any]] | None = None
+        if config.reference == "log" and problem.reference_scans is None:
+            raise ValueError("reference: log needs a map cut from a log (this map has no scans of its own)")
+        self.log_scans = self._log_scans(problem) if config.reference != "map" else None
         self.next_window = 0
         self.evaluations = 0
         self.matches = 0
@@ -228,19 +239,37 @@ class Karto(Algorithm):
         readings = beam_readings(np.hypot(relative[:, 0], relative[:, 1]), bearings, -math.pi, REFERENCE_FINE_RAD)
         return self._scan(readings, -math.pi, REFERENCE_FINE_RAD, viewpoint)
 
+    def _log_scans(self, problem: Problem) -> tuple[np.ndarray, list[Any]] | None:
+        """The log's own scans as Karto's reference scans, with their viewpoints; None on a map without them."""
+        scans = problem.reference_scans
+        if scans is None:
+            return None
+        viewpoints = np.asarray(scans.viewpoints, dtype=float)
+        references = [
+            self._reference(points, viewpoint)
+            for points, viewpoint in zip(scans.scan_points(), viewpoints, strict=True)
+        ]
+        return viewpoints, references
+
     def references(self, centre: np.ndarray) -> list[Any]:
-        """The virtual scans of a window's position (kept while the next windows share it)."""
+        """The reference scans of a window's position (kept while the next windows share it)."""
         key = (float(centre[0]), float(centre[1]))
-        if self._references is None or self._references[0] != key:
-            half = 0.5 * self.size
-            views = [centre[:2]] + [centre[:2] + np.array([sx * half, sy * half]) for sx in (-1, 1) for sy in (-1, 1)]
-            points = self.problem.map_points
-            scans = [
-                self._reference(visible_points(points, view, self.spacing, self.range_threshold), view)
-                for view in views
-            ]
-            self._references = (key, scans)
-        return self._references[1]
+        if self._references is not None and self._references[0] == key:
+            return self._references[1]
+        if self.log_scans is not None:
+            viewpoints, scans = self.log_scans
+            near = np.hypot(*(viewpoints - centre[:2]).T) <= self.range_threshold
+            if near.any():  # else no scan of the log saw the window: the map's virtual scans below
+                self._references = (key, [scan for scan, keep in zip(scans, near, strict=True) if keep])
+                return self._references[1]
+        half = 0.5 * self.size
+        views = [centre[:2]] + [centre[:2] + np.array([sx * half, sy * half]) for sx in (-1, 1) for sy in (-1, 1)]
+        points = self.problem.map_points
+        scans = [
+            self._reference(visible_points(points, view, self.spacing, self.range_threshold), view) for view in views
+        ]
+        self._references = (key, scans)
+        return scans
 
     def match(self, centre: np.ndarray) -> np.ndarray:
         """Karto's pose for the query in the window around `centre`, its heading near the centre's."""

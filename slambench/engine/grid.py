@@ -58,7 +58,9 @@ def _checked_seeds(seeds: list[int]) -> list[int]:
 class AlgorithmEntry(_Strict):
     """One algorithm of a grid: a registry name, a label (unique in the grid; the name by default), params.
 
-    `seeds` replaces the grid's seeds for this algorithm (a deterministic method such as `bnb` needs one).
+    `seeds` replaces the grid's seeds for this algorithm (a deterministic method such as `bnb` needs one);
+    `problems` (some of the grid's) restricts it to those (a method too slow for the others under the grid's
+    stopping rule); neither is part of a run's id.
     `sweep` ({param: [values...]}) makes it one entry per combination (slambench.engine.sweeps; load_grid expands
     it, so a loaded grid's entries have none, and grid.yaml lists the combinations).
     """
@@ -67,6 +69,7 @@ class AlgorithmEntry(_Strict):
     label: str = Field(min_length=1)
     params: dict[str, Any] = Field(default_factory=dict)
     seeds: list[StrictInt] | None = Field(None, min_length=1)
+    problems: list[Literal["local", "global"]] | None = Field(None, min_length=1)
     sweep: dict[str, Annotated[list[Any], Field(min_length=1)]] | None = Field(None, min_length=1, exclude=True)
 
     @field_validator("seeds", mode="before")
@@ -165,6 +168,16 @@ class Grid(_Strict):
     def _algorithm_entries(cls, value: Any) -> Any:
         return [AlgorithmEntry.from_yaml(entry) for entry in value] if isinstance(value, list) else value
 
+    @model_validator(mode="after")
+    def _algorithm_problems(self) -> Grid:
+        for entry in self.algorithms:
+            unknown = [problem for problem in entry.problems or () if problem not in self.problems]
+            if unknown:
+                raise ValueError(
+                    f"algorithm {entry.label!r}: problems {unknown} are not among the grid's {self.problems}"
+                )
+        return self
+
     @property
     def base_dir(self) -> str:
         return self._base_dir
@@ -183,7 +196,11 @@ class Grid(_Strict):
             exclude.add("time_budget_s")
         if self.kernels == [SQUARED_KERNEL]:
             exclude.add("kernels")
-        return self.model_dump(mode="json", exclude=exclude or None)
+        resolved = self.model_dump(mode="json", exclude=exclude or None)
+        for entry in resolved["algorithms"]:  # grid.yaml of entries without `problems` stays as it was
+            if entry.get("problems") is None:
+                entry.pop("problems", None)
+        return resolved
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.resolved(), sort_keys=False, allow_unicode=True, default_flow_style=None)

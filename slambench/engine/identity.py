@@ -103,6 +103,8 @@ def _run_blocks(grid: Grid) -> Iterator[_RunBlock]:
             identity = map_identity(instance.entry)
             for problem, kernel in ((p, k) for p in grid.problems for k in grid.kernels):
                 for index, algorithm in enumerate(grid.algorithms):
+                    if algorithm.problems is not None and problem not in algorithm.problems:
+                        continue
                     computation = without_defaults(
                         {
                             "map": computed_map,  # the instance's own entry: instances of a suite differ here

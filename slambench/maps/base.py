@@ -17,6 +17,26 @@ COMMON_OPTIONS = ("name", "box", "local_box", "start")
 
 
 @dataclass(frozen=True)
+class ReferenceScans:
+    """The log's own scans that a map was made of: each one's laser position and its points, in the map's frame.
+
+    What a matcher of one scan against other scans takes as its reference (Karto's list of localised range
+    scans): `points` holds the scans' points one scan after another, `counts[i]` of them for scan i.
+    """
+
+    viewpoints: np.ndarray  # (n, 2) the laser's position of each scan
+    points: np.ndarray  # (m, 2), m = counts.sum()
+    counts: np.ndarray  # (n,)
+
+    def __len__(self) -> int:
+        return len(self.counts)
+
+    def scan_points(self) -> list[np.ndarray]:
+        """The points of each scan, in order."""
+        return np.split(np.asarray(self.points, dtype=float), np.cumsum(self.counts)[:-1])
+
+
+@dataclass(frozen=True)
 class MapData:
     """A map and one query scan on it.
 
@@ -24,6 +44,7 @@ class MapData:
     global_box / local_box: (lower, upper) pairs of shape (3,) when the source or entry fixes them.
     field_reach: the reach the distance field is built for when the source knows its sensor's (the
     instances of a suite on one map then share one field); None: the scan's own reach.
+    reference_scans: the log's scans the map points came from, for a map cut from a log; None otherwise.
     """
 
     name: str
@@ -36,6 +57,7 @@ class MapData:
     description: str = ""
     options: dict[str, Any] = field(default_factory=dict)
     field_reach: float | None = None
+    reference_scans: ReferenceScans | None = None
 
 
 # A source builds MapData from its options (the entry less the common keys) and the folder that

@@ -65,16 +65,25 @@ class Scans:
 
     def world_points(self, indices: np.ndarray, max_range: float = np.inf) -> np.ndarray:
         """All points of the scans `indices` in the world frame, merged (m, 2), vectorised over scans and beams."""
+        return self.world_points_by_scan(indices, max_range)[0]
+
+    def sensor_poses(self, indices: np.ndarray) -> np.ndarray:
+        """(s, 3) the laser's pose in the world for the scans `indices`."""
+        indices = np.asarray(indices, dtype=np.int64)
+        return compose(self.pose[indices], self.offset[indices])
+
+    def world_points_by_scan(self, indices: np.ndarray, max_range: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+        """The points of the scans `indices` in the world frame, scan after scan (m, 2), and each scan's count."""
         indices = np.asarray(indices, dtype=np.int64)
         ranges = self.ranges[indices]
         beams = np.arange(ranges.shape[1])
         angles = self.start_angle[indices, None] + self.resolution[indices, None] * beams
         keep = np.isfinite(ranges) & (ranges < self.max_range[indices, None]) & (ranges <= max_range) & (ranges > 0)
-        sensor = compose(self.pose[indices], self.offset[indices])  # (s, 3) laser poses in the world
+        sensor = self.sensor_poses(indices)
         heading = sensor[:, 2:3] + angles
         x = sensor[:, 0:1] + ranges * np.cos(heading)
         y = sensor[:, 1:2] + ranges * np.sin(heading)
-        return np.column_stack([x[keep], y[keep]])
+        return np.column_stack([x[keep], y[keep]]), keep.sum(axis=1)
 
 
 @dataclass(frozen=True)

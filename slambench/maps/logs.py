@@ -26,7 +26,7 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.geometry import transform_points
 from slambench.maps import datasets
-from slambench.maps.base import MapData, register_source
+from slambench.maps.base import MapData, ReferenceScans, register_source
 from slambench.maps.carmen import PoseGraph, decode, read_g2o, read_g2o_vertices, with_poses
 from slambench.maps.laser import thin_to_grid
 from slambench.maps.options import check_counts, check_numbers, with_defaults
@@ -93,7 +93,7 @@ _register_datasets()
 
 def regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) -> MapData:
     arrays = load_arrays(map_cache_path(resolved, raw))
-    if arrays is None:
+    if arrays is None or "reference_counts" not in arrays:  # not cached, or cached before maps kept their scans
         arrays = regional_map(
             raw.graph(),
             resolved["scan"],
@@ -119,6 +119,11 @@ def regional_map_data(name: str, resolved: dict[str, Any], raw: SourceBytes) -> 
             f"{resolved['region']:g} m region, {mapped}"
         ),
         options=resolved,
+        reference_scans=ReferenceScans(
+            arrays["reference_viewpoints"], arrays["reference_points"], arrays["reference_counts"]
+        )
+        if len(arrays["reference_counts"])
+        else None,
     )
 
 
@@ -166,12 +171,17 @@ def regional_map(
         held_out |= (order >= first) & (order <= last)
     if graph.map_points is None:
         sources = order[inside & ~held_out]
-        points = scans.world_points(sources, query_range)
+        points, counts = scans.world_points_by_scan(sources, query_range)
+        viewpoints = scans.sensor_poses(sources)[:, :2]
     else:
-        sources, points = order[:0], graph.map_points
-    points = points[np.all((points >= low) & (points <= high), axis=1)]
+        sources, points, counts, viewpoints = order[:0], graph.map_points, np.zeros(0, np.int64), np.zeros((0, 2))
+    in_area = np.all((points >= low) & (points <= high), axis=1)
+    points = points[in_area]
     if len(points) == 0:
         raise InputError(f"no other scan sees the surroundings of scan {query}", key=f"{key}.scan")
+    # each source scan's points inside the area: the same points as the map's, before thinning
+    owner = np.repeat(np.arange(len(counts)), counts)
+    counts = np.bincount(owner[in_area], minlength=len(counts)) if len(counts) else counts
     return {
         "map_points": thin_to_grid(points, MAP_CELL),
         "scan_points": scan_points,
@@ -179,6 +189,10 @@ def regional_map(
         "box_lower": box_lower,
         "box_upper": box_upper,
         "sources": sources,
+        # float32: millimetres are kept to 100 km, at half the size on disk (Killian's regions: ~1 MB)
+        "reference_points": (points if len(counts) else np.zeros((0, 2))).astype(np.float32),
+        "reference_counts": counts,
+        "reference_viewpoints": viewpoints,
     }
 
 
@@ -199,6 +213,8 @@ def _in_region_frame(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {
         **arrays,
         "map_points": arrays["map_points"] - origin,
+        "reference_points": arrays["reference_points"] - origin.astype(np.float32),
+        "reference_viewpoints": arrays["reference_viewpoints"] - origin,
         "truth": arrays["truth"] - shift,
         "box_lower": arrays["box_lower"] - shift,
         "box_upper": arrays["box_upper"] - shift,

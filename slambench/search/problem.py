@@ -16,6 +16,7 @@ import numpy as np
 
 from slambench.errors import InputError
 from slambench.maps import MapData, load_map
+from slambench.maps.base import ReferenceScans
 from slambench.search.degeneracy import degeneracy
 from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, ExactObjective, Objective, check_objective, make_objective
@@ -49,6 +50,7 @@ class Problem:
     degeneracy: float = float("nan")  # of the map and scan, computed once with the backends
     evaluations: int = 0
     kernel: Kernel = SQUARED_KERNEL  # what `objective` and `exact` sum, resolved for the map
+    reference_scans: ReferenceScans | None = field(default=None, repr=False)  # a log map's own scans (MapData)
 
     def error(self, poses: np.ndarray) -> np.ndarray:
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
@@ -155,6 +157,7 @@ def problem_from_map(
         truth_error=backends.truth_error,
         degeneracy=backends.degeneracy,
         kernel=backends.kernel,
+        reference_scans=data.reference_scans,
     )
 
 

@@ -3,19 +3,23 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pytest
 
 pytest.importorskip("karto_scanmatcher")
 
+from support.carmen_logs import lap_poses, write_log  # noqa: E402
+
 from slambench.algorithms.base import create  # noqa: E402
 from slambench.algorithms.karto import beam_lattice, visible_points  # noqa: E402
 from slambench.engine.loop import iterate  # noqa: E402
 from slambench.errors import SlambenchError  # noqa: E402
 from slambench.geometry import rotation  # noqa: E402
-from slambench.maps import MapData  # noqa: E402
-from slambench.search.problem import problem_from_map  # noqa: E402
+from slambench.maps import MapData, load_map  # noqa: E402
+from slambench.search.problem import Problem, problem_from_map  # noqa: E402
 
 TRUTH = np.array([2.3, 1.4, 0.3])
 
@@ -98,6 +102,43 @@ def test_a_global_run_keeps_the_contract_at_a_small_budget():
     assert evaluations[-1] == problem.evaluations <= 25 + 10 and evaluations == sorted(evaluations)
     assert all(np.isfinite(best)) and best == sorted(best, reverse=True)
     assert best[-1] == pytest.approx(float(problem.error(reports[-1].best_so_far_pose[None, :])[0]))
+
+
+def ring_log_problem(tmp_path, start_offset: np.ndarray) -> Problem:
+    """A local problem on a map cut from a simulated log (a ring corridor driven twice): scan 70 on the second
+    lap, its pass held out, so the reference scans are the first lap's."""
+    path = write_log(tmp_path, lap_poses())
+    data = load_map({"name": "ring", "log": str(path), "scan": 70, "holdout": "pass", "frame": "log"})
+    data = replace(data, start=data.truth + start_offset)
+    return problem_from_map(data, "local", objective="exact")
+
+
+def match_on(problem: Problem, **params) -> tuple[Any, np.ndarray]:
+    algorithm = create("karto", params)
+    reports = list(iterate(algorithm, problem.fresh(), np.random.default_rng(0), population=30, generations=None))
+    return algorithm, reports[-1].best_so_far_pose
+
+
+def test_on_a_log_map_the_logs_own_scans_and_the_maps_virtual_ones_give_the_same_match(tmp_path):
+    problem = ring_log_problem(tmp_path, np.array([0.15, -0.1, np.radians(8.0)]))
+    scans = problem.reference_scans
+    assert scans is not None and len(scans) > 20
+    assert np.all(scans.counts > 0) and len(scans.points) == scans.counts.sum()
+    by_scans, scans_pose = match_on(problem)  # auto: the log's scans
+    by_map, map_pose = match_on(problem, reference="map")
+    assert by_scans.log_scans is not None and by_map.log_scans is None
+    for pose in (scans_pose, map_pose):
+        assert np.hypot(*(pose[:2] - problem.truth[:2])) < 0.03
+        assert abs(pose[2] - problem.truth[2]) <= np.radians(0.4)
+    assert np.hypot(*(scans_pose[:2] - map_pose[:2])) < 0.02
+    assert abs(scans_pose[2] - map_pose[2]) <= np.radians(0.2) + 1e-9  # within one fine angle step
+
+
+def test_the_logs_own_scans_are_refused_on_a_map_without_them():
+    problem = problem_from_map(corridor_room(), "local", objective="exact")
+    assert problem.reference_scans is None
+    with pytest.raises(ValueError, match="reference: log needs a map cut from a log"):
+        create("karto", {"reference": "log"}).setup(problem, np.random.default_rng(0))
 
 
 def test_without_the_library_it_is_refused_in_one_line(monkeypatch):

@@ -69,6 +69,10 @@ BAD_GRIDS = {
     "negative-generations": ({"generations": -5}, "generations: Input should be greater than 0"),
     "zero-population": ({"population": 0}, "population: Input should be greater than 0"),
     "unknown-problem": ({"problems": ["regional"]}, "problems.0: Input should be 'local' or 'global'"),
+    "algorithm-problem-not-in-grid": (
+        {"problems": ["local"], "algorithms": [{"name": "engine-walk", "problems": ["global"]}]},
+        "algorithm 'engine-walk': problems ['global'] are not among the grid's ['local']",
+    ),
     "unknown-objective": ({"objective": "fast"}, "objective: unknown objective 'fast'; known: field, exact"),
     "defaults-written-out": (
         {"algorithms": ["engine-walk", {"name": "engine-walk", "label": "w", "params": {"delay_s": 0.0}}]},

@@ -52,6 +52,17 @@ def test_every_registered_method_declares_its_own_version():
     assert "version" not in Algorithm.__dict__  # no default a method could forget to override
 
 
+def test_an_entry_restricted_to_some_problems_keeps_the_ids_of_its_runs_on_them(make_grid, doubles):
+    everywhere = expand(load_grid(make_grid()))
+    restricted = {"name": "engine-walk", "label": "walk-slow", "params": {"delay_s": 0.0001}, "problems": ["local"]}
+    grid = load_grid(make_grid(algorithms=["engine-walk", restricted]))
+    kept = expand(grid)
+    dropped = [s for s in everywhere if s.label == "walk-slow" and s.problem == "global"]
+    assert len(dropped) == 2 and [s.run_id for s in kept] == [s.run_id for s in everywhere if s not in dropped]
+    assert "problems" not in load_grid(make_grid()).resolved()["algorithms"][0]  # grid.yaml as it was
+    assert grid.resolved()["algorithms"][1]["problems"] == ["local"]
+
+
 def test_an_algorithm_version_changes_the_ids_not_the_streams(make_grid, doubles, monkeypatch):
     from support.engine_doubles import RandomWalk
 
