@@ -53,7 +53,7 @@ benchmark: $(STAMP)
 	$(BIN)/slambench plot results/benchmark --kind ecdf && \
 	$(BIN)/slambench plot results/benchmark --x evaluations --log && \
 	$(BIN)/slambench report results/benchmark --format html && \
-	$(BIN)/slambench report results/benchmark && \
+	$(BIN)/slambench report results/benchmark --side-by-side csm,karto --side-by-side mcl,amcl && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make benchmark: %.1f s wall-clock (run + plot + report)\n", e - s }'
 

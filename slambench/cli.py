@@ -331,16 +331,26 @@ def report(
     claims: Annotated[
         bool, typer.Option("--claims", help="Also check the paper's claims one by one (written to claims.md).")
     ] = False,
+    side_by_side: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--side-by-side",
+            metavar="OURS,THEIRS",
+            help="Also two labels side by side per cell (success, Fisher's test, error, CPU; side_by_side.md).",
+        ),
+    ] = None,
 ) -> None:
     """Ranking per (map, problem): success rate, then ERT to the success target; pairwise tests; ERT per target;
     fixed budgets; the final E table. Printed and written to the folder (summary.md, summary.csv; --format html
     also writes report.html, one self-contained page with the figures, and prints its path)."""
     from slambench.analysis.claims import claims_folder
+    from slambench.report.side_by_side import parse_pair
     from slambench.report.summary import report_folder
 
+    pairs = [parse_pair(text) for text in side_by_side or ()]
     folders = results_folders(folder)
     for each in folders:
-        text = report_folder(each, fmt.value)
+        text = report_folder(each, fmt.value, pairs)
         if len(folders) > 1 or folder is None:
             typer.echo(f"== {each}")
         typer.echo(str(each / "report.html") if fmt is ReportFormat.html else text)

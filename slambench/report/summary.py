@@ -7,17 +7,20 @@
 - ceiling.csv where a certified optimum is known (Report.ceiling_summary: the ceiling and success within reach
   per (map, problem, kernel, algorithm)), and pairwise.csv (every pair's tests, ranking.pairwise_tests);
 - plots/<map>_<problem>_pairwise.png and plots/<map>_<problem>_critical_difference.png, which summary.md links
-  to, and report.html for --format html.
+  to, and report.html for --format html;
+- side_by_side.md with `--side-by-side OURS,THEIRS` (report.side_by_side).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 from slambench.analysis.load import check_option
 from slambench.analysis.tables import build_report
 from slambench.report.comparisons import comparison_figures
 from slambench.report.markdown import to_markdown
+from slambench.report.side_by_side import side_by_side_markdown
 from slambench.report.style import save_figure
 from slambench.store.atomic import write_text_atomically
 
@@ -25,14 +28,17 @@ REPORT_FORMATS = ("md", "csv", "html")
 HTML_FILE = "report.html"
 CEILING_FILE = "ceiling.csv"
 PAIRWISE_FILE = "pairwise.csv"
+SIDE_BY_SIDE_FILE = "side_by_side.md"
 PLOTS_DIR = "plots"
 
 
-def report_folder(folder: Path, fmt: str = "md") -> str:
+def report_folder(folder: Path, fmt: str = "md", side_by_side: Sequence[tuple[str, str]] = ()) -> str:
     """Write folder/summary.md and folder/summary.csv (and folder/report.html for fmt "html"), atomically, and
-    return the text of the requested format."""
+    return the text of the requested format. Each (ours, theirs) of `side_by_side` adds their table
+    (report.side_by_side) to folder/side_by_side.md, and to the returned text of fmt "md"."""
     check_option(fmt, REPORT_FORMATS, "--format")
     report = build_report(Path(folder))
+    pairs = "\n".join(side_by_side_markdown(report.summary, ours, theirs) for ours, theirs in side_by_side)
     comparisons = comparison_figures(report)
     plots = report.results.folder / PLOTS_DIR
     plots.mkdir(exist_ok=True)
@@ -48,6 +54,9 @@ def report_folder(folder: Path, fmt: str = "md") -> str:
         name = HTML_FILE if kind == "html" else f"summary.{kind}"
         write_text_atomically(report.results.folder / name, text)
     write_text_atomically(report.results.folder / PAIRWISE_FILE, report.pairwise.to_csv(index=False))
+    if pairs:
+        write_text_atomically(report.results.folder / SIDE_BY_SIDE_FILE, pairs)
+        texts["md"] += "\n" + pairs
     if not report.ceiling.empty:
         write_text_atomically(report.results.folder / CEILING_FILE, report.ceiling_summary.to_csv(index=False))
     return texts[fmt]
