@@ -1,5 +1,7 @@
 # The two commands a new user types: `make reproduce` (the paper's experiment on the embedded maps)
 # and `make test`. Both install everything they need into .venv first.
+# `slambench run` exits 1 when some runs failed (stored as failed rows, which the report counts as unsuccessful):
+# the targets go on to the plots and the report then, and stop on 2 (a bad grid) or an interrupt.
 
 PYTHON ?= python3
 VENV := .venv
@@ -21,7 +23,7 @@ $(STAMP): pyproject.toml
 
 reproduce: $(STAMP)
 	@start=$$(date +%s.%N); \
-	$(BIN)/slambench run configs/paper.yaml --out results/paper && \
+	{ $(BIN)/slambench run configs/paper.yaml --out results/paper || [ $$? -eq 1 ]; } && \
 	$(BIN)/slambench plot results/paper && \
 	$(BIN)/slambench plot results/paper --x evaluations --log && \
 	$(BIN)/slambench report results/paper --claims && \
@@ -35,13 +37,13 @@ reproduce-original: $(STAMP)
 		echo "robo_kis_map.txt, kis_single_scan0.txt from rnowotniak/qopt problems/slam/slam-data)."; \
 		exit 0; \
 	fi; \
-	$(BIN)/slambench run configs/paper-original.yaml --out results/paper-original && \
+	{ $(BIN)/slambench run configs/paper-original.yaml --out results/paper-original || [ $$? -eq 1 ]; } && \
 	$(BIN)/slambench plot results/paper-original && \
 	$(BIN)/slambench report results/paper-original --claims
 
 # The reference solvers next to the paper's five on equal budgets (embedded maps): results/references/.
 references: $(STAMP)
-	$(BIN)/slambench run configs/references.yaml --out results/references && \
+	{ $(BIN)/slambench run configs/references.yaml --out results/references || [ $$? -eq 1 ]; } && \
 	$(BIN)/slambench report results/references --format html && \
 	$(BIN)/slambench report results/references
 
@@ -49,7 +51,7 @@ references: $(STAMP)
 # 3900 evaluations per run; figures, the ranked report and its HTML page in results/benchmark/.
 benchmark: $(STAMP)
 	@start=$$(date +%s.%N); \
-	$(BIN)/slambench run configs/benchmark.yaml --out results/benchmark && \
+	{ $(BIN)/slambench run configs/benchmark.yaml --out results/benchmark || [ $$? -eq 1 ]; } && \
 	$(BIN)/slambench plot results/benchmark --kind ecdf && \
 	$(BIN)/slambench plot results/benchmark --x evaluations --log && \
 	$(BIN)/slambench report results/benchmark --format html && \
@@ -62,10 +64,10 @@ benchmark: $(STAMP)
 buildings: $(STAMP)
 	@start=$$(date +%s.%N); \
 	$(BIN)/slambench data fetch all && \
-	$(BIN)/slambench run configs/buildings.yaml --out results/buildings && \
+	{ $(BIN)/slambench run configs/buildings.yaml --out results/buildings || [ $$? -eq 1 ]; } && \
 	$(BIN)/slambench plot results/buildings --kind ecdf && \
 	$(BIN)/slambench report results/buildings --format html && \
-	$(BIN)/slambench report results/buildings && \
+	$(BIN)/slambench report results/buildings --side-by-side csm,karto --side-by-side mcl,amcl && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make buildings: %.1f s wall-clock (fetch + run + plot + report)\n", e - s }'
 
