@@ -339,6 +339,13 @@ def report(
             help="Also two labels side by side per cell (success, Fisher's test, error, CPU; side_by_side.md).",
         ),
     ] = None,
+    per_reference_second: Annotated[
+        bool,
+        typer.Option(
+            "--per-reference-second",
+            help="CPU seconds divided by each run's machine calibration, so that runs of two machines compare.",
+        ),
+    ] = False,
 ) -> None:
     """Ranking per (map, problem): success rate, then ERT to the success target; pairwise tests; ERT per target;
     fixed budgets; the final E table. Printed and written to the folder (summary.md, summary.csv; --format html
@@ -350,7 +357,7 @@ def report(
     pairs = [parse_pair(text) for text in side_by_side or ()]
     folders = results_folders(folder)
     for each in folders:
-        text = report_folder(each, fmt.value, pairs)
+        text = report_folder(each, fmt.value, pairs, per_reference_second=per_reference_second)
         if len(folders) > 1 or folder is None:
             typer.echo(f"== {each}")
         typer.echo(str(each / "report.html") if fmt is ReportFormat.html else text)

@@ -10,7 +10,7 @@ reach (analysis.ceiling). A folder under several kernels has (map, problem, kern
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pandas as pd
@@ -19,6 +19,7 @@ from slambench.analysis.ceiling import CEILING_CELL, ceiling, success_within_rea
 from slambench.analysis.final_error import summary_table
 from slambench.analysis.kernel_cells import kernel_columns, kernel_labels, split_by_kernel
 from slambench.analysis.load import GROUP, Results, load_results
+from slambench.analysis.machines import machine_table, per_reference_seconds
 from slambench.analysis.ranking import instance_table, pairwise_tests, ranking_table
 from slambench.analysis.targets import (
     FIXED_BUDGETS,
@@ -55,6 +56,8 @@ class Report:
     # labelled problem -> (problem, kernel) when the folder holds several kernels (analysis.kernel_cells: the
     # cells are then (map, problem, kernel)); empty under one kernel
     kernel_labels: dict[str, tuple[str, str]]
+    machines: pd.DataFrame  # machines.machine_table: per (map, problem) and machine, runs and calibration, flags
+    per_reference_second: bool = False  # CPU seconds are in units of each run's machine calibration
 
     @property
     def summary(self) -> pd.DataFrame:
@@ -82,12 +85,16 @@ class Report:
         return set(counts[counts > 1].index)
 
 
-def build_report(folder: Path) -> Report:
+def build_report(folder: Path, *, per_reference_second: bool = False) -> Report:
     """Every table of the folder's report, read from one row per run. ResultsError (one line) where the store
     cannot give the runs' target columns (analysis.load_results' success: an ok run without generation rows while
-    others have them). A folder whose ok runs have no generation rows to compute them from has no hitting times."""
+    others have them). A folder whose ok runs have no generation rows to compute them from has no hitting times.
+    per_reference_second: every CPU-seconds figure in units of the run's machine calibration (analysis.machines)."""
     success = success_target(_grid(Path(folder)))
     results = load_results(Path(folder), generations=False, success=success)
+    machines = machine_table(results.runs)
+    if per_reference_second:
+        results = replace(results, runs=per_reference_seconds(results.runs, source=folder))
     thresholds = {"translation_m": success.translation_m, "rotation_deg": success.rotation_deg}
     ceilings, within_reach = ceiling(results.runs, **thresholds), success_within_reach(results.runs, **thresholds)
     labels = kernel_labels(results.runs)
@@ -111,7 +118,8 @@ def build_report(folder: Path) -> Report:
     return Report(
         results=results, success=success, targets=targets, errors=summary_table(results.runs), ranking=ranking,
         pairwise=pairwise, hits=hits, erts=erts, budgets=budgets, instances=instance_table(results.runs),
-        ceiling=ceilings, within_reach=within_reach, kernel_labels=labels,
+        ceiling=ceilings, within_reach=within_reach, kernel_labels=labels, machines=machines,
+        per_reference_second=per_reference_second,
     )  # fmt: skip
 
 

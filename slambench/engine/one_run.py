@@ -38,6 +38,7 @@ from slambench.engine.cpu_time import SearchClock
 from slambench.engine.grid import RunSpec
 from slambench.engine.identity import canonical_json
 from slambench.engine.loop import iterate
+from slambench.engine.machine import this_machine
 from slambench.geometry import pose_errors
 from slambench.store import encoding
 from slambench.store.cache import MemoryCache
@@ -356,5 +357,6 @@ def run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
         **dict.fromkeys(_NUMERIC_OUTCOME + _INSTANCE_OUTCOME + _TARGET_OUTCOME),
         **outcome,
         **_VERSIONS,
+        **this_machine().columns(),
         "created_at": datetime.now(UTC),
     }

@@ -61,6 +61,8 @@ def to_html(report: Report, comparisons: dict | None = None) -> str:
         f"objective: {_e(objective)}; success target: within {_e(report.success.name)}.</p>",
         "<nav>" + "".join(f'<a href="#{_anchor(m, p)}">{_e(m)}, {_e(p)}</a>' for (m, p), _ in cells) + "</nav>",
         '<div class="notes">' + _notes_html(report, objective) + "</div>",
+        "<h2>Machines</h2>",
+        _table(["map", "problem", "CPU", "cores", "runs", "calibration (s)", "flagged"], _machine_rows(report), left=2),
     ]
     figures = _figures(report)
     suites = report.suites()
@@ -222,6 +224,15 @@ def _links(stems: list[str]) -> str:
     """Links to pose figures in plots/ (written by `slambench plot --kind poses`)."""
     links = ", ".join(f'<a href="plots/{_e(stem)}.png">{_e(stem)}</a>' for stem in stems)
     return f"<p>{len(stems)} more, in plots/ once <code>slambench plot --kind poses</code> has drawn them: {links}</p>"
+
+
+def _machine_rows(report: Report) -> list[list[str]]:
+    return [
+        [str(row.map), str(row.problem), str(row.machine_cpu), str(row.machine_cores), str(row.runs)]
+        + [f"{row.calibration_s:.3g}" if row.calibration_s == row.calibration_s else "unknown"]
+        + ["yes" if row.flagged else ""]
+        for row in report.machines.itertuples()
+    ]
 
 
 def _table(headers: list[str], rows: list[list[str]], *, left: int) -> str:

@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from slambench.analysis.load import CELL
+from slambench.analysis.machines import machines_markdown
 from slambench.analysis.ranking import OUTCOME_COLUMNS
 from slambench.analysis.tables import Report
 from slambench.errors import ResultsError
@@ -264,6 +265,13 @@ def to_markdown(report: Report, comparisons: dict | None = None) -> str:
         MARKDOWN_NOTES.format(thresholds=_success_thresholds(results.folder)),
     ]
     lines += truth_lines(runs)
+    lines += ["## Machines", ""] + machines_markdown(report.machines) + [""]
+    if report.per_reference_second:
+        lines += [
+            "CPU seconds are in reference seconds (`--per-reference-second`): each run's divided by its machine's "
+            "calibration, the CPU seconds of the fixed reference workload.",
+            "",
+        ]
     if report.hits.empty:
         lines += ["No generation rows of finished runs are stored: hitting times and ERT are not computed.", ""]
     suites = report.suites()

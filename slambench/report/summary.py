@@ -8,6 +8,7 @@
   per (map, problem, kernel, algorithm)), and pairwise.csv (every pair's tests, ranking.pairwise_tests);
 - plots/<map>_<problem>_pairwise.png and plots/<map>_<problem>_critical_difference.png, which summary.md links
   to, and report.html for --format html;
+- machines.csv (analysis.machines.machine_table: the machines of each cell, their calibration, the flag);
 - side_by_side.md with `--side-by-side OURS,THEIRS` (report.side_by_side).
 """
 
@@ -29,15 +30,19 @@ HTML_FILE = "report.html"
 CEILING_FILE = "ceiling.csv"
 PAIRWISE_FILE = "pairwise.csv"
 SIDE_BY_SIDE_FILE = "side_by_side.md"
+MACHINES_FILE = "machines.csv"
 PLOTS_DIR = "plots"
 
 
-def report_folder(folder: Path, fmt: str = "md", side_by_side: Sequence[tuple[str, str]] = ()) -> str:
+def report_folder(
+    folder: Path, fmt: str = "md", side_by_side: Sequence[tuple[str, str]] = (), *, per_reference_second: bool = False
+) -> str:
     """Write folder/summary.md and folder/summary.csv (and folder/report.html for fmt "html"), atomically, and
     return the text of the requested format. Each (ours, theirs) of `side_by_side` adds their table
-    (report.side_by_side) to folder/side_by_side.md, and to the returned text of fmt "md"."""
+    (report.side_by_side) to folder/side_by_side.md, and to the returned text of fmt "md". per_reference_second:
+    CPU seconds in units of each run's machine calibration (analysis.machines)."""
     check_option(fmt, REPORT_FORMATS, "--format")
-    report = build_report(Path(folder))
+    report = build_report(Path(folder), per_reference_second=per_reference_second)
     pairs = "\n".join(side_by_side_markdown(report.summary, ours, theirs) for ours, theirs in side_by_side)
     comparisons = comparison_figures(report)
     plots = report.results.folder / PLOTS_DIR
@@ -54,6 +59,7 @@ def report_folder(folder: Path, fmt: str = "md", side_by_side: Sequence[tuple[st
         name = HTML_FILE if kind == "html" else f"summary.{kind}"
         write_text_atomically(report.results.folder / name, text)
     write_text_atomically(report.results.folder / PAIRWISE_FILE, report.pairwise.to_csv(index=False))
+    write_text_atomically(report.results.folder / MACHINES_FILE, report.machines.to_csv(index=False))
     if pairs:
         write_text_atomically(report.results.folder / SIDE_BY_SIDE_FILE, pairs)
         texts["md"] += "\n" + pairs

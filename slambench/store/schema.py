@@ -118,6 +118,9 @@ RUN_SCHEMA = pa.schema(
         ("algorithm_version", pa.string()),  # the method's behaviour version (Algorithm.version), part of run_id
         ("python_version", pa.string()),
         ("numpy_version", pa.string()),
+        ("machine_cpu", pa.string()),  # the CPU model of the machine the run ran on (engine.machine)
+        ("machine_cores", pa.int64()),
+        ("machine_calibration_s", pa.float64()),  # CPU seconds of the fixed reference workload, once per process
         ("created_at", pa.timestamp("us", tz="UTC")),
         *TARGET_FIELDS,
     ]
@@ -126,7 +129,8 @@ RUN_SCHEMA = pa.schema(
 OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")  # the values of a run row's `outcome` (answers.outcomes)
 DEFAULT_KERNEL = "squared"  # the `kernel` of rows stored before there was one (slambench.search.kernels)
 # The only columns that may differ between identical runs (of the runs and of the generations tables).
-TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at", *HIT_CPU_COLUMNS)
+MACHINE_COLUMNS = ("machine_cpu", "machine_cores", "machine_calibration_s")  # where it ran, not what it found
+TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at", *MACHINE_COLUMNS, *HIT_CPU_COLUMNS)
 
 GRID_FILE = "grid.yaml"
 RUNS_DIR = "runs"

@@ -5,10 +5,9 @@ from __future__ import annotations
 import zlib
 
 import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 import pytest
 from scipy.stats import fisher_exact
+from support.results import set_run_columns
 
 from slambench.errors import ResultsError
 from slambench.report.side_by_side import parse_pair, side_by_side_rows
@@ -17,13 +16,7 @@ from slambench.report.summary import SIDE_BY_SIDE_FILE, report_folder
 
 def with_cpu_seconds(folder):
     """The fixture's runs with a search CPU of their own (the fixture stores none): 1 to 2 s, from the run id."""
-    for path in (folder / "runs").glob("*.parquet"):
-        table = pq.read_table(path)
-        cpu = 1.0 + (zlib.crc32(path.stem.encode()) % 1000) / 1000.0
-        index = table.schema.get_field_index("cpu_s")
-        table = table.set_column(index, table.schema.field(index), pa.array([cpu], pa.float64()))
-        pq.write_table(table, path)
-    return folder
+    return set_run_columns(folder, lambda run_id: {"cpu_s": 1.0 + (zlib.crc32(run_id.encode()) % 1000) / 1000.0})
 
 
 def test_each_cell_shows_both_labels_numbers_and_fishers_test(results_folder):

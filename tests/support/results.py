@@ -212,3 +212,15 @@ def pristine_suite(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture
 def suite_folder(pristine_suite: Path, tmp_path: Path) -> Path:
     return Path(shutil.copytree(pristine_suite, tmp_path / "suite"))
+
+
+def set_run_columns(folder: Path, values) -> Path:
+    """Rewrite each run file of a fixture folder with the columns `values(run_id)` gives ({column: value})."""
+    for path in (folder / RUNS_DIR).glob("*.parquet"):
+        table = pq.read_table(path)
+        for column, value in values(path.stem).items():
+            index = table.schema.get_field_index(column)
+            field = table.schema.field(index)
+            table = table.set_column(index, field, pa.array([value], field.type))
+        pq.write_table(table, path)
+    return folder
