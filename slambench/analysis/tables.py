@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from slambench.analysis.anytime import fixed_time_table, stop_counts
 from slambench.analysis.ceiling import CEILING_CELL, ceiling, success_within_reach
 from slambench.analysis.final_error import summary_table
 from slambench.analysis.kernel_cells import kernel_columns, kernel_labels, split_by_kernel
@@ -57,6 +58,8 @@ class Report:
     # cells are then (map, problem, kernel)); empty under one kernel
     kernel_labels: dict[str, tuple[str, str]]
     machines: pd.DataFrame  # machines.machine_table: per (map, problem) and machine, runs and calibration, flags
+    fixed_times: pd.DataFrame  # anytime.fixed_time_table: success within fixed CPU times, censored runs told apart
+    stops: pd.DataFrame  # anytime.stop_counts: per (map, problem, algorithm), the runs ended by each stop
     per_reference_second: bool = False  # CPU seconds are in units of each run's machine calibration
 
     @property
@@ -119,7 +122,7 @@ def build_report(folder: Path, *, per_reference_second: bool = False) -> Report:
         results=results, success=success, targets=targets, errors=summary_table(results.runs), ranking=ranking,
         pairwise=pairwise, hits=hits, erts=erts, budgets=budgets, instances=instance_table(results.runs),
         ceiling=ceilings, within_reach=within_reach, kernel_labels=labels, machines=machines,
-        per_reference_second=per_reference_second,
+        fixed_times=fixed_time_table(runs), stops=stop_counts(runs), per_reference_second=per_reference_second,
     )  # fmt: skip
 
 

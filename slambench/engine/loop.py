@@ -6,12 +6,20 @@ One loop for the runner and the algorithm tests, so that what is tested is what 
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 
 import numpy as np
 
 from slambench.algorithms.base import Algorithm, StepReport
 from slambench.engine.cpu_time import SearchClock
 from slambench.search.problem import Problem
+
+
+@dataclass
+class RunEnd:
+    """Why `iterate` returned (one of store.schema.STOPS); None while the run goes on or if a step raised."""
+
+    reason: str | None = None
 
 
 def iterate(
@@ -24,6 +32,7 @@ def iterate(
     budget: int | None = None,
     time_budget_s: float | None = None,
     clock: SearchClock | None = None,
+    end: RunEnd | None = None,
 ) -> Iterator[StepReport]:
     """Yield each step's report.
 
@@ -34,10 +43,11 @@ def iterate(
     stops after the first step at which the CPU seconds of the search (`clock.search_s`, setup not counted)
     reach it; the run overruns it by at most that step (see Algorithm.long_steps). The algorithm is set up
     with the evaluation budget, or generations x population, or None under a time budget alone. `clock`
-    (a fresh one if None) accumulates the CPU seconds of setup() and of the steps, for the caller to read.
-    The algorithm is closed when the run ends, early or not.
+    (a fresh one if None) accumulates the CPU seconds of setup() and of the steps, for the caller to read;
+    `end` (if given) is told why the run ended. The algorithm is closed when the run ends, early or not.
     """
     clock = clock if clock is not None else SearchClock()
+    end = end if end is not None else RunEnd()
     budget_for_setup = generations * population if budget is None and generations is not None else budget
     with clock.setup(algorithm):
         algorithm.setup(problem, rng, population=population, budget=budget_for_setup)
@@ -50,13 +60,17 @@ def iterate(
             steps += 1
             yield report
             if algorithm.finished:
+                end.reason = "finished"
                 return
             if time_budget_s is not None and clock.search_s >= time_budget_s:
+                end.reason = "time"
                 return
             if budget is None:
                 if generations is not None and steps >= generations:
+                    end.reason = "generations"
                     return
             elif report.evaluations >= budget or report.evaluations <= spent:
+                end.reason = "budget" if report.evaluations >= budget else "stalled"
                 return
             spent = report.evaluations
     finally:

@@ -37,7 +37,7 @@ from slambench import __version__
 from slambench.engine.cpu_time import SearchClock
 from slambench.engine.grid import RunSpec
 from slambench.engine.identity import canonical_json
-from slambench.engine.loop import iterate
+from slambench.engine.loop import RunEnd, iterate
 from slambench.engine.machine import this_machine
 from slambench.geometry import pose_errors
 from slambench.store import encoding
@@ -109,6 +109,7 @@ def run_one(spec: RunSpec) -> RunResult:
 
     started = time.perf_counter()
     clock = SearchClock()
+    end = RunEnd()
     rows: list[Generation] = []
     try:
         problem = load_problem(
@@ -128,6 +129,7 @@ def run_one(spec: RunSpec) -> RunResult:
                 budget=spec.budget,
                 time_budget_s=spec.time_budget_s,
                 clock=clock,
+                end=end,
             )
             counted = type(algorithm).counts_evaluations
             for generation, report in enumerate(steps, start=1):
@@ -152,10 +154,11 @@ def run_one(spec: RunSpec) -> RunResult:
                 )
                 if spec.timeout_s is not None and elapsed > spec.timeout_s:
                     raise RunTimedOut(spec.timeout_s)
-        outcome = _ok_outcome(spec, problem, rows, optimum) | {"setup_s": clock.setup_s} | _truth_offset(spec)
+        outcome = _ok_outcome(spec, problem, rows, optimum) | {"setup_s": clock.setup_s, "stop": end.reason}
+        outcome |= _truth_offset(spec)
         return RunResult(run=run_row(spec, outcome), generations=run_generations(spec, rows))
     except RunTimedOut as error:
-        return _failed(spec, str(error), started, clock)
+        return _failed(spec, str(error), started, clock, stop="timeout")
     except Exception as error:  # a failure is data: the grid goes on
         return _failed(spec, f"{type(error).__name__}: {error}", started, clock)
 
@@ -276,11 +279,12 @@ def failed_run(spec: RunSpec, message: str) -> Executed:
     return result.run, encoding.encode_run(result.run, result.generations)
 
 
-def _failed(spec: RunSpec, message: str, started: float, clock: SearchClock) -> RunResult:
+def _failed(spec: RunSpec, message: str, started: float, clock: SearchClock, stop: str = "failed") -> RunResult:
     """A failed row; its times are what the run spent before it failed (0 for what never ran)."""
     outcome = {
         "status": "failed",
         "message": message,
+        "stop": stop,
         "generations_run": 0,
         "success": False,
         "evaluations": 0,

@@ -23,9 +23,11 @@ from slambench.report.markdown import (
     error_headers,
     error_rows,
     ert_matrix,
+    fixed_time_matrix,
     instance_matrix,
     pairwise_rows,
     ranking_rows,
+    stop_lines,
 )
 from slambench.report.style import file_slug
 
@@ -79,6 +81,9 @@ def to_html(report: Report, comparisons: dict | None = None) -> str:
             parts.append(_table(*ert_matrix(report, map_name, problem, order), left=0))
             parts.append("<h3>Fixed budgets: successes/runs, median translation error</h3>")
             parts.append(_table(*budget_matrix(report, map_name, problem, order), left=0))
+            parts.append("<h3>Success within fixed CPU times of the search</h3>")
+            parts.append(_table(*fixed_time_matrix(report, map_name, problem, order), left=0))
+            parts.append(f"<p>{_e(stop_lines(report, map_name, problem)[0])}</p>")
         for caption, figure in figures.get((map_name, problem), []):
             parts.append(
                 f"<h3>{_e(caption)}</h3>" + (_links(figure) if caption == _POSES_LINKS else _img(figure, caption))

@@ -218,6 +218,42 @@ def budget_matrix(report: Report, map_name: str, problem: str, order: list[str])
     return headers, rows
 
 
+def fixed_time_matrix(
+    report: Report, map_name: str, problem: str, order: list[str]
+) -> tuple[list[str], list[list[str]]]:
+    """Headers and rows of the cell's success within fixed CPU times: "k/n, rate" (and the runs censored)."""
+    table = report.fixed_times
+    cell = table[(table["map"] == map_name) & (table["problem"] == problem)]
+    times = sorted(set(cell["t_s"]))
+    unit = "ref. s" if report.per_reference_second else "s"
+    rows = []
+    for algorithm in order:
+        values = cell[cell["algorithm"] == algorithm].set_index("t_s")
+        row = [algorithm]
+        for t in times:
+            if t not in values.index:
+                row.append("")
+                continue
+            entry = values.loc[t]
+            text = f"{entry['successes']}/{entry['runs']}, {_format(100.0 * entry['success_within'], '.0f')}%"
+            row.append(text + (f" ({entry['censored']} censored)" if entry["censored"] else ""))
+        rows.append(row)
+    return ["algorithm"] + [f"within {t:g} {unit}" for t in times], rows
+
+
+def stop_lines(report: Report, map_name: str, problem: str) -> list[str]:
+    """How the cell's runs ended, and the rule each stop gets in the fixed-time table."""
+    stops = report.stops[(report.stops["map"] == map_name) & (report.stops["problem"] == problem)]
+    totals = stops.drop(columns=["map", "problem", "algorithm"]).sum()
+    ended = ", ".join(f"{name} {int(count)}" for name, count in totals.items() if count)
+    return [
+        f"Runs ended: {ended}. A run without success that ended by its method's rule (finished, stalled) or failed "
+        "is a failure at every t; one cut by the grid's limit (budget, generations, time, timeout) before t is "
+        "censored at its stop (Kaplan-Meier; the rate is k/n where nothing is censored).",
+        "",
+    ]
+
+
 def instance_matrix(report: Report, map_name: str, problem: str, order: list[str]) -> tuple[list[str], list[list[str]]]:
     """Headers and rows of the per-instance success table of a suite: successes/ok runs per algorithm."""
     cell = report.instances[(report.instances["map"] == map_name) & (report.instances["problem"] == problem)]
@@ -292,6 +328,9 @@ def to_markdown(report: Report, comparisons: dict | None = None) -> str:
             lines += _markdown_table(*ert_matrix(report, map_name, problem, order), first_left=0)
             lines += ["### Fixed budgets: successes/runs, median translation error", ""]
             lines += _markdown_table(*budget_matrix(report, map_name, problem, order), first_left=0)
+            lines += ["### Success within fixed CPU times of the search", ""]
+            lines += _markdown_table(*fixed_time_matrix(report, map_name, problem, order), first_left=0)
+            lines += stop_lines(report, map_name, problem)
         errors = report.errors[(report.errors["map"] == map_name) & (report.errors["problem"] == problem)]
         lines += ["### Final E (the paper's measure, over the ok runs)", ""]
         lines += _markdown_table(headers, error_rows(errors, headers), first_left=headers.index("algorithm"))

@@ -90,6 +90,7 @@ RUN_SCHEMA = pa.schema(
         ("time_budget_s", pa.float64()),  # CPU seconds of search per run when the grid gives them, else null
         ("status", pa.string()),  # ok | failed
         ("message", pa.string()),
+        ("stop", pa.string()),  # why the run ended: one of STOPS (null in rows stored before it existed)
         ("best_error", pa.float64()),  # best-so-far error under the run's objective
         ("exact_best_error", pa.float64()),  # the same pose under the exact KD-tree objective
         ("truth_error", pa.float64()),  # exact E at the ground truth, for reference
@@ -126,6 +127,10 @@ RUN_SCHEMA = pa.schema(
     ]
 )
 
+# Why a run ended (engine.loop.RunEnd): by its method's own rule (`finished`: converged, search complete; `stalled`:
+# a step that spent nothing), by the grid's limit (`budget` of evaluations, `generations`, `time` budget, `timeout`),
+# or by an error (`failed`).
+STOPS = ("finished", "stalled", "budget", "generations", "time", "timeout", "failed")
 OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")  # the values of a run row's `outcome` (answers.outcomes)
 DEFAULT_KERNEL = "squared"  # the `kernel` of rows stored before there was one (slambench.search.kernels)
 # The only columns that may differ between identical runs (of the runs and of the generations tables).

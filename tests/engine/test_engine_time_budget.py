@@ -11,33 +11,14 @@ import time
 
 import numpy as np
 import pytest
+from support.engine import FakeClock
 
-from slambench.engine import cpu_time
 from slambench.engine.cpu_time import SearchClock, cpu_clock
 from slambench.engine.grid_file import load_grid
 from slambench.engine.identity import expand
 from slambench.engine.one_run import run_one
 from slambench.engine.runner import long_step_notes
 from slambench.errors import InputError
-
-
-class FakeClock:
-    """A CPU clock that advances `tick` seconds every time it is read: a step (read at its start and end)
-    costs one tick, and so does setup."""
-
-    def __init__(self, tick: float) -> None:
-        self.now, self.tick = 0.0, tick
-
-    def __call__(self) -> float:
-        self.now += self.tick
-        return self.now
-
-
-@pytest.fixture
-def fake_clock(monkeypatch):
-    clock = FakeClock(0.25)
-    monkeypatch.setattr(cpu_time, "cpu_clock", lambda: clock)
-    return clock
 
 
 def test_the_clock_is_the_processs_in_the_main_thread_and_the_threads_elsewhere():

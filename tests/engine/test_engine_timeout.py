@@ -28,6 +28,7 @@ def assert_timed_out_and_the_rest_ok(folder, label: str, timeout_s: float) -> pd
     runs = pd.read_parquet(folder / "runs").set_index("algorithm")
     assert set(runs.loc[label, "status"]) == {"failed"}
     assert set(runs.loc[label, "message"]) == {f"timed out after {timeout_s:g} s"}
+    assert set(runs.loc[label, "stop"]) == {"timeout"}
     assert set(runs.loc["engine-walk", "status"]) == {"ok"}
     return runs.loc[label]
 

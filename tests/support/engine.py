@@ -160,3 +160,25 @@ def doubles(monkeypatch: pytest.MonkeyPatch):
     for name in DOUBLES:
         base.unregister(name)
     sys.modules.pop(PLUGIN, None)
+
+
+class FakeClock:
+    """A CPU clock that advances `tick` seconds every time it is read: a step (read at its start and end)
+    costs one tick, and so does setup."""
+
+    def __init__(self, tick: float) -> None:
+        self.now, self.tick = 0.0, tick
+
+    def __call__(self) -> float:
+        self.now += self.tick
+        return self.now
+
+
+@pytest.fixture
+def fake_clock(monkeypatch):
+    """The runs' CPU clock replaced by a FakeClock of 0.25 s a reading."""
+    from slambench.engine import cpu_time
+
+    clock = FakeClock(0.25)
+    monkeypatch.setattr(cpu_time, "cpu_clock", lambda: clock)
+    return clock

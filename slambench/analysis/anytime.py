@@ -1,0 +1,98 @@
+"""Success within fixed CPU times, each run's end told apart: a method that ended is done, a run cut is censored.
+
+A robot asks "does it localise me within t seconds of CPU". A run that reached the success target at
+`hit_cpu_s_success` <= t succeeded within t. A run without success by t is one of two kinds:
+- done: it ended by its method's own rule (`stop` finished or stalled: ICP converged, csm's search complete) or
+  failed; it would not succeed later, so it is a failure at every t;
+- censored: the grid's limit cut it (`stop` budget, generations, time or timeout) at its `cpu_s`, before t; what
+  it would have done by t is unknown, so it leaves the count there.
+Success within t is then the Kaplan-Meier estimate 1 - S(t) over the hitting times (a done run stays at risk
+for ever, a censored one until its stop): with no censored run before t it is the plain fraction k / n. Rows
+stored before the `stop` column have it inferred from their evaluations, generations and CPU seconds
+(`run_stops`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from slambench.analysis.load import GROUP
+
+FIXED_TIMES_S = (0.01, 0.1, 1.0)
+DONE_STOPS = frozenset({"finished", "stalled", "failed"})
+CUT_STOPS = frozenset({"budget", "generations", "time", "timeout"})
+HIT_COLUMN = "hit_cpu_s_success"
+
+
+def run_stops(runs: pd.DataFrame) -> pd.Series:
+    """Why each run ended: its stored `stop`, else inferred (a failed run "timeout" or "failed"; an ok one "budget"
+    when it spent its evaluations, "time" its time budget, "generations" its generations, else "finished")."""
+    stored = runs["stop"] if "stop" in runs.columns else pd.Series(None, index=runs.index, dtype=object)
+
+    def column(name: str) -> pd.Series:
+        return runs[name].astype(float) if name in runs.columns else pd.Series(np.nan, index=runs.index)
+
+    failed = runs["status"] != "ok"
+    timed_out = runs.get("message", pd.Series("", index=runs.index)).fillna("").str.startswith("timed out")
+    budget, evaluations = column("budget"), column("evaluations")
+    time_budget, cpu = column("time_budget_s"), column("cpu_s")
+    generations, run = column("generations"), column("generations_run")
+    inferred = np.select(
+        [
+            failed & timed_out,
+            failed,
+            budget.notna() & (evaluations >= budget),
+            time_budget.notna() & (cpu >= time_budget),
+            budget.isna() & generations.notna() & (run >= generations),
+        ],
+        ["timeout", "failed", "budget", "time", "generations"],
+        default="finished",
+    )
+    return stored.where(stored.notna(), pd.Series(inferred, index=runs.index)).astype(str)
+
+
+def success_within(hits: np.ndarray, stops: np.ndarray, t: float) -> tuple[float, int, int]:
+    """(Kaplan-Meier success within t, successes by t, runs censored before t) of one cell's runs.
+
+    hits: each run's CPU seconds to success (NaN without success); stops: each run's CPU seconds at its end when
+    the grid's limit cut it (censored there), +inf when it was done (at risk for ever)."""
+    hits, stops = np.asarray(hits, dtype=float), np.asarray(stops, dtype=float)
+    if not len(hits):
+        return math.nan, 0, 0
+    hit = np.isfinite(hits) & (hits <= t)
+    censored = ~hit & (stops < t)  # a run's hit never comes after its stop: cut before t, and no success by then
+    survival = 1.0
+    for time in np.unique(hits[hit]):
+        at_risk = np.sum(np.where(np.isfinite(hits), hits >= time, False) | (~np.isfinite(hits) & (stops >= time)))
+        survival *= 1.0 - np.sum(hits[hit] == time) / at_risk
+    return 1.0 - survival, int(hit.sum()), int(censored.sum())
+
+
+def fixed_time_table(runs: pd.DataFrame, times: Sequence[float] = FIXED_TIMES_S) -> pd.DataFrame:
+    """Per (map, problem, algorithm) and t: runs, successes by t, runs censored before t, success within t (KM).
+
+    `times` are in the runs' CPU-seconds unit (reference seconds after analysis.machines.per_reference_seconds);
+    each cell's time budget, where the grid gave one, is added as a further t."""
+    stops = run_stops(runs)
+    cut = stops.isin(CUT_STOPS).to_numpy()
+    hits = runs[HIT_COLUMN].astype(float).to_numpy() if HIT_COLUMN in runs.columns else np.full(len(runs), np.nan)
+    ends = np.where(cut, runs["cpu_s"].astype(float).fillna(0.0).to_numpy(), np.inf)
+    frame = runs[GROUP].assign(_hit=hits, _end=ends, _budget=runs.get("time_budget_s", np.nan))
+    rows = []
+    for key, cell in frame.groupby(GROUP, sort=True):
+        budgets = sorted({float(b) for b in cell["_budget"].dropna()} - set(times))
+        for t in [*times, *budgets]:
+            rate, successes, censored = success_within(cell["_hit"].to_numpy(), cell["_end"].to_numpy(), t)
+            rows.append({**dict(zip(GROUP, key, strict=True)), "t_s": t, "runs": len(cell), "successes": successes,
+                         "censored": censored, "success_within": rate})  # fmt: skip
+    return pd.DataFrame(rows, columns=[*GROUP, "t_s", "runs", "successes", "censored", "success_within"])
+
+
+def stop_counts(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per (map, problem, algorithm): how many runs ended by each stop (the rule applied to each, said)."""
+    counts = runs[GROUP].assign(stop=run_stops(runs)).value_counts().unstack(fill_value=0)
+    return counts.reset_index()

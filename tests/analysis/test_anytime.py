@@ -1,0 +1,77 @@
+"""Success within fixed CPU times (analysis.anytime) against a hand-computed Kaplan-Meier on a built trace."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from slambench.analysis.anytime import fixed_time_table, run_stops, stop_counts
+
+NAN = np.nan
+# run: (hit_cpu_s_success, stop, cpu_s)
+TRACE = {
+    "r1": (0.005, "finished", 0.01),  # succeeded early
+    "r2": (0.05, "budget", 0.06),  # succeeded, then its budget ran out
+    "r3": (NAN, "finished", 0.02),  # done without success: a failure at every t
+    "r4": (NAN, "budget", 0.03),  # cut at 0.03 s without success: censored there
+    "r5": (0.5, "time", 1.0),  # succeeded late
+    "r6": (NAN, "failed", 0.0),  # failed: a failure at every t
+}
+
+
+def trace() -> pd.DataFrame:
+    return pd.DataFrame(
+        {
+            "run_id": list(TRACE),
+            "map": "real",
+            "problem": "global",
+            "algorithm": "m",
+            "status": ["failed" if stop == "failed" else "ok" for _, stop, _ in TRACE.values()],
+            "hit_cpu_s_success": [hit for hit, _, _ in TRACE.values()],
+            "stop": [stop for _, stop, _ in TRACE.values()],
+            "cpu_s": [cpu for _, _, cpu in TRACE.values()],
+            "time_budget_s": NAN,
+        }
+    )
+
+
+def test_success_within_each_time_counts_done_runs_as_failures_and_censors_cut_ones():
+    table = fixed_time_table(trace(), times=(0.01, 0.1, 1.0)).set_index("t_s")
+    # By hand: at 0.005 all 6 at risk (S = 5/6); at 0.05 r2, r5, r3 and r6 are (r4 left at 0.03): S *= 3/4;
+    # at 0.5 r5, r3, r6: S *= 2/3.
+    assert table.loc[0.01, ["successes", "censored"]].tolist() == [1, 0]
+    assert table.loc[0.01, "success_within"] == pytest.approx(1 / 6)  # nothing censored: k / n
+    assert table.loc[0.1, ["successes", "censored"]].tolist() == [2, 1]
+    assert table.loc[0.1, "success_within"] == pytest.approx(1 - 5 / 6 * 3 / 4)
+    assert table.loc[1.0, ["successes", "censored"]].tolist() == [3, 1]
+    assert table.loc[1.0, "success_within"] == pytest.approx(1 - 5 / 6 * 3 / 4 * 2 / 3)  # 0.583, not 3/6
+    assert set(table["runs"]) == {6}
+
+
+def test_a_cells_time_budget_is_one_more_time():
+    runs = trace().assign(time_budget_s=2.0)
+    assert fixed_time_table(runs, times=(0.1,))["t_s"].tolist() == [0.1, 2.0]
+
+
+def test_rows_without_a_stop_have_it_inferred_from_their_limits():
+    rows = pd.DataFrame(
+        {
+            "status": ["failed", "failed", "ok", "ok", "ok", "ok"],
+            "message": ["timed out after 5 s", "RuntimeError: x", "", "", "", ""],
+            "budget": [NAN, NAN, 100, NAN, NAN, 100],
+            "evaluations": [0, 0, 100, 50, 60, 40],
+            "time_budget_s": [NAN, NAN, NAN, 1.0, NAN, NAN],
+            "cpu_s": [0, 0, 0.5, 1.2, 0.3, 0.1],
+            "generations": [10, 10, 4, NAN, 10, 4],
+            "generations_run": [0, 0, 4, 7, 10, 2],
+        }
+    )
+    assert run_stops(rows).tolist() == ["timeout", "failed", "budget", "time", "generations", "finished"]
+    stored = rows.assign(stop=[None, None, None, None, None, "stalled"])
+    assert run_stops(stored).tolist()[-1] == "stalled"
+
+
+def test_stop_counts_say_how_many_runs_each_rule_applies_to():
+    counts = stop_counts(trace()).set_index("algorithm")
+    assert counts.loc["m", ["budget", "failed", "finished", "time"]].tolist() == [2, 1, 2, 1]
