@@ -23,9 +23,11 @@ from slambench.report.markdown import (
     error_headers,
     error_rows,
     ert_matrix,
+    fixed_time_matrix,
     instance_matrix,
     pairwise_rows,
     ranking_rows,
+    stop_lines,
 )
 from slambench.report.style import file_slug
 
@@ -61,6 +63,8 @@ def to_html(report: Report, comparisons: dict | None = None) -> str:
         f"objective: {_e(objective)}; success target: within {_e(report.success.name)}.</p>",
         "<nav>" + "".join(f'<a href="#{_anchor(m, p)}">{_e(m)}, {_e(p)}</a>' for (m, p), _ in cells) + "</nav>",
         '<div class="notes">' + _notes_html(report, objective) + "</div>",
+        "<h2>Machines</h2>",
+        _table(["map", "problem", "CPU", "cores", "runs", "calibration (s)", "flagged"], _machine_rows(report), left=2),
     ]
     figures = _figures(report)
     suites = report.suites()
@@ -77,6 +81,9 @@ def to_html(report: Report, comparisons: dict | None = None) -> str:
             parts.append(_table(*ert_matrix(report, map_name, problem, order), left=0))
             parts.append("<h3>Fixed budgets: successes/runs, median translation error</h3>")
             parts.append(_table(*budget_matrix(report, map_name, problem, order), left=0))
+            parts.append("<h3>Success within fixed CPU times of the search</h3>")
+            parts.append(_table(*fixed_time_matrix(report, map_name, problem, order), left=0))
+            parts.append(f"<p>{_e(stop_lines(report, map_name, problem)[0])}</p>")
         for caption, figure in figures.get((map_name, problem), []):
             parts.append(
                 f"<h3>{_e(caption)}</h3>" + (_links(figure) if caption == _POSES_LINKS else _img(figure, caption))
@@ -222,6 +229,15 @@ def _links(stems: list[str]) -> str:
     """Links to pose figures in plots/ (written by `slambench plot --kind poses`)."""
     links = ", ".join(f'<a href="plots/{_e(stem)}.png">{_e(stem)}</a>' for stem in stems)
     return f"<p>{len(stems)} more, in plots/ once <code>slambench plot --kind poses</code> has drawn them: {links}</p>"
+
+
+def _machine_rows(report: Report) -> list[list[str]]:
+    return [
+        [str(row.map), str(row.problem), str(row.machine_cpu), str(row.machine_cores), str(row.runs)]
+        + [f"{row.calibration_s:.3g}" if row.calibration_s == row.calibration_s else "unknown"]
+        + ["yes" if row.flagged else ""]
+        for row in report.machines.itertuples()
+    ]
 
 
 def _table(headers: list[str], rows: list[list[str]], *, left: int) -> str:

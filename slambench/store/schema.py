@@ -90,6 +90,7 @@ RUN_SCHEMA = pa.schema(
         ("time_budget_s", pa.float64()),  # CPU seconds of search per run when the grid gives them, else null
         ("status", pa.string()),  # ok | failed
         ("message", pa.string()),
+        ("stop", pa.string()),  # why the run ended: one of STOPS (null in rows stored before it existed)
         ("best_error", pa.float64()),  # best-so-far error under the run's objective
         ("exact_best_error", pa.float64()),  # the same pose under the exact KD-tree objective
         ("truth_error", pa.float64()),  # exact E at the ground truth, for reference
@@ -118,15 +119,23 @@ RUN_SCHEMA = pa.schema(
         ("algorithm_version", pa.string()),  # the method's behaviour version (Algorithm.version), part of run_id
         ("python_version", pa.string()),
         ("numpy_version", pa.string()),
+        ("machine_cpu", pa.string()),  # the CPU model of the machine the run ran on (engine.machine)
+        ("machine_cores", pa.int64()),
+        ("machine_calibration_s", pa.float64()),  # CPU seconds of the fixed reference workload, once per process
         ("created_at", pa.timestamp("us", tz="UTC")),
         *TARGET_FIELDS,
     ]
 )
 
+# Why a run ended (engine.loop.RunEnd): by its method's own rule (`finished`: converged, search complete; `stalled`:
+# a step that spent nothing), by the grid's limit (`budget` of evaluations, `generations`, `time` budget, `timeout`),
+# or by an error (`failed`).
+STOPS = ("finished", "stalled", "budget", "generations", "time", "timeout", "failed")
 OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")  # the values of a run row's `outcome` (answers.outcomes)
 DEFAULT_KERNEL = "squared"  # the `kernel` of rows stored before there was one (slambench.search.kernels)
 # The only columns that may differ between identical runs (of the runs and of the generations tables).
-TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at", *HIT_CPU_COLUMNS)
+MACHINE_COLUMNS = ("machine_cpu", "machine_cores", "machine_calibration_s")  # where it ran, not what it found
+TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at", *MACHINE_COLUMNS, *HIT_CPU_COLUMNS)
 
 GRID_FILE = "grid.yaml"
 RUNS_DIR = "runs"
