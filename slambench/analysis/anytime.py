@@ -6,10 +6,13 @@ A robot asks "does it localise me within t seconds of CPU". A run that reached t
   failed; it would not succeed later, so it is a failure at every t;
 - censored: the grid's limit cut it (`stop` budget, generations, time or timeout) at its `cpu_s`, before t; what
   it would have done by t is unknown, so it leaves the count there.
-Success within t is then the Kaplan-Meier estimate 1 - S(t) over the hitting times (a done run stays at risk
-for ever, a censored one until its stop): with no censored run before t it is the plain fraction k / n. Rows
-stored before the `stop` column have it inferred from their evaluations, generations and CPU seconds
-(`run_stops`).
+With k successes by t and c runs censored before t out of n, success within t lies between k / n (every censored
+run would have failed) and (k + c) / n (every one would have succeeded), the table's `success_low` and
+`success_high`: no assumption made. `success_km` is the Kaplan-Meier estimate 1 - S(t) over the hitting times (a
+done run stays at risk for ever, a censored one until its stop), which assumes the cut runs are like the others
+at their stop; a run cut by an evaluation budget is usually a hard one (informative censoring), so it leans high.
+With no censored run before t all three are k / n. Rows stored before the `stop` column have it inferred from
+their evaluations, generations and CPU seconds (`run_stops`).
 """
 
 from __future__ import annotations
@@ -73,7 +76,8 @@ def success_within(hits: np.ndarray, stops: np.ndarray, t: float) -> tuple[float
 
 
 def fixed_time_table(runs: pd.DataFrame, times: Sequence[float] = FIXED_TIMES_S) -> pd.DataFrame:
-    """Per (map, problem, algorithm) and t: runs, successes by t, runs censored before t, success within t (KM).
+    """Per (map, problem, algorithm) and t: runs, successes by t, runs censored before t, and success within t:
+    its bounds (success_low, success_high) and the Kaplan-Meier estimate (success_km).
 
     `times` are in the runs' CPU-seconds unit (reference seconds after analysis.machines.per_reference_seconds);
     each cell's time budget, where the grid gave one, is added as a further t."""
@@ -87,9 +91,14 @@ def fixed_time_table(runs: pd.DataFrame, times: Sequence[float] = FIXED_TIMES_S)
         budgets = sorted({float(b) for b in cell["_budget"].dropna()} - set(times))
         for t in [*times, *budgets]:
             rate, successes, censored = success_within(cell["_hit"].to_numpy(), cell["_end"].to_numpy(), t)
-            rows.append({**dict(zip(GROUP, key, strict=True)), "t_s": t, "runs": len(cell), "successes": successes,
-                         "censored": censored, "success_within": rate})  # fmt: skip
-    return pd.DataFrame(rows, columns=[*GROUP, "t_s", "runs", "successes", "censored", "success_within"])
+            n = len(cell)
+            rows.append({**dict(zip(GROUP, key, strict=True)), "t_s": t, "runs": n, "successes": successes,
+                         "censored": censored, "success_low": successes / n, "success_high": (successes + censored) / n,
+                         "success_km": rate})  # fmt: skip
+    return pd.DataFrame(rows, columns=[*GROUP, "t_s", *FIXED_TIME_COLUMNS])
+
+
+FIXED_TIME_COLUMNS = ["runs", "successes", "censored", "success_low", "success_high", "success_km"]
 
 
 def stop_counts(runs: pd.DataFrame) -> pd.DataFrame:

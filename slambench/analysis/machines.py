@@ -83,9 +83,9 @@ def machines_markdown(table: pd.DataFrame) -> list[str]:
     lines = []
     for (map_name, problem), cell in table.groupby(CELL, sort=True):
         machines = "; ".join(
-            f"{row.machine_cpu} ({row.machine_cores} cores, calibration "
-            + ("unknown" if not np.isfinite(row.calibration_s) else f"{row.calibration_s:.3g} s")
-            + f", {row.runs} runs)"
+            f"{row.machine_cpu} ({row.machine_cores} cores, calibration {row.calibration_s:.3g} s, {row.runs} runs)"
+            if np.isfinite(row.calibration_s)
+            else f"unknown ({row.runs} runs stored before slambench recorded the machine)"
             for row in cell.itertuples()
         )
         flag = (

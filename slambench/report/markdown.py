@@ -235,8 +235,11 @@ def fixed_time_matrix(
                 row.append("")
                 continue
             entry = values.loc[t]
-            text = f"{entry['successes']}/{entry['runs']}, {_format(100.0 * entry['success_within'], '.0f')}%"
-            row.append(text + (f" ({entry['censored']} censored)" if entry["censored"] else ""))
+            text = f"{entry['successes']}/{entry['runs']}"
+            if entry["censored"]:  # the bounds: every censored run failed, or every one succeeded
+                high = _format(100.0 * entry["success_high"], ".0f")
+                text += f" ({entry['censored']} censored: {_format(100.0 * entry['success_low'], '.0f')}-{high}%)"
+            row.append(text)
         rows.append(row)
     return ["algorithm"] + [f"within {t:g} {unit}" for t in times], rows
 
@@ -249,7 +252,8 @@ def stop_lines(report: Report, map_name: str, problem: str) -> list[str]:
     return [
         f"Runs ended: {ended}. A run without success that ended by its method's rule (finished, stalled) or failed "
         "is a failure at every t; one cut by the grid's limit (budget, generations, time, timeout) before t is "
-        "censored at its stop (Kaplan-Meier; the rate is k/n where nothing is censored).",
+        "censored at its stop: success within t is then only known to lie between k/n (every censored run would "
+        "have failed) and (k + censored)/n (summary: fixed_times.csv, with the Kaplan-Meier estimate).",
         "",
     ]
 

@@ -41,11 +41,13 @@ def test_success_within_each_time_counts_done_runs_as_failures_and_censors_cut_o
     # By hand: at 0.005 all 6 at risk (S = 5/6); at 0.05 r2, r5, r3 and r6 are (r4 left at 0.03): S *= 3/4;
     # at 0.5 r5, r3, r6: S *= 2/3.
     assert table.loc[0.01, ["successes", "censored"]].tolist() == [1, 0]
-    assert table.loc[0.01, "success_within"] == pytest.approx(1 / 6)  # nothing censored: k / n
+    assert table.loc[0.01, ["success_low", "success_high", "success_km"]].tolist() == pytest.approx([1 / 6] * 3)
     assert table.loc[0.1, ["successes", "censored"]].tolist() == [2, 1]
-    assert table.loc[0.1, "success_within"] == pytest.approx(1 - 5 / 6 * 3 / 4)
+    assert table.loc[0.1, ["success_low", "success_high"]].tolist() == pytest.approx([2 / 6, 3 / 6])
+    assert table.loc[0.1, "success_km"] == pytest.approx(1 - 5 / 6 * 3 / 4)
     assert table.loc[1.0, ["successes", "censored"]].tolist() == [3, 1]
-    assert table.loc[1.0, "success_within"] == pytest.approx(1 - 5 / 6 * 3 / 4 * 2 / 3)  # 0.583, not 3/6
+    assert table.loc[1.0, ["success_low", "success_high"]].tolist() == pytest.approx([3 / 6, 4 / 6])
+    assert table.loc[1.0, "success_km"] == pytest.approx(1 - 5 / 6 * 3 / 4 * 2 / 3)  # 0.583, within the bounds
     assert set(table["runs"]) == {6}
 
 
