@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from slambench.report.style import algorithm_color, algorithm_order
 from slambench.store.legacy import require_cpu_s
 
-ECDF_SIZE_IN = (8.5, 5.0)
+ECDF_SIZE_IN = (11.0, 5.0)  # the legend right of the axes: up to twenty methods, none hidden
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,8 @@ def ecdf_figure(hits: pd.DataFrame, title: str, target_names: list[str], x: str 
         first = min(first, x_values[0])
         label = f"{algorithm} (n={len(rows)} triples, {rows['hit'].mean():.0%} hit)"
         axes.step(x_values, y, where="post", color=algorithm_color(algorithm), lw=1.8, label=label)
+        # a dot where the line ends: a method done in one evaluation (karto) is otherwise a line of no length
+        axes.plot(x_values[-1:], y[-1:], "o", color=algorithm_color(algorithm), ms=4)
     axes.set_xscale("log")
     axes.set_xlim(first, max(end, 10.0 * first))
     axes.set_ylim(-0.02, 1.02)
@@ -65,7 +67,7 @@ def ecdf_figure(hits: pd.DataFrame, title: str, target_names: list[str], x: str 
     axes.set_ylabel("fraction of (instance, seed, target)\ntriples hit")
     axes.set_title(title)
     axes.grid(True, which="both", alpha=0.3)
-    axes.legend(loc="upper left", frameon=False, fontsize=9)
+    figure.legend(loc="outside right upper", frameon=False, fontsize=9)
     figure.supxlabel("targets: " + "; ".join(target_names), fontsize=8, wrap=True)
     return figure
 
