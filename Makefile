@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PAPER_DATA ?= ../shared/paper-data
 
-.PHONY: install reproduce reproduce-original references benchmark buildings test bench lint clean
+.PHONY: install reproduce reproduce-original references benchmark benchmark-time buildings test bench lint clean
 
 install: $(STAMP)
 
@@ -58,6 +58,17 @@ benchmark: $(STAMP)
 	$(BIN)/slambench report results/benchmark --side-by-side csm,karto --side-by-side mcl,amcl && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make benchmark: %.1f s wall-clock (run + plot + report)\n", e - s }'
+
+# The benchmark under one CPU budget for every method (1 s of search a run, no evaluation budget): the ECDFs over
+# CPU seconds, the report (its fixed-time tables lead) and its HTML page in results/benchmark-time/.
+benchmark-time: $(STAMP)
+	@start=$$(date +%s.%N); \
+	{ $(BIN)/slambench run configs/benchmark-time.yaml --out results/benchmark-time || [ $$? -eq 1 ]; } && \
+	$(BIN)/slambench plot results/benchmark-time --kind ecdf --x seconds && \
+	$(BIN)/slambench report results/benchmark-time --format html && \
+	$(BIN)/slambench report results/benchmark-time --side-by-side csm,karto --side-by-side mcl,amcl && \
+	end=$$(date +%s.%N) && \
+	awk -v s=$$start -v e=$$end 'BEGIN { printf "make benchmark-time: %.1f s wall-clock (run + plot + report)\n", e - s }'
 
 # The buildings benchmark: the nine standard corrected logs and Killian, checked truth, the benchmark's
 # methods; fetches the logs first (a no-op where SLAMBENCH_DATA or the cache holds them): results/buildings/.

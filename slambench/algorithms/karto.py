@@ -136,7 +136,9 @@ class Karto(Algorithm):
         beam_deg: float = Field(
             0.25, gt=0.0, le=5.0, description="the query's beam spacing when its bearings are on no lattice"
         )
-        batch: int | None = Field(None, ge=1, description="global windows matched per step (default: the population)")
+        batch: int | None = Field(
+            None, ge=1, description="global windows matched per step (default: the population; 1 under a time budget)"
+        )
         reference: Literal["auto", "log", "map"] = Field(
             "auto", description="the log's own scans (log), scans synthesised from the map (map), log where it can"
         )
@@ -158,7 +160,9 @@ class Karto(Algorithm):
         karto = self.karto
         self.problem = problem
         self.budget = budget
-        self.batch = config.batch or population
+        # Under a time budget alone (no evaluation budget) one match a step, so that the run stops within a match
+        # (0.05 to 0.6 s) of its budget rather than a population of them.
+        self.batch = config.batch or (population if budget is not None else 1)
         lower, upper = np.asarray(problem.lower, dtype=float), np.asarray(problem.upper, dtype=float)
         scan = np.asarray(problem.scan_points, dtype=float)
         ranges = np.hypot(scan[:, 0], scan[:, 1])

@@ -146,3 +146,11 @@ def test_without_the_library_it_is_refused_in_one_line(monkeypatch):
     with pytest.raises(SlambenchError, match="optional extra 'field'") as refused:
         create("karto")
     assert "\n" not in str(refused.value)
+
+
+def test_under_a_time_budget_alone_a_step_is_one_match():
+    problem = problem_from_map(corridor_room(), "global", objective="exact")
+    timed, counted = create("karto"), create("karto")
+    timed.setup(problem, np.random.default_rng(0), population=30, budget=None)
+    counted.setup(problem.fresh(), np.random.default_rng(0), population=30, budget=3900)
+    assert (timed.batch, counted.batch) == (1, 30)
