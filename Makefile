@@ -86,8 +86,8 @@ buildings: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto
 
-# Every script in bench/; the last five at a small size (their defaults take minutes to an hour): one csm instance,
-# 20 file maps once, the Dask grids once, the store's 20,000-run folder written directly (not run by run),
+# Every script in bench/; six at a small size (their defaults take minutes to an hour): one csm instance, 5 seeds
+# of the machine grid, 20 file maps once, the Dask grids once, the store's 20,000-run folder written directly (not run by run),
 # five of Killian's instances for the truth check (the datasets' logs: SLAMBENCH_DATA, by hand).
 bench: $(STAMP)
 	$(BIN)/python bench/objective.py
@@ -99,6 +99,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/references.py
 	$(BIN)/python bench/startup.py
 	$(BIN)/python bench/ert_coverage.py
+	$(BIN)/python bench/machine.py --runs 5
 	$(BIN)/python bench/csm.py --instances 1
 	$(BIN)/python bench/prepare.py --maps 20 --repeat 1
 	$(BIN)/python bench/dask_overhead.py --repeat 1
