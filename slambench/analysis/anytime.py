@@ -26,8 +26,8 @@ import pandas as pd
 from slambench.analysis.load import GROUP
 
 FIXED_TIMES_S = (0.01, 0.1, 1.0)
-DONE_STOPS = frozenset({"finished", "stalled", "failed"})
-CUT_STOPS = frozenset({"budget", "generations", "time", "timeout"})
+CUT_STOPS = frozenset({"budget", "generations", "time", "timeout"})  # the grid's limits; every other stop is done
+FIXED_TIME_COLUMNS = ["runs", "successes", "censored", "success_low", "success_high", "success_km"]
 HIT_COLUMN = "hit_cpu_s_success"
 
 
@@ -96,9 +96,6 @@ def fixed_time_table(runs: pd.DataFrame, times: Sequence[float] = FIXED_TIMES_S)
                          "censored": censored, "success_low": successes / n, "success_high": (successes + censored) / n,
                          "success_km": rate})  # fmt: skip
     return pd.DataFrame(rows, columns=[*GROUP, "t_s", *FIXED_TIME_COLUMNS])
-
-
-FIXED_TIME_COLUMNS = ["runs", "successes", "censored", "success_low", "success_high", "success_km"]
 
 
 def stop_counts(runs: pd.DataFrame) -> pd.DataFrame:

@@ -37,10 +37,10 @@ X_AXES = {"generation": "generation", "evaluations": "evaluations", "seconds": "
 OPTIONAL_RUN_COLUMNS = (
     "instance", "kernel", "budget", "degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y",
     "optimum_alpha", "optimum_translation_m", "optimum_rotation_rad", "outcome", "time_budget_s", "cpu_s", "setup_s",
-    "truth_offset_m", "truth_offset_rad",
+    "truth_offset_m", "truth_offset_rad", "machine_cpu", "machine_cores", "machine_calibration_s",
 )  # fmt: skip
 OPTIONAL_GENERATION_COLUMNS = ("cpu_s",)
-_TEXT_COLUMNS = ("instance", "kernel", "outcome")
+_TEXT_COLUMNS = ("instance", "kernel", "outcome", "machine_cpu")
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@ the reference workload.
 
 Every run row names its machine (`machine_cpu`, `machine_cores`) and the CPU seconds its process took for the fixed
 reference workload (`machine_calibration_s`, slambench.engine.machine); rows stored before slambench recorded
-them have nulls there ("unknown").
+them have nulls there ("unknown"; analysis.load fills the columns of such rows).
 - `machine_table`: per (map, problem) and machine, the runs and the median calibration; a cell is `flagged` when
   the medians of its machines differ by more than CALIBRATION_TOLERANCE (the slowest over the fastest);
 - `per_reference_seconds`: every CPU-seconds column of the runs divided by the run's own calibration, so that
@@ -18,7 +18,7 @@ import pandas as pd
 
 from slambench.analysis.load import CELL
 from slambench.errors import ResultsError
-from slambench.store.schema import HIT_CPU_COLUMNS, MACHINE_COLUMNS
+from slambench.store.schema import HIT_CPU_COLUMNS
 
 CALIBRATION_TOLERANCE = 0.20
 UNKNOWN = "unknown"
@@ -26,19 +26,10 @@ CPU_SECONDS_COLUMNS = ("cpu_s", "setup_s", *HIT_CPU_COLUMNS)
 MACHINE_TABLE_COLUMNS = [*CELL, "machine_cpu", "machine_cores", "runs", "calibration_s", "flagged"]
 
 
-def with_machine_columns(runs: pd.DataFrame) -> pd.DataFrame:
-    """The runs with the machine columns present (nulls where unknown: rows of earlier versions)."""
-    runs = runs.copy()
-    for column in MACHINE_COLUMNS:
-        if column not in runs.columns:
-            runs[column] = None if column == "machine_cpu" else np.nan
-    runs["machine_calibration_s"] = runs["machine_calibration_s"].astype(float)
-    return runs
-
-
 def machine_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per (map, problem) and machine (CPU model and cores): runs, the median calibration, and the cell's flag."""
-    runs = with_machine_columns(runs)
+    """Per (map, problem) and machine (CPU model and cores): runs, the median calibration, and the cell's flag.
+
+    `runs` as analysis.load gives them: the machine columns present, null where unknown."""
     named = runs.assign(
         machine_cpu=runs["machine_cpu"].fillna(UNKNOWN).astype(str),
         machine_cores=runs["machine_cores"].astype(float).fillna(0).astype(int),
@@ -63,8 +54,8 @@ def _spread(calibrations: pd.Series) -> float:
 def per_reference_seconds(runs: pd.DataFrame, source: object = None) -> pd.DataFrame:
     """The runs with every CPU-seconds column divided by the run's machine calibration; ResultsError (one line)
     when some run has none (stored before slambench recorded its machine)."""
-    runs = with_machine_columns(runs)
-    calibration = runs["machine_calibration_s"]
+    runs = runs.copy()
+    calibration = runs["machine_calibration_s"].astype(float)
     missing = int((~np.isfinite(calibration) | (calibration <= 0)).sum())
     if missing:
         raise ResultsError(

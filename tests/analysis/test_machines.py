@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from slambench.analysis.load import with_optional_columns
 from slambench.analysis.machines import CALIBRATION_TOLERANCE, machine_table, per_reference_seconds
 from slambench.errors import ResultsError
 
@@ -45,7 +46,9 @@ def test_a_cell_is_flagged_when_its_machines_differ_by_more_than_the_tolerance()
 
 
 def test_runs_stored_without_a_machine_are_unknown_and_refused_in_reference_seconds():
-    old = runs(("a", 1.0), ("b", 2.0)).drop(columns=["machine_cpu", "machine_cores", "machine_calibration_s"])
+    old = with_optional_columns(
+        runs(("a", 1.0), ("b", 2.0)).drop(columns=["machine_cpu", "machine_cores", "machine_calibration_s"])
+    )  # as analysis.load reads rows stored without them
     table = machine_table(old)
     assert table["machine_cpu"].tolist() == ["unknown"] and table["runs"].tolist() == [2] and not table["flagged"].any()
     with pytest.raises(ResultsError, match="2 of 2 runs have no machine calibration") as refused:
