@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PAPER_DATA ?= ../shared/paper-data
 
-.PHONY: install reproduce reproduce-original references benchmark benchmark-time buildings test bench lint clean
+.PHONY: install reproduce reproduce-original references benchmark benchmark-time buildings buildings-time test bench lint clean
 
 install: $(STAMP)
 
@@ -81,6 +81,18 @@ buildings: $(STAMP)
 	$(BIN)/slambench report results/buildings --side-by-side csm,karto --side-by-side mcl,amcl && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make buildings: %.1f s wall-clock (fetch + run + plot + report)\n", e - s }'
+
+# The buildings under one CPU budget for every method (1 s of search a run, one seed): the ECDFs over CPU seconds,
+# the report (its fixed-time tables lead) and its HTML page in results/buildings-time/.
+buildings-time: $(STAMP)
+	@start=$$(date +%s.%N); \
+	$(BIN)/slambench data fetch all && \
+	{ $(BIN)/slambench run configs/buildings-time.yaml --out results/buildings-time || [ $$? -eq 1 ]; } && \
+	$(BIN)/slambench plot results/buildings-time --kind ecdf --x seconds && \
+	$(BIN)/slambench report results/buildings-time --format html && \
+	$(BIN)/slambench report results/buildings-time --side-by-side csm,karto --side-by-side mcl,amcl && \
+	end=$$(date +%s.%N) && \
+	awk -v s=$$start -v e=$$end 'BEGIN { printf "make buildings-time: %.1f s wall-clock (fetch + run + plot + report)\n", e - s }'
 
 # One test process per core (pytest-xdist): the suite is CPU-bound, and CI has 2 cores.
 test: $(STAMP)

@@ -24,11 +24,16 @@ import numpy as np
 import pandas as pd
 
 from slambench.analysis.load import GROUP
+from slambench.store.targets import ERROR_TARGETS, SUCCESS_KEY, hit_columns
 
 FIXED_TIMES_S = (0.01, 0.1, 1.0)
 CUT_STOPS = frozenset({"budget", "generations", "time", "timeout"})  # the grid's limits; every other stop is done
 FIXED_TIME_COLUMNS = ["runs", "successes", "censored", "success_low", "success_high", "success_km"]
-HIT_COLUMN = "hit_cpu_s_success"
+HIT_COLUMN = hit_columns(SUCCESS_KEY).cpu_s
+PROFILE_START_S = 1e-3  # a robot's shortest latency of interest: the profile's first t
+PROFILE_PER_DECADE = 4  # t's of the profile per factor of ten
+PROFILE_TARGETS = (("success", SUCCESS_KEY), *((target.name, target.column_key) for target in ERROR_TARGETS))
+PROFILE_COLUMNS = ["runs", "reached", "censored", "reached_low", "reached_high"]
 
 
 def run_stops(runs: pd.DataFrame) -> pd.Series:
@@ -81,11 +86,7 @@ def fixed_time_table(runs: pd.DataFrame, times: Sequence[float] = FIXED_TIMES_S)
 
     `times` are in the runs' CPU-seconds unit (reference seconds after analysis.machines.per_reference_seconds);
     each cell's time budget, where the grid gave one, is added as a further t."""
-    stops = run_stops(runs)
-    cut = stops.isin(CUT_STOPS).to_numpy()
-    hits = runs[HIT_COLUMN].astype(float).to_numpy() if HIT_COLUMN in runs.columns else np.full(len(runs), np.nan)
-    ends = np.where(cut, runs["cpu_s"].astype(float).fillna(0.0).to_numpy(), np.inf)
-    frame = runs[GROUP].assign(_hit=hits, _end=ends, _budget=runs.get("time_budget_s", np.nan))
+    frame = _hits_and_ends(runs, HIT_COLUMN)
     rows = []
     for key, cell in frame.groupby(GROUP, sort=True):
         budgets = sorted({float(b) for b in cell["_budget"].dropna()} - set(times))
@@ -96,6 +97,49 @@ def fixed_time_table(runs: pd.DataFrame, times: Sequence[float] = FIXED_TIMES_S)
                          "censored": censored, "success_low": successes / n, "success_high": (successes + censored) / n,
                          "success_km": rate})  # fmt: skip
     return pd.DataFrame(rows, columns=[*GROUP, "t_s", *FIXED_TIME_COLUMNS])
+
+
+def _hits_and_ends(runs: pd.DataFrame, hit_column: str) -> pd.DataFrame:
+    """runs' GROUP columns with _hit (CPU seconds to the target, NaN without), _end (CPU seconds where the grid's
+    limit cut the run, +inf for a run that was done) and _budget (the run's time budget, NaN without one)."""
+    cut = run_stops(runs).isin(CUT_STOPS).to_numpy()
+    hits = runs[hit_column].astype(float).to_numpy() if hit_column in runs.columns else np.full(len(runs), np.nan)
+    ends = np.where(cut, runs["cpu_s"].astype(float).fillna(0.0).to_numpy(), np.inf)
+    return runs[GROUP].assign(_hit=hits, _end=ends, _budget=runs.get("time_budget_s", np.nan))
+
+
+def log_time_grid(end: float, start: float = PROFILE_START_S, per_decade: int = PROFILE_PER_DECADE) -> list[float]:
+    """start, start * 10^(1/per_decade), ... up to `end`, and `end` itself (a grid of one t where end <= start)."""
+    if not end > start:
+        return [start]
+    steps = int(math.floor(per_decade * math.log10(end / start) + 1e-9))
+    grid = [start * 10 ** (k / per_decade) for k in range(steps + 1)]
+    return grid if math.isclose(grid[-1], end, rel_tol=1e-9) else [*grid, end]
+
+
+def anytime_profile(runs: pd.DataFrame, per_decade: int = PROFILE_PER_DECADE) -> pd.DataFrame:
+    """Per (map, problem, algorithm), target (success, then each E target) and t on a log grid from 1 ms to the
+    cell's time budget (its longest run's CPU seconds without one): runs, reached (by t), censored (cut before
+    t without reaching it), reached_low = reached / runs and reached_high = (reached + censored) / runs.
+
+    An E target counts only the runs whose instance has a known certified optimum (none: no rows)."""
+    known = runs.groupby(["map", "instance", "problem"])["optimum_error"].transform("max").notna()
+    rows = []
+    for target, key in PROFILE_TARGETS:
+        subset = runs if key == SUCCESS_KEY else runs[known]
+        if subset.empty:
+            continue
+        frame = _hits_and_ends(subset, hit_columns(key).cpu_s).assign(_cpu=subset["cpu_s"].astype(float))
+        for cell_key, cell in frame.groupby(GROUP, sort=True):
+            budget = cell["_budget"].max()
+            end = float(budget) if np.isfinite(budget) else float(cell["_cpu"].max())
+            hits, ends, n = cell["_hit"].to_numpy(), cell["_end"].to_numpy(), len(cell)
+            for t in log_time_grid(end, per_decade=per_decade):
+                _, reached, censored = success_within(hits, ends, t)
+                rows.append({**dict(zip(GROUP, cell_key, strict=True)), "target": target, "t_s": t, "runs": n,
+                             "reached": reached, "censored": censored, "reached_low": reached / n,
+                             "reached_high": (reached + censored) / n})  # fmt: skip
+    return pd.DataFrame(rows, columns=[*GROUP, "target", "t_s", *PROFILE_COLUMNS])
 
 
 def stop_counts(runs: pd.DataFrame) -> pd.DataFrame:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from slambench.analysis.anytime import fixed_time_table, stop_counts
+from slambench.analysis.anytime import anytime_profile, fixed_time_table, stop_counts
 from slambench.analysis.ceiling import CEILING_CELL, ceiling, success_within_reach
 from slambench.analysis.final_error import summary_table
 from slambench.analysis.kernel_cells import kernel_columns, kernel_labels, split_by_kernel
@@ -59,6 +59,7 @@ class Report:
     kernel_labels: dict[str, tuple[str, str]]
     machines: pd.DataFrame  # machines.machine_table: per (map, problem) and machine, runs and calibration, flags
     fixed_times: pd.DataFrame  # anytime.fixed_time_table: success within fixed CPU times, censored runs told apart
+    anytime: pd.DataFrame  # anytime.anytime_profile: success and E targets reached by t, on a log grid of t
     stops: pd.DataFrame  # anytime.stop_counts: per (map, problem, algorithm), the runs ended by each stop
     per_reference_second: bool = False  # CPU seconds are in units of each run's machine calibration
 
@@ -122,7 +123,8 @@ def build_report(folder: Path, *, per_reference_second: bool = False) -> Report:
         results=results, success=success, targets=targets, errors=summary_table(results.runs), ranking=ranking,
         pairwise=pairwise, hits=hits, erts=erts, budgets=budgets, instances=instance_table(results.runs),
         ceiling=ceilings, within_reach=within_reach, kernel_labels=labels, machines=machines,
-        fixed_times=fixed_time_table(runs), stops=stop_counts(runs), per_reference_second=per_reference_second,
+        fixed_times=fixed_time_table(runs), anytime=anytime_profile(runs), stops=stop_counts(runs),
+        per_reference_second=per_reference_second,
     )  # fmt: skip
 
 

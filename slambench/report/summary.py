@@ -8,7 +8,8 @@
   per (map, problem, kernel, algorithm)), and pairwise.csv (every pair's tests, ranking.pairwise_tests);
 - plots/<map>_<problem>_pairwise.png and plots/<map>_<problem>_critical_difference.png, which summary.md links
   to, and report.html for --format html;
-- fixed_times.csv (analysis.anytime.fixed_time_table: success within fixed CPU times, censored runs apart);
+- fixed_times.csv (analysis.anytime.fixed_time_table: success within fixed CPU times, censored runs apart) and
+  anytime.csv (analysis.anytime.anytime_profile: success and E targets reached by t, t on a log grid from 1 ms);
 - machines.csv (analysis.machines.machine_table: the machines of each cell, their calibration, the flag);
 - side_by_side.md with `--side-by-side OURS,THEIRS` (report.side_by_side).
 """
@@ -33,6 +34,7 @@ PAIRWISE_FILE = "pairwise.csv"
 SIDE_BY_SIDE_FILE = "side_by_side.md"
 MACHINES_FILE = "machines.csv"
 FIXED_TIMES_FILE = "fixed_times.csv"
+ANYTIME_FILE = "anytime.csv"
 PLOTS_DIR = "plots"
 
 
@@ -63,6 +65,7 @@ def report_folder(
     write_text_atomically(report.results.folder / PAIRWISE_FILE, report.pairwise.to_csv(index=False))
     write_text_atomically(report.results.folder / MACHINES_FILE, report.machines.to_csv(index=False))
     write_text_atomically(report.results.folder / FIXED_TIMES_FILE, report.fixed_times.to_csv(index=False))
+    write_text_atomically(report.results.folder / ANYTIME_FILE, report.anytime.to_csv(index=False))
     if pairs:
         write_text_atomically(report.results.folder / SIDE_BY_SIDE_FILE, pairs)
         texts["md"] += "\n" + pairs

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from slambench.analysis.anytime import fixed_time_table, run_stops, stop_counts
+from slambench.analysis.anytime import anytime_profile, fixed_time_table, log_time_grid, run_stops, stop_counts
 
 NAN = np.nan
 # run: (hit_cpu_s_success, stop, cpu_s)
@@ -77,3 +77,31 @@ def test_rows_without_a_stop_have_it_inferred_from_their_limits():
 def test_stop_counts_say_how_many_runs_each_rule_applies_to():
     counts = stop_counts(trace()).set_index("algorithm")
     assert counts.loc["m", ["budget", "failed", "finished", "time"]].tolist() == [2, 1, 2, 1]
+
+
+def test_log_time_grid_runs_from_a_millisecond_to_the_end():
+    assert log_time_grid(1.0) == pytest.approx([10 ** (k / 4 - 3) for k in range(13)])
+    assert log_time_grid(0.02, per_decade=1) == pytest.approx([0.001, 0.01, 0.02])
+    assert log_time_grid(0.0005) == [0.001]
+
+
+def test_anytime_profile_bounds_each_target_reached_by_t():
+    runs = trace().assign(instance="q00", optimum_error=10.0, hit_cpu_s_e_1pct=[0.002, NAN, NAN, NAN, 0.9, NAN])
+    profile = anytime_profile(runs, per_decade=1)
+    success = profile[profile["target"] == "success"].set_index("t_s")
+    # the cell's longest run is r5's 1.0 s: t = 1 ms, 10 ms, 100 ms, 1 s
+    assert success.index.tolist() == pytest.approx([0.001, 0.01, 0.1, 1.0])
+    assert success["reached"].tolist() == [0, 1, 2, 3]
+    assert success["censored"].tolist() == [0, 0, 1, 1]  # r4, cut at 0.03 s
+    assert success.loc[0.1, ["reached_low", "reached_high"]].tolist() == pytest.approx([2 / 6, 3 / 6])
+    tight = profile[profile["target"] == "E <= E* (1 + 0.01)"].set_index("t_s")
+    assert tight["reached"].tolist() == [0, 1, 1, 2]
+    assert tight["censored"].tolist() == [0, 0, 2, 2]  # r2 (cut at 0.06 s) and r4, neither near E*
+    assert set(profile["target"]) == {"success", "E <= E* (1 + 1)", "E <= E* (1 + 0.1)", "E <= E* (1 + 0.01)"}
+
+
+def test_anytime_profile_has_no_e_targets_without_a_known_optimum_and_ends_at_the_time_budget():
+    runs = trace().assign(instance="q00", optimum_error=NAN, time_budget_s=2.0)
+    profile = anytime_profile(runs, per_decade=1)
+    assert set(profile["target"]) == {"success"}
+    assert profile["t_s"].tolist() == pytest.approx([0.001, 0.01, 0.1, 1.0, 2.0])
