@@ -1,6 +1,7 @@
 """Speed of bnb, the certified global optimum of E: figures measured in one run.
 
-Run: .venv/bin/python bench/bnb.py [--paper-data DIR] [--repeats 3]
+Run: .venv/bin/python bench/bnb.py [--paper-data DIR] [--repeats 3] [--killian 30] [--buildings 0] [--per-point]
+     [--side-by-side-only]
 
 In a fresh temporary cache (so that the grids' build is real): per map, the bound grids' build time
 (cold) and load time from the disk cache (warm, a new process would pay this); numba's kernels are
@@ -11,6 +12,14 @@ the data is there; the embedded `artificial` and `real`; global and local proble
 reached, E* against E at the truth, E*'s pose against the truth, and where the time goes (bounds,
 local refinement, bookkeeping = the rest of the search). Finally the paper's real box scaled by 0.25,
 0.5 and 1 about its centre (translation and rotation), to show how the time grows with the box.
+
+Side by side with csm (Cartographer's branch and bound over its discrete grid, its full search: no budget): on
+the first --killian instances of Killian's benchmark suite (`real`, queries 30, query_seed 0) and the first
+--buildings instances of each log of configs/buildings.yaml (SLAMBENCH_DATA), global and local, each instance's
+bnb CPU seconds to its certificate and csm's to the end of its search (setup apart for both: the grids), their
+ratio, and whether each result is within the benchmark's 0.2 m, 2 degrees of the truth; then per problem the
+median and worst of each and their ratios. --per-point adds bnb with `bound: per-point` (the bound before the
+coupled one), to measure that lever.
 The machine may be shared: os.getloadavg() is printed before and after.
 """
 
@@ -65,6 +74,101 @@ def solve(problem, repeats: int) -> tuple[object, dict]:
     return solver, {"wall": wall, "cpu": cpu, **split}
 
 
+def certified_cpu(problem, **params) -> tuple[float, object]:
+    """CPU seconds of bnb's search to its certificate (setup apart), and the solver."""
+    from slambench.algorithms.bnb import BranchAndBound
+    from slambench.answers.optimum import CERTIFY_BATCH
+
+    solver = BranchAndBound(batch=CERTIFY_BATCH, **params)
+    solver.setup(problem, np.random.default_rng(0), population=CERTIFY_BATCH, budget=50_000_000)
+    started = time.process_time()
+    while not solver.finished:
+        solver.step()
+    return time.process_time() - started, solver
+
+
+def csm_cpu(problem) -> tuple[float, np.ndarray]:
+    """CPU seconds of csm's full search (setup apart: its probability grid), and its pose."""
+    from slambench.algorithms.base import create
+
+    csm = create("csm", {"batch": 1_000_000})
+    csm.setup(problem, np.random.default_rng(0), population=30, budget=None)
+    started = time.process_time()
+    report = None
+    while not csm.finished:
+        report = csm.step()
+    return time.process_time() - started, report.best_so_far_pose
+
+
+def solved(pose: np.ndarray, truth: np.ndarray) -> bool:
+    from slambench.geometry import pose_errors
+
+    translation, rotation = pose_errors(pose, truth)
+    return bool(translation <= 0.2 and math.degrees(rotation) <= 2.0)
+
+
+def side_by_side(entries: list[tuple[str, dict]], per_point: bool) -> None:
+    """bnb to its certificate against csm's full search per instance, global and local; medians and worsts."""
+    import slambench
+
+    for kind in ("global", "local"):
+        rows = []
+        print(f"\nbnb (certified) against csm (full search), {kind}, CPU seconds of the search:")
+        for label, entry in entries:
+            problem = slambench.load_problem(entry, kind, objective="field")
+            bnb_s, solver = certified_cpu(problem.fresh())
+            csm_s, csm_pose = csm_cpu(problem.fresh())
+            row = {"bnb": bnb_s, "csm": csm_s, "certified": solver.certified}
+            extra = ""
+            if per_point:
+                row["per-point"], old = certified_cpu(problem.fresh(), bound="per-point")
+                extra = f" | per-point {row['per-point']:6.2f} s E* {old.best_error:.6g}"
+            rows.append(row)
+            print(
+                f"  {label:<28} bnb {bnb_s:6.2f} s ({solver.nodes_expanded:6d} nodes, certified "
+                f"{solver.certified!s:5}, E* {solver.best_error:.6g}, solved "
+                f"{solved(solver.best_pose, problem.truth)!s:5})"
+                f" | csm {csm_s:6.2f} s (solved {solved(csm_pose, problem.truth)!s:5}) | bnb/csm "
+                f"{bnb_s / max(csm_s, 1e-9):6.2f}{extra}",
+                flush=True,
+            )
+        if rows:
+            bnb, csm = [r["bnb"] for r in rows], [r["csm"] for r in rows]
+            line = (
+                f"  {kind}: {len(rows)} instances, {sum(r['certified'] for r in rows)} certified | bnb median "
+                f"{statistics.median(bnb):.3f} s worst {max(bnb):.2f} s | csm median {statistics.median(csm):.3f} s "
+                f"worst {max(csm):.2f} s | median ratio {statistics.median(bnb) / statistics.median(csm):.2f}, worst "
+                f"ratio {max(bnb) / max(csm):.2f}"
+            )
+            if per_point:
+                old = [r["per-point"] for r in rows]
+                line += f" | per-point median {statistics.median(old):.3f} s worst {max(old):.2f} s"
+            print(line, flush=True)
+
+
+def suite_entries(killian: int, buildings: int) -> list[tuple[str, dict]]:
+    """The first `killian` instances of Killian's benchmark suite and the first `buildings` of each log of
+    configs/buildings.yaml whose data is at hand."""
+    import yaml
+
+    from slambench.errors import SlambenchError
+    from slambench.maps.suites import instances
+
+    entries = [(f"real {i.id}", i.entry) for i in instances({"name": "real", "queries": 30, "query_seed": 0})[:killian]]
+    if buildings:
+        grid = yaml.safe_load((ROOT / "configs" / "buildings.yaml").read_text())
+        for entry in grid["maps"]:
+            if entry["name"] == "real":
+                continue
+            try:
+                chosen = instances(entry)[:buildings]
+            except SlambenchError as error:
+                print(f"  ({entry['name']}: {str(error).splitlines()[0][:120]})")
+                continue
+            entries += [(f"{entry['name']} {i.id}", i.entry) for i in chosen]
+    return entries
+
+
 def describe(label: str, problem, solver, times: dict) -> str:
     from slambench.geometry import pose_errors
 
@@ -82,7 +186,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--paper-data", type=Path, default=PAPER_DATA)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--killian", type=int, default=30, help="Killian instances side by side with csm")
+    parser.add_argument("--buildings", type=int, default=0, help="instances per log side by side (SLAMBENCH_DATA)")
+    parser.add_argument("--per-point", action="store_true", help="also bnb with the per-point bound only")
+    parser.add_argument("--side-by-side-only", action="store_true", help="only the side by side with csm")
     args = parser.parse_args()
+    if args.side_by_side_only:
+        sys.path.insert(0, str(ROOT))
+        print(f"load average before: {os.getloadavg()}")
+        side_by_side(suite_entries(args.killian, args.buildings), args.per_point)
+        print(f"\nload average after: {os.getloadavg()}")
+        return
     os.environ["SLAMBENCH_CACHE"] = tempfile.mkdtemp(prefix="slambench-bench-bnb-")
     sys.path.insert(0, str(ROOT))
     import slambench
@@ -157,6 +271,8 @@ def main() -> None:
             scaled = Problem(**{**base.__dict__, "lower": centre - scale * half, "upper": centre + scale * half})
             solver, times = solve(scaled, args.repeats)
             print("  " + describe(f"scale {scale}", scaled, solver, times), flush=True)
+    if args.killian or args.buildings:
+        side_by_side(suite_entries(args.killian, args.buildings), args.per_point)
     print(f"\nload average after: {os.getloadavg()}")
 
 

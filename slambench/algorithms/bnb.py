@@ -8,7 +8,11 @@ poses, local refinement for the upper bound) and Cartographer's fast correlative
   lower bound is `bnb_bounds.node_bounds`: per scan point the smallest distance to the map reachable
   over the node (pooled grids at coarse levels, exact distances minus the node's reach at fine ones),
   squared and summed; the same pass gives an upper bound of E at the node's centre (exact at fine
-  nodes). A pass that reaches the pruning threshold stops there. One pass = one evaluation.
+  nodes). A pass that reaches the pruning threshold stops there. One pass = one evaluation. Under the
+  squared kernel, a node of at most a cell and COUPLED_MAX_HALF_RAD that this bound keeps also gets
+  `bnb_bounds.coupled_bounds` (param `bound: coupled`, the default), which keeps the points together:
+  near the optimum their residuals cancel in E's gradient, and the per-point bound's loss of about
+  2 h sum(d_i) would need nodes of a fraction of a millimetre there.
 - Best-first: the open node with the smallest lower bound is split first (ties: the better centre),
   in two halves along its widest reach: x, y or the angle (its reach at the scan's mean range). Binary
   splits cost fewer bounds than splitting all three at once (measured: 40% fewer on the embedded real
@@ -71,8 +75,11 @@ class BranchAndBound(Algorithm):
             None, gt=0.0, le=1.0, description="cell of the distance grids (default: from the map's point spacing)"
         )
         refine_evaluations: int = Field(400, ge=0, description="at most this many per local refinement")
+        bound: Literal["coupled", "per-point"] = Field(
+            "coupled", description="small nodes' bound under the squared kernel: the coupled one too, or per point only"
+        )
 
-    version = "1"  # bump when a run with the same parameters and seed could change
+    version = "2"  # bump when a run with the same parameters and seed could change
     deterministic = True
     population_method = False  # expands nodes, not a population: not a global stage for hybrid
 
@@ -91,7 +98,7 @@ class BranchAndBound(Algorithm):
         self.batch = config.batch or population
         cell = config.cell_m or bound_grids.default_cell(problem.map_points)
         self.grids, self.grid_source = bound_grids.grids_for(problem.map_points, cell)
-        self.energy = ExactEnergy(problem, self.grids)
+        self.energy = ExactEnergy(problem, self.grids, coupled=config.bound == "coupled")
         self.lower = np.asarray(problem.lower, dtype=float)
         self.upper = np.asarray(problem.upper, dtype=float)
         self.rho_rad = math.radians(config.rho_deg)
