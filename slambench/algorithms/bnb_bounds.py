@@ -227,9 +227,15 @@ def coupled_bounds(
     Q(u0) + grad Q(u0) . (u - u0) >= Q(u0) - grad Q(u0) . u0 - sum_j |grad_j| h_j (u0 from exact coordinate
     steps, so the bound is Q's minimum to rounding). Every other point adds its own distance bound (the
     distance from its reach box to the cell's list, else the centre's distance less the reaches), squared.
+
+    Returns per node the larger of that bound and the per-point one (each point's own bound, summed), E at the
+    centre, and whether every point's cell had a list (else that E is not exact: the caller reads
+    `node_bounds`'s there).
     """
     n_nodes = nodes.shape[0]
     lower = np.zeros(n_nodes)
+    upper = np.zeros(n_nodes)
+    complete = np.ones(n_nodes, dtype=np.bool_)
     inv = 1.0 / cell
     for n in range(n_nodes):
         cx, cy, ca, hx, hy, ha = nodes[n, 0], nodes[n, 1], nodes[n, 2], nodes[n, 3], nodes[n, 4], nodes[n, 5]
@@ -248,6 +254,8 @@ def coupled_bounds(
         h22 = 0.0
         slack = 0.0
         apart = 0.0  # the points bounded on their own
+        per_point = 0.0  # every point bounded on its own: the box's distance to the lists (the per-point bound)
+        centre = 0.0  # E at the centre, exact where every point's cell has a list (`complete`)
         for k in range(scan_x.shape[0]):
             qx = cos_a * scan_x[k] - sin_a * scan_y[k]
             qy = sin_a * scan_x[k] + cos_a * scan_y[k]
@@ -277,6 +285,12 @@ def coupled_bounds(
                     if best < np.inf:
                         b = max(math.sqrt(best) - math.hypot(ex, ey), 0.0)
                         apart += b * b
+                        per_point += b * b
+                        centre += best
+                    else:
+                        complete[n] = False
+                else:
+                    complete[n] = False
                 continue
             best = np.inf
             best_box = np.inf
@@ -295,6 +309,8 @@ def coupled_bounds(
                         gx = max(abs(dx) - ex, 0.0)
                         gy = max(abs(dy) - ey, 0.0)
                         best_box = min(best_box, gx * gx + gy * gy)
+            per_point += best_box
+            centre += best
             unique = _nearest_everywhere(nearest, best, wx, wy, ex, ey, i0, i1, j0, j1, nx, offsets, candidates,
                                          map_x, map_y)  # fmt: skip
             if not unique:
@@ -313,8 +329,9 @@ def coupled_bounds(
             h22 += qx * qx + qy * qy
             error = 0.5 * scan_r[k] * ha * ha
             slack += 2.0 * error * (math.sqrt(best) + diagonal + scan_r[k] * ha)
+        upper[n] = centre
         if h00 == 0.0:
-            lower[n] = apart * (1.0 - 1e-12)
+            lower[n] = per_point * (1.0 - 1e-12)
             continue
         # Q(u) = const + 2 g.u + u' H u, H = [[h00, 0, h02], [0, h00, h12], [h02, h12, h22]]
         u0 = 0.0
@@ -334,8 +351,9 @@ def coupled_bounds(
             + (h00 * (u0 * u0 + u1 * u1) + h22 * u2 * u2 + 2.0 * (h02 * u0 * u2 + h12 * u1 * u2))
         )
         minimum = quadratic - 2.0 * (r0 * u0 + r1 * u1 + r2 * u2) - 2.0 * (abs(r0) * hx + abs(r1) * hy + abs(r2) * ha)
-        lower[n] = (max(minimum - slack, 0.0) + apart) * (1.0 - 1e-9)  # rounding of the sums: a bound, never above
-    return lower
+        coupled = max(minimum - slack, 0.0) + apart
+        lower[n] = max(coupled, per_point) * (1.0 - 1e-9)  # rounding of the sums: a bound, never above
+    return lower, upper, complete
 
 
 class ExactEnergy:
@@ -361,15 +379,22 @@ class ExactEnergy:
         """Lower bounds over the nodes (a node stops summing at `threshold`), upper bounds at their centres; under
         the squared kernel, small nodes that the per-point bound keeps get the coupled bound too (the larger)."""
         nodes = np.ascontiguousarray(nodes, dtype=float)
-        lower, upper, inexact = self._per_point_bounds(nodes, threshold)
-        if self.coupled:
-            small = (lower < threshold) & (np.maximum(nodes[:, 3], nodes[:, 4]) <= COUPLED_MAX_HALF_CELLS * self.grids.cell)
-            small &= nodes[:, 5] <= COUPLED_MAX_HALF_RAD
-            if small.any():
-                lower[small] = np.maximum(lower[small], self._coupled_bounds(nodes[small]))
+        if not self.coupled:
+            return self._per_point_bounds(nodes, threshold)
+        cell = COUPLED_MAX_HALF_CELLS * self.grids.cell
+        small = (np.maximum(nodes[:, 3], nodes[:, 4]) <= cell) & (nodes[:, 5] <= COUPLED_MAX_HALF_RAD)
+        lower, upper = np.zeros(len(nodes)), np.zeros(len(nodes))
+        inexact = np.zeros(len(nodes), dtype=np.int64)
+        complete = np.zeros(len(nodes), dtype=bool)
+        if small.any():  # the coupled pass reads each point's lists: it gives the per-point bound and E too
+            lower[small], upper[small], complete[small] = self._coupled_bounds(nodes[small])
+        rest = ~complete
+        if rest.any():
+            rest_lower, upper[rest], inexact[rest] = self._per_point_bounds(nodes[rest], threshold)
+            lower[rest] = np.where(small[rest], np.maximum(lower[rest], rest_lower), rest_lower)
         return lower, upper, inexact
 
-    def _coupled_bounds(self, nodes: np.ndarray) -> np.ndarray:
+    def _coupled_bounds(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         g = self.grids
         ny, nx = g.shape
         return coupled_bounds(

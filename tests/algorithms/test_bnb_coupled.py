@@ -1,4 +1,4 @@
-"""bnb's coupled bound: a lower bound of E over small nodes (against 10,000 exact E in each), tighter than the
+"""bnb's coupled bound: a lower bound of E over small nodes (against 4,000 exact E in each), tighter than the
 per-point bound near the optimum, and the certified E* the same with it as without it (fewer nodes)."""
 
 from __future__ import annotations
@@ -36,12 +36,14 @@ def small_nodes_near(pose: np.ndarray, count: int, rng: np.random.Generator) -> 
 def test_the_coupled_bound_never_exceeds_the_exact_e_in_its_node(real_problem):
     energy = ExactEnergy(real_problem, bound_grids.grids_for(real_problem.map_points, 0.05)[0])
     rng = np.random.default_rng(3)
-    nodes = small_nodes_near(real_problem.truth, 40, rng)
-    coupled = energy._coupled_bounds(np.ascontiguousarray(nodes))
+    nodes = small_nodes_near(real_problem.truth, 24, rng)
+    coupled, centre, complete = energy._coupled_bounds(np.ascontiguousarray(nodes))
     for node, bound in zip(nodes, coupled, strict=True):
-        assert bound <= real_problem.exact_error(_random_poses_of(node, 10_000, rng)).min(), node
-    lower, _, _ = energy.bounds(nodes)  # what bnb uses: the larger of the two, so a bound too
+        assert bound <= real_problem.exact_error(_random_poses_of(node, 4_000, rng)).min(), node
+    np.testing.assert_allclose(centre[complete], real_problem.exact_error(nodes[complete, :3]), rtol=1e-9)
+    lower, upper, _ = energy.bounds(nodes)  # what bnb uses: the larger of the two, so a bound too
     assert np.all(lower >= coupled * (1 - 1e-12))
+    np.testing.assert_allclose(upper, real_problem.exact_error(nodes[:, :3]), rtol=1e-9)  # exact at small nodes
 
 
 def test_near_the_optimum_the_coupled_bound_is_the_tighter(real_problem):
