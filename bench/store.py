@@ -81,7 +81,8 @@ def build(folder: Path, runs: int, generations: int, direct: bool = False) -> fl
                        "translation_error_m": best, "rotation_error_rad": best / 10,
                        "success": bool(best <= 0.2 and best / 10 <= math.radians(2.0)),
                        "evaluations": 10 * generations, "elapsed_s": 0.01 * generations, "setup_s": 0.001,
-                       "cpu_s": 0.005 * generations, "stop": "generations", **target_columns(rows, spec_success(spec), None)}  # fmt: skip
+                       "cpu_s": 0.005 * generations, "stop": "generations",
+                       **target_columns(rows, spec_success(spec), None)}  # fmt: skip
             if direct:
                 batch.append((run_row(spec, outcome), run_generations(spec, rows)))
                 if len(batch) == runner.SEGMENT_EVERY_RUNS:
