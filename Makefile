@@ -16,7 +16,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test,dask]"
+	$(BIN)/python -m pip install --quiet -e ".[test,dask,tuning]"
 	@# the extra `field` (Open3D, small_gicp, OpenKarto, Nav2 AMCL) where wheels exist; without it their methods are refused
 	$(BIN)/python -m pip install --quiet -e ".[field]" || echo "the extra field did not install here: the methods that wrap the field's libraries are refused"
 	touch $(STAMP)

@@ -184,6 +184,54 @@ def run(
     raise typer.Exit(outcome.exit_code)
 
 
+# -------------------------------------------------------------------------------------------------- tune
+
+
+@app.command()
+@user_errors
+def tune(
+    config: Annotated[Path, typer.Argument(help="A tuning file: a grid with a tuning: section.", show_default=False)],
+    algorithm: Annotated[
+        list[str] | None, typer.Option("--algorithm", help="A label to tune (repeatable) [default: every one].")
+    ] = None,
+    trials: Annotated[
+        int | None, typer.Option("--trials", min=1, help="Trials per method [default: the file's].")
+    ] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Tuning folder [default: results/<name>].")] = None,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Local worker processes; 1 runs in this process.")
+    ] = 2,
+    quiet: Annotated[bool, typer.Option("--quiet", help="Only the outcome of each method.")] = False,
+) -> None:
+    """Tune methods with Optuna on the file's training instances and judge them on its test instances.
+
+    Per method: OUT/LABEL/tuned.yaml (the entry to paste in a grid), trials.csv, importances.csv, sweep.csv, the
+    held-out results folder; OUT/held_out.md gathers the held-out tables. A killed tuning resumes where it was.
+    """
+    from slambench.tuning import load_tuning
+    from slambench.tuning import tune as tune_plan
+
+    plan = load_tuning(config)
+    labels = list(algorithm) if algorithm else list(plan.entries)
+    for label in labels:
+        plan.entry(label)
+    folder = out if out is not None else RESULTS_ROOT / plan.name
+    log = (lambda line: None) if quiet else (lambda line: typer.echo(line, err=True))
+    try:
+        outcomes = tune_plan(plan, labels, folder, trials=trials, workers=workers, log=log)
+    except KeyboardInterrupt:
+        typer.echo("slambench: interrupted; the trials and runs so far are stored, rerun to resume", err=True)
+        raise typer.Exit(130) from None
+    for outcome in outcomes:
+        kept = "tuned" if outcome.improved else "defaults kept"
+        best = outcome.best.describe() if outcome.best is not None else "no trial completed"
+        typer.echo(
+            f"{outcome.label}: {kept}; defaults {outcome.default.describe()}, best trial {best}"
+            f" ({outcome.trials} completed, {outcome.pruned} pruned): {outcome.folder / 'tuned.yaml'}"
+        )
+    typer.echo(str(folder / "held_out.md"))
+
+
 # -------------------------------------------------------------------------------------------------- status
 
 
@@ -265,6 +313,7 @@ class PlotKind(StrEnum):
     poses = "poses"
     ceiling = "ceiling"
     comparisons = "comparisons"
+    sensitivity = "sensitivity"
 
 
 class ExportFormat(StrEnum):
@@ -304,7 +353,8 @@ def plot(
             "--kind",
             help="curves (mean curves), boxplot (final results), ecdf (runtime ECDFs over instances, seeds and "
             "targets), poses (final poses on the map), ceiling (each kernel's ceiling and each method's success "
-            "against it), comparisons (p-value matrix of the pairwise tests and critical-difference diagram) "
+            "against it), comparisons (p-value matrix of the pairwise tests and critical-difference diagram), "
+            "sensitivity (a tuning folder: parameter importances and success against the two most important) "
             "[default: curves and box plots].",
             show_default=False,
         ),

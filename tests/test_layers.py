@@ -1,7 +1,7 @@
 """The package's layout is its architecture: one subpackage per layer, imports running one way, no circle.
 
-The layers, lowest first: store, maps, search, algorithms, answers, engine, report; analysis sits on the store
-alone. A layer imports only the layers below it (ALLOWED lists them) and the shared leaves (errors, geometry);
+The layers, lowest first: store, maps, search, algorithms, answers, engine, report, tuning; analysis sits on the
+store alone. A layer imports only the layers below it (ALLOWED lists them) and the shared leaves (errors, geometry);
 cli.py and the package's __init__ sit on top. Every import of every module is read from its source (module-level,
 the lazy ones inside functions and those under TYPE_CHECKING alike), so a lazy import cannot hide an upward
 dependency.
@@ -30,6 +30,7 @@ ALLOWED = {
     "engine": {"answers", "algorithms", "search", "maps", "store"},
     "analysis": {"store"},
     "report": {"analysis", "answers", "search", "maps", "store"},
+    "tuning": {"report", "analysis", "engine", "answers", "algorithms", "search", "maps", "store"},
 }
 SHARED_LEAVES = {"slambench", "slambench.errors", "slambench.geometry"}  # importable from every layer
 TOP_MODULES = {"__init__", "cli", "errors", "geometry"}

@@ -10,11 +10,13 @@ in the box.
 from __future__ import annotations
 
 import math
+from typing import Annotated
 
 import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
+from slambench.algorithms.space import Tune
 from slambench.algorithms.tracking import BestSoFar
 from slambench.search.problem import Problem
 
@@ -41,8 +43,12 @@ class CmaEs(Algorithm):
     version = "1"  # bump when a run with the same parameters and seed could change
 
     class Params(AlgorithmParams):
-        sigma0: float = Field(0.25, gt=0.0, le=1.0, description="initial step size, as a fraction of the box")
-        popsize_factor: float = Field(2.0, ge=1.0, description="population growth at each restart (IPOP)")
+        sigma0: Annotated[float, Tune(0.01, 1.0, log=True)] = Field(
+            0.25, gt=0.0, le=1.0, description="initial step size, as a fraction of the box"
+        )
+        popsize_factor: Annotated[float, Tune(1.0, 4.0)] = Field(
+            2.0, ge=1.0, description="population growth at each restart (IPOP)"
+        )
 
     stays_in_box = True
 

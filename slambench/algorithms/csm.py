@@ -35,11 +35,13 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Annotated
 
 import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
+from slambench.algorithms.space import Tune
 from slambench.geometry import rotation, transform_points
 from slambench.search import probability_grid
 from slambench.search.problem import Problem
@@ -68,14 +70,22 @@ def search_angles(lower: float, upper: float, step: float) -> np.ndarray:
 @register("csm")
 class CorrelativeScanMatcher(Algorithm):
     class Params(AlgorithmParams):
-        resolution_m: float = Field(0.05, gt=0.0, le=1.0, description="the probability grid's cell (Cartographer)")
-        levels: int = Field(7, ge=1, le=12, description="precomputation stack depth (Cartographer: 7)")
-        sigma_m: float | None = Field(None, gt=0.0, description="the hits' Gaussian blur (default: the resolution)")
-        angular_step_deg: float | None = Field(
+        resolution_m: Annotated[float, Tune(0.02, 0.2, log=True)] = Field(
+            0.05, gt=0.0, le=1.0, description="the probability grid's cell (Cartographer)"
+        )
+        levels: Annotated[int, Tune(3, 10)] = Field(
+            7, ge=1, le=12, description="precomputation stack depth (Cartographer: 7)"
+        )
+        sigma_m: Annotated[float | None, Tune(0.01, 0.3, log=True)] = Field(
+            None, gt=0.0, description="the hits' Gaussian blur (default: the resolution)"
+        )
+        angular_step_deg: Annotated[float | None, Tune(0.1, 5.0, log=True)] = Field(
             None, gt=0.0, le=90.0, description="the angle step (default: Hess et al.'s, from the farthest point)"
         )
         batch: int | None = Field(None, ge=4, description="poses scored per step (default: the population)")
-        refine_evaluations: int = Field(200, ge=0, description="at most this many costs in the local refinement")
+        refine_evaluations: Annotated[int, Tune(0, 400)] = Field(
+            200, ge=0, description="at most this many costs in the local refinement"
+        )
 
     version = "1"  # bump when a run with the same parameters and seed could change
     deterministic = True

@@ -13,13 +13,14 @@ with an integer drawn from the run's. scipy keeps every trial vector in the box.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.algorithms.driven import Driven
+from slambench.algorithms.space import Tune
 from slambench.algorithms.tracking import BestSoFar
 from slambench.errors import SlambenchError
 from slambench.search.problem import Problem
@@ -38,10 +39,14 @@ class DifferentialEvolution(Algorithm):
     version = "1"  # bump when a run with the same parameters and seed could change
 
     class Params(AlgorithmParams):
-        strategy: Strategy = "best1bin"
-        mutation_min: float = Field(0.5, ge=0.0, lt=2.0, description="differential weight F, low end of dithering")
-        mutation_max: float = Field(1.0, ge=0.0, lt=2.0, description="F, high end (= mutation_min: constant F)")
-        recombination: float = Field(0.7, ge=0.0, le=1.0, description="crossover probability CR")
+        strategy: Annotated[Strategy, Tune()] = "best1bin"
+        mutation_min: Annotated[float, Tune(0.0, 1.0)] = Field(
+            0.5, ge=0.0, lt=2.0, description="differential weight F, low end of dithering"
+        )
+        mutation_max: Annotated[float, Tune(1.0, 1.9)] = Field(
+            1.0, ge=0.0, lt=2.0, description="F, high end (= mutation_min: constant F)"
+        )
+        recombination: Annotated[float, Tune()] = Field(0.7, ge=0.0, le=1.0, description="crossover probability CR")
 
         @model_validator(mode="after")
         def _ordered(self):

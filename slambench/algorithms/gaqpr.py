@@ -9,11 +9,14 @@ not be confirmed from its text and are not offered.)
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import register
 from slambench.algorithms.qiga import QuantumInspiredGA, rotate
+from slambench.algorithms.space import Tune
 
 
 @register("gaqpr")
@@ -21,7 +24,9 @@ class QuantumProbabilityGA(QuantumInspiredGA):
     version = "1"  # bump when a run with the same parameters and seed could change
 
     class Params(QuantumInspiredGA.Params):
-        pc: float = Field(0.7, ge=0.0, le=1.0, description="probability of the exchange in a generation")
+        pc: Annotated[float, Tune()] = Field(
+            0.7, ge=0.0, le=1.0, description="probability of the exchange in a generation"
+        )
 
     last_exchange: tuple[int, int] | None = None  # the pair exchanged in the latest generation, if any
 

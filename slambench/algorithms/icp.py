@@ -14,12 +14,13 @@ which is exact only as theta -> 0; `variant: standard` composes them correctly.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
+from slambench.algorithms.space import Tune
 from slambench.geometry import rotation, transform_points, wrap_angle
 from slambench.search.problem import Problem
 
@@ -122,8 +123,10 @@ class IterativeClosestPoint(Algorithm):
     population_method = False
 
     class Params(AlgorithmParams):
-        variant: Literal["paper", "standard"] = "paper"
-        tolerance: float = Field(5e-4, ge=0.0, description="stop when successive errors differ by less")
+        variant: Annotated[Literal["paper", "standard"], Tune()] = "paper"
+        tolerance: Annotated[float, Tune(1e-6, 1e-2, log=True)] = Field(
+            5e-4, ge=0.0, description="stop when successive errors differ by less"
+        )
 
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None

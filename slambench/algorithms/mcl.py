@@ -10,7 +10,7 @@ AMCL's choices in (`init: free`, `resample: multinomial`, `estimate: cluster`).
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
@@ -18,6 +18,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
+from slambench.algorithms.space import Tune
 from slambench.algorithms.tracking import BestSoFar
 from slambench.errors import SlambenchError
 from slambench.geometry import transform_points, wrap_angle
@@ -141,21 +142,35 @@ class MonteCarloLocalisation(Algorithm):
 
     class Params(AlgorithmParams):
         added_later: ClassVar[tuple[str, ...]] = ("init", "estimate", "resample")
-        z_hit: float = Field(0.5, ge=0.0, description="weight of the hit Gaussian (Nav2: 0.5)")
-        z_rand: float = Field(0.5, ge=0.0, description="weight of random measurements (Nav2: 0.5)")
-        sigma_hit: float = Field(0.2, gt=0.0, description="the hit Gaussian's deviation, metres (Nav2: 0.2)")
-        likelihood_max_dist: float = Field(2.0, gt=0.0, description="distances capped here, metres (Nav2: 2.0)")
+        z_hit: Annotated[float, Tune(0.05, 1.0)] = Field(
+            0.5, ge=0.0, description="weight of the hit Gaussian (Nav2: 0.5)"
+        )
+        z_rand: Annotated[float, Tune(0.0, 1.0)] = Field(
+            0.5, ge=0.0, description="weight of random measurements (Nav2: 0.5)"
+        )
+        sigma_hit: Annotated[float, Tune(0.02, 1.0, log=True)] = Field(
+            0.2, gt=0.0, description="the hit Gaussian's deviation, metres (Nav2: 0.2)"
+        )
+        likelihood_max_dist: Annotated[float, Tune(0.5, 5.0)] = Field(
+            2.0, gt=0.0, description="distances capped here, metres (Nav2: 2.0)"
+        )
         max_range: float = Field(100.0, gt=0.0, description="the laser's maximum range, metres (Nav2: 100)")
-        max_beams: int = Field(60, ge=2, description="beams read per particle (Nav2: 60)")
+        max_beams: Annotated[int, Tune(10, 240, log=True)] = Field(
+            60, ge=2, description="beams read per particle (Nav2: 60)"
+        )
         combine: Literal["amcl", "product"] = "amcl"
-        roughening: float = Field(0.2, ge=0.0, description="Gordon's K: sigma_j = K range_j N^(-1/3)")
+        roughening: Annotated[float, Tune(0.0, 1.0)] = Field(
+            0.2, ge=0.0, description="Gordon's K: sigma_j = K range_j N^(-1/3)"
+        )
         min_sigma_m: float = Field(0.005, ge=0.0, description="the roughening's least deviation, metres")
         min_sigma_deg: float = Field(0.1, ge=0.0, description="the roughening's least deviation, degrees")
-        init: Literal["box", "free"] = Field("box", description="particles over the box, or its free cells")
-        estimate: Literal["particle", "cluster"] = Field(
+        init: Annotated[Literal["box", "free"], Tune()] = Field(
+            "box", description="particles over the box, or its free cells"
+        )
+        estimate: Annotated[Literal["particle", "cluster"], Tune()] = Field(
             "particle", description="the lowest-E particle, or amcl's heaviest-cluster mean"
         )
-        resample: Literal["low-variance", "multinomial"] = Field(
+        resample: Annotated[Literal["low-variance", "multinomial"], Tune()] = Field(
             "low-variance", description="Thrun's low-variance sampler, or amcl's multinomial draws"
         )
 

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.algorithms.icp import Descent, uniform_pose
+from slambench.algorithms.space import Tune
 from slambench.algorithms.tracking import BestSoFar
 from slambench.search.problem import Problem
 
@@ -71,8 +72,12 @@ class RestartingIcp:
 
 class RestartParams(AlgorithmParams):
     variant: Literal["paper", "standard"] = "standard"
-    tolerance: float = Field(5e-4, ge=0.0, description="a start ends when successive errors differ by less")
-    max_iterations: int = Field(130, ge=1, description="a start ends after this many iterations")
+    tolerance: Annotated[float, Tune(1e-6, 1e-2, log=True)] = Field(
+        5e-4, ge=0.0, description="a start ends when successive errors differ by less"
+    )
+    max_iterations: Annotated[int, Tune(5, 200, log=True)] = Field(
+        130, ge=1, description="a start ends after this many iterations"
+    )
 
 
 def iterations_for(evaluations: int, population: int, budget: int | None) -> int:

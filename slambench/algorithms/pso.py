@@ -7,12 +7,13 @@ and clips positions to the box.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
+from slambench.algorithms.space import Tune
 from slambench.search.problem import Problem
 
 # The authors' Vmax when the grid does not set one: the whole map for the global problem, centimetres locally.
@@ -33,8 +34,8 @@ class ParticleSwarm(Algorithm):
     version = "1"  # bump when a run with the same parameters and seed could change
 
     class Params(AlgorithmParams):
-        c1: float = Field(2.0, ge=0.0, description="cognitive coefficient")
-        c2: float = Field(2.0, ge=0.0, description="social coefficient")
+        c1: Annotated[float, Tune(0.0, 4.0)] = Field(2.0, ge=0.0, description="cognitive coefficient")
+        c2: Annotated[float, Tune(0.0, 4.0)] = Field(2.0, ge=0.0, description="social coefficient")
         vmax: float | None = Field(None, gt=0.0, description="velocity norm limit; None: 1.0 global, 0.01 local")
         variant: Literal["paper", "standard"] = "paper"
 

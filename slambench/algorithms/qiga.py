@@ -14,12 +14,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
 from slambench.algorithms.base import AlgorithmParams, StepReport, register
 from slambench.algorithms.binary import CHROMOSOME_BITS, BinaryCodedAlgorithm
+from slambench.algorithms.space import Tune
 from slambench.search.problem import Problem
 
 RANDOM_SIGN = 2  # marks a table cell whose sign is drawn as +-1 with equal probability
@@ -115,7 +116,7 @@ class QuantumInspiredGA(BinaryCodedAlgorithm):
     version = "1"  # bump when a run with the same parameters and seed could change
 
     class Params(AlgorithmParams):
-        table: Literal["han2000", "qea2002"] = "han2000"
+        table: Annotated[Literal["han2000", "qea2002"], Tune()] = "han2000"
 
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None

@@ -7,11 +7,14 @@ only recorded, never reinserted).
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import AlgorithmParams, StepReport, register
 from slambench.algorithms.binary import BinaryCodedAlgorithm, random_bits
+from slambench.algorithms.space import Tune
 from slambench.search.problem import Problem
 
 
@@ -71,8 +74,10 @@ class SimpleGA(BinaryCodedAlgorithm):
     version = "1"  # bump when a run with the same parameters and seed could change
 
     class Params(AlgorithmParams):
-        pc: float = Field(0.9, ge=0.0, le=1.0, description="crossover probability per individual")
-        pm: float = Field(0.001, ge=0.0, le=1.0, description="mutation probability per bit")
+        pc: Annotated[float, Tune()] = Field(0.9, ge=0.0, le=1.0, description="crossover probability per individual")
+        pm: Annotated[float, Tune(1e-4, 0.05, log=True)] = Field(
+            0.001, ge=0.0, le=1.0, description="mutation probability per bit"
+        )
 
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None

@@ -26,6 +26,8 @@ from slambench.engine.sweeps import SweepError, combinations, expand_entry
 from slambench.errors import InputError, SlambenchError
 from slambench.search.kernels import Kernel, KernelError, parse_kernel
 
+TUNING_KEY = "tuning"  # a tuning file's own section (slambench.tuning): `slambench run` runs the grid beside it
+
 
 def load_grid(path: str | Path) -> Grid:
     """Read, validate and resolve a grid file; any problem raises a SlambenchError naming file, line and key."""
@@ -34,6 +36,11 @@ def load_grid(path: str | Path) -> Grid:
     if not isinstance(data, Mapping):
         found = "an empty file" if data is None else f"a {type(data).__name__}"
         raise InputError(f"a grid file is a mapping (name, seeds, generations, ...), found {found}", source=path)
+    return grid_from_mapping({key: value for key, value in data.items() if key != TUNING_KEY}, path, root)
+
+
+def grid_from_mapping(data: Mapping[str, Any], path: Path, root: yaml.Node | None) -> Grid:
+    """A grid from a file's parsed mapping (`root`: the YAML node whose lines the errors name)."""
     _check_length_keys(data, path, root)
     if isinstance(data.get("kernels"), list) and data["kernels"]:  # else the model names what is wrong
         data = {**data, "kernels": _parsed_kernels(data["kernels"], path, root)}

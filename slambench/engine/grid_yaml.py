@@ -51,19 +51,34 @@ def line_of(root: yaml.Node | None, location: tuple[Any, ...]) -> int | None:
     """1-based line of the deepest YAML node on the key path `location` that exists."""
     node, line = root, None if root is None else root.start_mark.line + 1
     for part in location:
-        child = None
-        if isinstance(node, yaml.MappingNode):
-            for key_node, value_node in node.value:
-                if key_node.value == str(part):
-                    child, line = value_node, key_node.start_mark.line + 1
-                    break
-        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int) and 0 <= part < len(node.value):
-            child = node.value[part]
-            line = child.start_mark.line + 1
+        child = _child(node, part)
         if child is None:
             break
-        node = child
+        node, line = child
     return line
+
+
+def node_at(root: yaml.Node | None, location: tuple[Any, ...]) -> yaml.Node | None:
+    """The YAML node at the key path `location`, or None where the path leaves the tree."""
+    node = root
+    for part in location:
+        child = _child(node, part)
+        if child is None:
+            return None
+        node = child[0]
+    return node
+
+
+def _child(node: yaml.Node | None, part: Any) -> tuple[yaml.Node, int] | None:
+    """The node under `node` at one key or index, with the line that names it (a key's, an item's)."""
+    if isinstance(node, yaml.MappingNode):
+        for key_node, value_node in node.value:
+            if key_node.value == str(part):
+                return value_node, key_node.start_mark.line + 1
+    elif isinstance(node, yaml.SequenceNode) and isinstance(part, int) and 0 <= part < len(node.value):
+        child = node.value[part]
+        return child, child.start_mark.line + 1
+    return None
 
 
 def grid_error(

@@ -21,6 +21,7 @@ run_grid's rules, in the order it applies them:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -73,21 +74,24 @@ def run_grid(
     scheduler: str | None = None,
     force: bool = False,
     progress: Progress | None = None,
+    select: Callable[[RunSpec], bool] | None = None,
 ) -> GridOutcome:
     """Run every run of `grid` not yet stored in `folder`; see the module docstring for the rules.
 
     `workers` local processes (1: in this process), or the Dask cluster at `scheduler` (an address such as
-    tcp://host:8786, or local:N for a LocalCluster of N processes).
+    tcp://host:8786, or local:N for a LocalCluster of N processes). `select` runs only the grid's runs it accepts
+    (a tuning trial's instances one step at a time); grid.yaml is the whole grid's, so the rest are missing.
     """
     if workers < 1:
         raise ResultsError(f"--workers must be at least 1, not {workers}")
     folder = Path(folder)
     specs = expand(grid)
-    outcome = GridOutcome(folder=folder, total=len(specs), notes=long_step_notes(grid))
     check_folder(grid, specs, folder, force=force)  # before anything is created or written
+    wanted = specs if select is None else [spec for spec in specs if select(spec)]
+    outcome = GridOutcome(folder=folder, total=len(wanted), notes=long_step_notes(grid))
     progress = progress or SilentProgress()
     with executor_for(workers, scheduler) as executor, ResultsFolder(folder).lock():
-        _run_pending(grid, specs, folder, executor, force=force, outcome=outcome, progress=progress)
+        _run_pending(grid, specs, wanted, folder, executor, force=force, outcome=outcome, progress=progress)
     return outcome
 
 
@@ -110,6 +114,7 @@ def long_step_notes(grid: Grid) -> list[str]:
 def _run_pending(
     grid: Grid,
     specs: list[RunSpec],
+    wanted: list[RunSpec],
     folder: Path,
     executor: Executor,
     *,
@@ -125,8 +130,8 @@ def _run_pending(
         outcome.notes.append(f"removed {len(foreign)} runs of the previous grid (--force)")
     results.write_grid(grid.to_yaml())
     stored = results.run_statuses()
-    pending = [spec for spec in specs if force or stored.get(spec.run_id) != "ok"]
-    outcome.skipped = len(specs) - len(pending)
+    pending = [spec for spec in wanted if force or stored.get(spec.run_id) != "ok"]
+    outcome.skipped = len(wanted) - len(pending)
     results.remove_runs({spec.run_id for spec in pending} & stored.keys())
     writer = results.add_runs(every_runs=SEGMENT_EVERY_RUNS, every_s=SEGMENT_EVERY_S)
     executor.submit(pending)  # before the progress bar starts its refresh thread: a pool forks here

@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, PrivateAttr, Tag, Typ
 from slambench.errors import InputError
 from slambench.maps.base import _SOURCES, COMMON_OPTIONS, MapData
 
-SUITE_KEYS = ("queries", "query_seed")
+SUITE_KEYS = ("queries", "query_seed", "query_skip")
 TRUTH_MODES = ("log", "checked")
 ROS_MAP_SUFFIXES = (".yaml", ".yml")
 
@@ -121,15 +121,18 @@ class _Entry(BaseModel):
         return _SOURCES[self.name].build(self.source_options(), base_dir)
 
 
-def suite_size(entry: Mapping[str, Any]) -> tuple[int, int]:
-    """(queries, query_seed) of a suite entry, checked."""
+def suite_size(entry: Mapping[str, Any]) -> tuple[int, int, int]:
+    """(queries, query_seed, query_skip) of a suite entry, checked: `query_skip: K` leaves out the first K instances
+    the rule draws, so that {queries: N, query_skip: K} is disjoint from {queries: K} (a training split)."""
     name = str(entry["name"])
-    queries, seed = entry.get("queries"), entry.get("query_seed", 0)
+    queries, seed, skip = entry.get("queries"), entry.get("query_seed", 0), entry.get("query_skip", 0)
     if isinstance(queries, bool) or not isinstance(queries, int) or queries < 1:
         raise InputError(f"'queries' must be a positive integer, not {queries!r}", key=f"maps.{name}.queries")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"'query_seed' must be a non-negative integer, not {seed!r}", key=f"maps.{name}.query_seed")
-    return queries, seed
+    if isinstance(skip, bool) or not isinstance(skip, int) or skip < 0:
+        raise InputError(f"'query_skip' must be a non-negative integer, not {skip!r}", key=f"maps.{name}.query_skip")
+    return queries, seed, skip
 
 
 def _absolute(value: str, base_dir: Path) -> str:

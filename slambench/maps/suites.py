@@ -4,7 +4,8 @@ An entry without `queries` or `scans` is one instance. A suite is picked by a ru
 looking at how hard an instance is: a log's (real, a dataset, `log:`, `bag:`) by maps.log_queries, ids
 `scan-<index>`; the artificial scene's by maps.scene_queries, ids `q00`, `q01`, ...; a file map's `scans:` one
 instance per scan file, id the file's stem. Both rules draw from `default_rng(SeedSequence([S, SUITE_STREAM]))`
-and take the first N of one sequence, so a larger N extends a smaller one.
+and take the first N of one sequence, so a larger N extends a smaller one; `query_skip: K` takes the N after the
+first K (a split: disjoint from the suite of K).
 
 A log entry's `truth:` mode is stripped from its instances' entries; a checked suite takes an instance check
 (answers.truth.CheckedTruth, passed by every caller) that skips refused candidates like unusable ones. A suite
@@ -80,7 +81,7 @@ def _instances(entry: MapEntry, base_dir: Path, check: InstanceCheck | None) -> 
 
 def query_suite(entry: MapEntry, base_dir: Path, check: InstanceCheck | None = None) -> list[tuple[str, dict]]:
     """The (id, entry) pairs of a `queries:` suite: built by its rule, or read from the disk cache."""
-    queries, seed = suite_size(entry.entry)
+    queries, seed, skip = suite_size(entry.entry)
     base = {k: v for k, v in entry.entry.items() if k not in SUITE_KEYS}
     if entry.is_log:
         base["holdout"] = "pass"
@@ -96,9 +97,9 @@ def query_suite(entry: MapEntry, base_dir: Path, check: InstanceCheck | None = N
     cached = _read_suite(path)
     if cached is None:
         if entry.is_log:
-            cached = _log_suite(base, resolved, raw, queries, seed, base_dir, check)
+            cached = _log_suite(base, resolved, raw, queries, seed, base_dir, check, skip)
         else:
-            cached = _scene_suite(base, source, queries, seed)
+            cached = _scene_suite(base, source, queries, seed, skip)
         with atomic_path(path) as temporary:
             Path(temporary).write_text(json.dumps({"version": SUITE_VERSION, "instances": cached}, indent=1))
     return cached
@@ -158,6 +159,7 @@ def _log_suite(
     seed: int,
     base_dir: Path,
     check: InstanceCheck | None = None,
+    skip: int = 0,
 ) -> list[tuple[str, dict[str, Any]]]:
     from slambench.maps.log_queries import query_candidates, usable_regional_map
     from slambench.maps.logs import map_cache_path
@@ -177,21 +179,25 @@ def _log_suite(
                 refused += 1
                 continue
             chosen[int(index)] = arrays
-            if len(chosen) == queries:
+            if len(chosen) == skip + queries:
                 break
-    if len(chosen) < queries:
+    if len(chosen) < skip + queries:
         checked = f", {refused} usable ones refused by truth: checked" if check is not None else ""
+        skipped = f" after the {skip} skipped" if skip else ""
         raise InputError(
-            f"asked for {queries} queries, but the rule finds only {len(chosen)} usable query scans "
+            f"asked for {queries} queries{skipped}, but the rule finds only {len(chosen)} usable query scans "
             f"in {Path(raw.label).name} (of {len(candidates)} candidates{checked})",
             key=f"maps.{name}.queries",
         )
-    return [(f"scan-{index}", {**base, "scan": index}) for index in sorted(chosen)]
+    kept = list(chosen)[skip:]  # in the order drawn: the first `skip` are another suite's
+    return [(f"scan-{index}", {**base, "scan": index}) for index in sorted(kept)]
 
 
-def _scene_suite(base: dict[str, Any], source: SceneEntry, queries: int, seed: int) -> list[tuple[str, dict]]:
+def _scene_suite(
+    base: dict[str, Any], source: SceneEntry, queries: int, seed: int, skip: int = 0
+) -> list[tuple[str, dict]]:
     from slambench.maps.scene_queries import free_space_poses
 
-    poses = free_space_poses(source.scene_options(), queries, _seeded(seed))
-    # Two digits at least, never more for a larger suite: q07 is q07 whatever N.
-    return [(f"q{n:02d}", {**base, "query": [float(v) for v in pose]}) for n, pose in enumerate(poses)]
+    poses = free_space_poses(source.scene_options(), skip + queries, _seeded(seed))
+    # Two digits at least, never more for a larger suite: q07 is q07 whatever N (and whatever it skips).
+    return [(f"q{n:02d}", {**base, "query": [float(v) for v in poses[n]]}) for n in range(skip, skip + queries)]

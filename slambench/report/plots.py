@@ -41,7 +41,7 @@ METRIC_TITLES = {
 }
 
 
-KINDS = ("curves", "boxplot", "ecdf", "poses", "ceiling", "comparisons")
+KINDS = ("curves", "boxplot", "ecdf", "poses", "ceiling", "comparisons", "sensitivity")
 
 
 def plot_folder(
@@ -64,7 +64,9 @@ def plot_folder(
     and each method's success against it (slambench.report.ceiling; none without a certified optimum);
     "comparisons": <map>_<problem>_pairwise.<fmt> (the p-value matrix of the pairwise tests) and
     <map>_<problem>_critical_difference.<fmt> (Demšar's diagram) per cell, the figures `slambench report` also
-    writes as PNG (slambench.report.comparisons). With several kernels each <problem> is "<problem> (<kernel>)"
+    writes as PNG (slambench.report.comparisons); "sensitivity": `folder` is a tuning folder (slambench tune's
+    OUT, or one method's OUT/LABEL) and each method gets LABEL/plots/sensitivity.<fmt> (report.sensitivity).
+    With several kernels each <problem> is "<problem> (<kernel>)"
     (analysis.kernel_cells).
     """
     check_option(x, X_AXES, "--x")
@@ -73,6 +75,14 @@ def plot_folder(
     if kind is not None:
         check_option(kind, KINDS, "--kind")
     folder = Path(folder)
+    if kind == "sensitivity":
+        from slambench.report.sensitivity import FIGURE_STEM, sensitivity_figures
+
+        written = []
+        for plots_folder, figure in sensitivity_figures(folder):
+            plots_folder.mkdir(exist_ok=True)
+            written.append(save_figure(figure, plots_folder / f"{FIGURE_STEM}.{fmt}"))
+        return written
     # the ECDFs read one row per run (analysis.tables.build_report): no generations unless they are needed
     results = split_by_kernel(load_results(folder, generations=kind not in ("ecdf", "comparisons")))
     plots = folder / "plots"

@@ -1,0 +1,300 @@
+"""One method tuned with Optuna on the training instances: trials, pruning by instance, resume, the tuned entry.
+
+Folder `OUT/LABEL/`:
+- `study.journal`: the Optuna study (its journal storage: an append-only file, which a kill cannot leave half
+  written, and which several processes may share);
+- `trials/<digest>/`: one results folder per parameter set tried (the training grid with that one entry), so
+  that a trial's runs are stored like any grid's, resumable, with the ids `slambench run` would give them, and a
+  parameter set proposed twice is run once; `trials/default/` holds the method's defaults;
+- `trials.csv` (every trial: state, score, successes, the step it reached, its parameters) and `tuned.yaml`
+  (the tuned entry, ready to paste into a grid's `algorithms:`).
+
+A trial runs the training instances one at a time (Optuna's steps): after each, the score so far
+(tuning.verdict) is reported and the median pruner may stop the trial (after the first instance, once
+`startup_trials` trials are done), so that a poor parameter set does not spend the whole training set. A
+parameter set the method's model refuses (de's mutation_min above mutation_max) is pruned before it runs.
+
+Resume: a trial that was running when the process died is marked failed in the study and proposed again
+first, with the same parameters, so that it continues in its folder from the runs stored there. The sampler's
+later proposals after a resume may differ from an uninterrupted study's (TPE's random state is not stored);
+every stored run and trial stays as it was.
+
+The tuned entry is the best completed trial's parameters when its score beats the defaults' on the same
+training instances, else the defaults (said in `tuned.yaml`'s comment and in the outcome).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import yaml
+
+from slambench.algorithms.base import algorithm_class, validate_params
+from slambench.algorithms.space import Choice, Dimension, NumberRange
+from slambench.engine.grid import Grid, RunSpec
+from slambench.engine.identity import canonical_json, expand
+from slambench.engine.runner import run_grid
+from slambench.errors import InputError, SlambenchError
+from slambench.report.sensitivity import TRIALS_FILE
+from slambench.store.atomic import write_text_atomically
+from slambench.tuning.config import TuningPlan
+from slambench.tuning.verdict import Verdict, verdict_of
+
+STUDY_FILE = "study.journal"
+TUNED_FILE = "tuned.yaml"
+TRIALS_DIR = "trials"
+DEFAULT_DIR = "default"
+TUNED_SUFFIX = "-tuned"
+
+
+@dataclass
+class TuningOutcome:
+    label: str
+    folder: Path
+    default: Verdict
+    best: Verdict | None  # the best completed trial's (None: no trial completed)
+    best_params: dict[str, Any]
+    improved: bool
+    trials: int
+    pruned: int
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def tuned_params(self) -> dict[str, Any]:
+        return self.best_params if self.improved else {}
+
+
+class MethodTuning:
+    """The tuning of one labelled method of a plan, in `out/<label>/` (module docstring)."""
+
+    def __init__(
+        self,
+        plan: TuningPlan,
+        label: str,
+        out: Path,
+        *,
+        workers: int = 2,
+        scheduler: str | None = None,
+        log: Callable[[str], None] = lambda line: None,
+    ) -> None:
+        self.plan, self.label, self.log = plan, label, log
+        self.entry = plan.entry(label)
+        self.cls = algorithm_class(self.entry.name)
+        self.space: dict[str, Dimension] = plan.spaces[label]
+        if not self.space:
+            raise InputError(
+                f"{label} ({self.entry.name}) has no tunable parameters: mark some with Tune on its Params, or give"
+                f" tuning.space.{label}",
+                source=plan.path,
+            )
+        self.folder = Path(out) / label
+        self.workers, self.scheduler = workers, scheduler
+        grid = self.grid_for({})
+        self.success = grid.success
+        if grid.time_budget_s is not None and grid.budget is None and grid.generations is None:
+            self.in_seconds, self.scale = True, float(grid.time_budget_s)
+        else:
+            self.in_seconds = False
+            self.scale = float(grid.budget if grid.budget is not None else grid.generations * grid.population)
+        self.steps = _instance_steps(expand(grid))
+
+    # ------------------------------------------------------------------ one parameter set on the training grid
+
+    def params_of(self, tuned: dict[str, Any]) -> dict[str, Any]:
+        return {**self.entry.params, **tuned}
+
+    def grid_for(self, tuned: dict[str, Any]) -> Grid:
+        entry = self.entry.model_copy(update={"params": self.params_of(tuned)})
+        return self.plan.train.model_copy(
+            update={"name": f"{self.plan.name}-{self.label}-train", "algorithms": [entry]}
+        )
+
+    def trial_folder(self, tuned: dict[str, Any]) -> Path:
+        if not tuned:
+            return self.folder / TRIALS_DIR / DEFAULT_DIR
+        digest = hashlib.sha256(canonical_json(tuned).encode()).hexdigest()[:12]
+        return self.folder / TRIALS_DIR / digest
+
+    def evaluate(self, tuned: dict[str, Any], report: Callable[[int, Verdict], None] | None = None) -> Verdict:
+        """Run `tuned` (parameters beside the entry's own) on the training instances, one step per instance;
+        `report(step, verdict so far)` after each may stop it (by raising)."""
+        grid, folder = self.grid_for(tuned), self.trial_folder(tuned)
+        seen: set[tuple[str, str]] = set()
+        verdict = Verdict(0, 0, float("inf"), self.scale, self.in_seconds)
+        for step, key in enumerate(self.steps):
+            outcome = run_grid(
+                grid, folder, workers=self.workers, scheduler=self.scheduler, select=lambda s, k=key: _key(s) == k
+            )
+            if outcome.lost:
+                raise SlambenchError(f"{folder}: {len(outcome.lost)} runs did not finish ({outcome.lost_reason})")
+            seen.add(key)
+            verdict = self._verdict(folder, seen)
+            if report is not None:
+                report(step, verdict)
+        return verdict
+
+    def _verdict(self, folder: Path, seen: set[tuple[str, str]]) -> Verdict:
+        from slambench.analysis.load import load_results
+        from slambench.analysis.targets import PoseTarget
+
+        target = PoseTarget(self.success.translation_m, self.success.rotation_deg)
+        runs = load_results(folder, generations=False, success=target).runs
+        runs = runs[[(m, i) in seen for m, i in zip(runs["map"], runs["instance"], strict=True)]]
+        return verdict_of(runs, target, self.scale, self.in_seconds)
+
+    # ------------------------------------------------------------------ the study
+
+    def tune(self, trials: int) -> TuningOutcome:
+        import optuna
+
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        default = self.evaluate({})
+        self.log(f"{self.label}: defaults on the training instances: {default.describe()}")
+        study = self.study()
+        self._requeue_interrupted(study)
+        while (done := _finished(study)) < trials:
+            trial = study.ask()
+            tuned = {name: _suggest(trial, name, dimension) for name, dimension in self.space.items()}
+            number = f"{self.label} trial {done + 1}/{trials}"
+            try:
+                validate_params(self.cls, self.params_of(tuned))
+            except SlambenchError as error:
+                trial.set_user_attr("refused", error.message)
+                study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+                self.log(f"{number}: refused by the method ({error.message})")
+                continue
+            pruned: list[Verdict] = []
+
+            def report(step: int, verdict: Verdict, trial=trial, pruned=pruned) -> None:
+                trial.report(verdict.score, step)
+                trial.set_user_attr("steps", step + 1)
+                _record(trial, verdict)
+                if step + 1 < len(self.steps) and trial.should_prune():
+                    pruned.append(verdict)
+                    raise optuna.TrialPruned()
+
+            try:
+                verdict = self.evaluate(tuned, report)
+            except optuna.TrialPruned:
+                study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+                self.log(f"{number}: pruned after {trial.user_attrs['steps']} instances ({pruned[0].describe()})")
+                continue
+            study.tell(trial, verdict.score)
+            self.log(f"{number}: {verdict.describe()} {json.dumps(tuned)}")
+        outcome = self._outcome(study, default)
+        self.write_trials(study)
+        self.write_tuned(outcome)
+        return outcome
+
+    def study(self):
+        import optuna
+        from optuna.storages import JournalStorage
+        from optuna.storages.journal import JournalFileBackend
+
+        storage = JournalStorage(JournalFileBackend(str(self.folder / STUDY_FILE)))
+        section = self.plan.section
+        return optuna.create_study(
+            study_name=self.label,
+            storage=storage,
+            load_if_exists=True,
+            direction="maximize",
+            sampler=optuna.samplers.TPESampler(seed=section.sampler_seed, n_startup_trials=section.startup_trials),
+            pruner=optuna.pruners.MedianPruner(n_startup_trials=section.startup_trials, n_warmup_steps=1),
+        )
+
+    def _requeue_interrupted(self, study) -> None:
+        import optuna
+
+        for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+            study.tell(trial.number, state=optuna.trial.TrialState.FAIL)
+            study.enqueue_trial(trial.params)
+            self.log(f"{self.label}: trial {trial.number} was interrupted: proposed again, its stored runs kept")
+
+    def _outcome(self, study, default: Verdict) -> TuningOutcome:
+        import optuna
+
+        states = optuna.trial.TrialState
+        complete = study.get_trials(deepcopy=False, states=(states.COMPLETE,))
+        pruned = len(study.get_trials(deepcopy=False, states=(states.PRUNED,)))
+        if not complete:
+            return TuningOutcome(self.label, self.folder, default, None, {}, False, 0, pruned)
+        best = max(complete, key=lambda trial: (trial.value, -trial.number))
+        verdict = self._verdict(self.trial_folder(best.params), set(self.steps))
+        improved = verdict.score > default.score
+        return TuningOutcome(
+            self.label, self.folder, default, verdict, dict(best.params), improved, len(complete), pruned
+        )
+
+    def write_trials(self, study) -> pd.DataFrame:
+        rows = []
+        for trial in study.get_trials(deepcopy=False):
+            row = {"number": trial.number, "state": trial.state.name, "score": trial.value}
+            row |= {key: trial.user_attrs.get(key) for key in ("successes", "runs", "success_rate", "ert", "steps")}
+            row |= {f"param_{name}": value for name, value in trial.params.items()}
+            rows.append(row)
+        table = pd.DataFrame(rows)
+        write_text_atomically(self.folder / TRIALS_FILE, table.to_csv(index=False))
+        return table
+
+    def tuned_entry(self, outcome: TuningOutcome) -> dict[str, Any]:
+        entry = {
+            "name": self.entry.name,
+            "label": self.label + TUNED_SUFFIX,
+            "params": self.params_of(outcome.tuned_params),
+        }
+        for key in ("seeds", "problems"):
+            if getattr(self.entry, key) is not None:
+                entry[key] = getattr(self.entry, key)
+        return entry
+
+    def write_tuned(self, outcome: TuningOutcome) -> None:
+        if outcome.improved:
+            why = f"best of {outcome.trials} completed trials ({outcome.pruned} pruned): {outcome.best.describe()}"
+        else:
+            why = f"no trial of {outcome.trials} beat the defaults: the defaults kept"
+        header = (
+            f"# {self.label} tuned on {len(self.steps)} training instances of {self.plan.path.name};"
+            f" defaults: {outcome.default.describe()}\n# {why}\n"
+        )
+        text = header + yaml.safe_dump([self.tuned_entry(outcome)], sort_keys=False, default_flow_style=None)
+        write_text_atomically(self.folder / TUNED_FILE, text)
+
+
+def _key(spec: RunSpec) -> tuple[str, str]:
+    return (spec.map_label, spec.instance)
+
+
+def _instance_steps(specs: list[RunSpec]) -> list[tuple[str, str]]:
+    """The grid's (map, instance) pairs in its run order: a trial's steps."""
+    return list(dict.fromkeys(_key(spec) for spec in specs))
+
+
+def _finished(study) -> int:
+    """Trials that ended (completed, pruned, or refused by the method's model): the --trials count."""
+    import optuna
+
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    return len(study.get_trials(deepcopy=False, states=states))
+
+
+def _suggest(trial, name: str, dimension: Dimension) -> Any:
+    if isinstance(dimension, Choice):
+        return trial.suggest_categorical(name, list(dimension.values))
+    assert isinstance(dimension, NumberRange)
+    if dimension.integer:
+        return trial.suggest_int(name, int(dimension.low), int(dimension.high), log=dimension.log)
+    return trial.suggest_float(name, dimension.low, dimension.high, log=dimension.log)
+
+
+def _record(trial, verdict: Verdict) -> None:
+    trial.set_user_attr("successes", verdict.successes)
+    trial.set_user_attr("runs", verdict.runs)
+    trial.set_user_attr("success_rate", verdict.success_rate)
+    trial.set_user_attr("ert", verdict.ert if verdict.ert != float("inf") else None)

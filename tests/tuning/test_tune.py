@@ -1,0 +1,125 @@
+"""`slambench tune`: trials on the training instances with pruning by instance, the tuned entry as a grid entry
+that runs as written, the held-out folder, sensitivity files, and a tuning that resumes after a kill without
+running again what it stored."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+import pytest
+import yaml
+from hypothesis import given
+from hypothesis import strategies as st
+
+from slambench.analysis.load import load_results
+from slambench.engine import runner
+from slambench.engine.grid_file import load_grid
+from slambench.engine.identity import expand
+from slambench.report.plots import plot_folder
+from slambench.report.sensitivity import sensitivity_figure
+from slambench.tuning import load_tuning, tune
+from slambench.tuning.study import MethodTuning
+from slambench.tuning.verdict import Verdict
+
+pytestmark = pytest.mark.slow
+
+
+@given(successes=st.integers(0, 20), extra=st.integers(1, 5), ert_a=st.floats(1, 1e6), ert_b=st.floats(1, 1e6))
+def test_the_score_ranks_success_first_then_ert(successes, extra, ert_a, ert_b):
+    runs = successes + extra + 5
+    fewer = Verdict(successes, runs, ert_a if successes else math.inf, 3900.0, False)
+    more = Verdict(successes + extra, runs, ert_b, 3900.0, False)
+    assert more.score > fewer.score  # one more success outweighs any ERT
+    if successes:
+        faster, slower = sorted((ert_a, ert_b))
+        assert (
+            Verdict(successes, runs, faster, 3900.0, False).score
+            >= Verdict(successes, runs, slower, 3900.0, False).score
+        )
+    assert 0.0 <= fewer.score <= 1.0 and Verdict(0, runs, math.inf, 3900.0, False).score == 0.0
+
+
+def test_tune_writes_trials_a_tuned_entry_that_runs_as_written_and_the_held_out_folder(write_tuning, tmp_path):
+    plan = load_tuning(write_tuning())
+    out = tmp_path / "out"
+    [outcome] = tune(plan, ["pso"], out, workers=1)
+    folder = out / "pso"
+    trials = pd.read_csv(folder / "trials.csv")
+    assert len(trials) == 3 and set(trials["state"]) <= {"COMPLETE", "PRUNED"}
+    assert outcome.trials + outcome.pruned == 3
+    complete = trials[trials["state"] == "COMPLETE"]
+    assert (complete["runs"] == 3).all() and (complete["steps"] == 3).all()  # three training instances, one seed
+    # the score of each trial is its verdict's, read back from its own results folder
+    tuning = MethodTuning(plan, "pso", out, workers=1)
+    for _, row in complete.iterrows():
+        params = {"c1": row["param_c1"], "c2": row["param_c2"]}
+        runs = load_results(tuning.trial_folder(params), generations=False).runs
+        assert len(runs) == 3 and int(runs["success"].sum()) == row["successes"]
+    # the tuned entry pasted into a grid runs as written: the held-out folder holds the same runs
+    [entry] = yaml.safe_load((folder / "tuned.yaml").read_text())
+    assert entry["label"] == "pso-tuned" and entry["name"] == "pso"
+    grid_file = tmp_path / "pasted.yaml"
+    data = yaml.safe_load(write_tuning().read_text())
+    del data["tuning"]
+    grid_file.write_text(yaml.safe_dump({**data, "algorithms": [entry]}))
+    test_folders = sorted(folder.glob("test-*"))
+    assert len(test_folders) == 1
+    stored = load_results(test_folders[0], generations=False).runs
+    pasted = load_grid(grid_file)
+    if outcome.improved:
+        tuned_runs = stored[stored["algorithm"] == "pso-tuned"]
+        assert {spec.run_id for spec in expand(pasted)} == set(tuned_runs["run_id"])
+    else:  # the defaults kept: the entry is the defaults, which the held-out folder runs once
+        assert entry["params"] == {} and set(stored["algorithm"]) == {"pso"}
+    assert (out / "held_out.md").read_text().count("| pso |") == 1
+    importances = pd.read_csv(folder / "importances.csv")
+    assert set(importances["parameter"]) == {"c1", "c2"} and importances["importance"].sum() == pytest.approx(1.0)
+    sweep = pd.read_csv(folder / "sweep.csv")
+    assert set(sweep["parameter"]) == {"c1", "c2"} and (sweep["runs"] == 3).all()
+    [path] = plot_folder(out, kind="sensitivity")  # from the tuning folder: one figure per tuned method
+    assert path == folder / "plots" / "sensitivity.png" and path.stat().st_size > 10_000
+    figure = sensitivity_figure(folder)
+    titles = [axis.get_title() for axis in figure.axes]
+    assert titles[0] == "parameter importance (fANOVA)" and len(titles) == 3
+    assert {title.removeprefix("success against ") for title in titles[1:]} == {"c1", "c2"}
+
+
+def test_a_killed_tuning_resumes_with_the_interrupted_trial_and_keeps_its_runs(write_tuning, tmp_path, monkeypatch):
+    plan = load_tuning(write_tuning(sweep_points=0))
+    out = tmp_path / "out"
+    real_run_grid = runner.run_grid
+    calls = {"n": 0}
+
+    def killed_at_the_fifth_step(*args, **kwargs):  # the defaults' 3 steps, trial 1's first, then the kill
+        calls["n"] += 1
+        if calls["n"] == 6:
+            raise KeyboardInterrupt
+        return real_run_grid(*args, **kwargs)
+
+    monkeypatch.setattr("slambench.tuning.study.run_grid", killed_at_the_fifth_step)
+    with pytest.raises(KeyboardInterrupt):
+        tune(plan, ["pso"], out, workers=1)
+    tuning = MethodTuning(plan, "pso", out, workers=1)
+    study = tuning.study()
+    [interrupted] = study.trials
+    assert interrupted.state.name == "RUNNING"
+    folder = tuning.trial_folder(interrupted.params)
+    before = load_results(folder, generations=False).runs.set_index("run_id")
+    assert len(before) == 2  # two of its three instances were stored before the kill
+
+    monkeypatch.setattr("slambench.tuning.study.run_grid", real_run_grid)
+    executed = []
+    from slambench.engine.executors import base
+
+    original = base.execute
+    monkeypatch.setattr(base, "execute", lambda spec: executed.append(spec.run_id) or original(spec))
+    tune(plan, ["pso"], out, workers=1)
+    study = tuning.study()
+    states = [trial.state.name for trial in study.trials]
+    assert states[0] == "FAIL" and states[1:].count("COMPLETE") + states[1:].count("PRUNED") == 3
+    assert study.trials[1].params == interrupted.params  # proposed again first
+    after = load_results(folder, generations=False).runs.set_index("run_id")
+    assert len(after) == 3
+    assert executed and not set(before.index) & set(executed)  # the stored runs were not run again
+    pd.testing.assert_frame_equal(before, after.loc[before.index])
