@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PAPER_DATA ?= ../shared/paper-data
 
-.PHONY: install reproduce reproduce-original references benchmark benchmark-time buildings buildings-time test bench lint clean
+.PHONY: install reproduce reproduce-original references benchmark benchmark-time buildings buildings-time tuning test bench lint clean
 
 install: $(STAMP)
 
@@ -93,6 +93,17 @@ buildings-time: $(STAMP)
 	$(BIN)/slambench report results/buildings-time --side-by-side csm,karto --side-by-side mcl,amcl && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make buildings-time: %.1f s wall-clock (fetch + run + plot + report)\n", e - s }'
+
+# Every method of configs/tuning.yaml tuned on ten Killian instances and judged on held-out ones (Killian's 30 and
+# three of each other building): per method its tuned entry, trials, importances, sweep and sensitivity figure;
+# results/tuning/held_out.md gathers the held-out tables.
+tuning: $(STAMP)
+	@start=$$(date +%s.%N); \
+	$(BIN)/slambench data fetch all && \
+	$(BIN)/slambench tune configs/tuning.yaml --out results/tuning && \
+	$(BIN)/slambench plot results/tuning --kind sensitivity && \
+	end=$$(date +%s.%N) && \
+	awk -v s=$$start -v e=$$end 'BEGIN { printf "make tuning: %.1f s wall-clock (fetch + tune + held-out + plot)\n", e - s }'
 
 # One test process per core (pytest-xdist): the suite is CPU-bound, and CI has 2 cores.
 test: $(STAMP)

@@ -8,6 +8,7 @@ and where to judge.
       space: {pso: {c1: [0.5, 3.5]}}  # per label: ranges or choices in place of the class's (algorithms.space)
       sampler_seed: 0                 # TPE's seed
       startup_trials: 5               # TPE's random trials, and the trials the pruner waits for
+      steps: 5                        # a trial's training instances in this many groups: the pruner's steps
       sweep_points: 5                 # the sensitivity sweep: values of each of the two most important numbers
 
 `train` and `test` replace the grid's `maps`, `seeds` or `problems` (nothing else: a verdict is only comparable
@@ -47,6 +48,7 @@ class TuningSection(BaseModel):
     space: dict[str, dict[str, Any]] = Field(default_factory=dict)
     sampler_seed: int = Field(0, ge=0)
     startup_trials: int = Field(5, ge=1)
+    steps: int = Field(5, ge=1)
     sweep_points: int = Field(5, ge=0)
 
 

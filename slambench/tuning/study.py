@@ -9,9 +9,9 @@ Folder `OUT/LABEL/`:
 - `trials.csv` (every trial: state, score, successes, the step it reached, its parameters) and `tuned.yaml`
   (the tuned entry, ready to paste into a grid's `algorithms:`).
 
-A trial runs the training instances one at a time (Optuna's steps): after each, the score so far
-(tuning.verdict) is reported and the median pruner may stop the trial (after the first instance, once
-`startup_trials` trials are done), so that a poor parameter set does not spend the whole training set. A
+A trial runs the training instances a group at a time (`steps` groups in the grid's order: Optuna's steps): after
+each, the score so far (tuning.verdict) is reported and the median pruner may stop the trial (after the first
+group, once `startup_trials` trials are done), so that a poor parameter set does not spend the whole training set. A
 parameter set the method's model refuses (de's mutation_min above mutation_max) is pruned before it runs.
 
 Resume: a trial that was running when the process died is marked failed in the study and proposed again
@@ -102,7 +102,7 @@ class MethodTuning:
         else:
             self.in_seconds = False
             self.scale = float(grid.budget if grid.budget is not None else grid.generations * grid.population)
-        self.steps = _instance_steps(expand(grid))
+        self.steps = _instance_steps(expand(grid), plan.section.steps)
 
     # ------------------------------------------------------------------ one parameter set on the training grid
 
@@ -122,18 +122,18 @@ class MethodTuning:
         return self.folder / TRIALS_DIR / digest
 
     def evaluate(self, tuned: dict[str, Any], report: Callable[[int, Verdict], None] | None = None) -> Verdict:
-        """Run `tuned` (parameters beside the entry's own) on the training instances, one step per instance;
+        """Run `tuned` (parameters beside the entry's own) on the training instances, one step per group;
         `report(step, verdict so far)` after each may stop it (by raising)."""
         grid, folder = self.grid_for(tuned), self.trial_folder(tuned)
         seen: set[tuple[str, str]] = set()
         verdict = Verdict(0, 0, float("inf"), self.scale, self.in_seconds)
-        for step, key in enumerate(self.steps):
+        for step, keys in enumerate(self.steps):
             outcome = run_grid(
-                grid, folder, workers=self.workers, scheduler=self.scheduler, select=lambda s, k=key: _key(s) == k
+                grid, folder, workers=self.workers, scheduler=self.scheduler, select=lambda s, k=keys: _key(s) in k
             )
             if outcome.lost:
                 raise SlambenchError(f"{folder}: {len(outcome.lost)} runs did not finish ({outcome.lost_reason})")
-            seen.add(key)
+            seen |= keys
             verdict = self._verdict(folder, seen)
             if report is not None:
                 report(step, verdict)
@@ -226,7 +226,7 @@ class MethodTuning:
         if not complete:
             return TuningOutcome(self.label, self.folder, default, None, {}, False, 0, pruned)
         best = max(complete, key=lambda trial: (trial.value, -trial.number))
-        verdict = self._verdict(self.trial_folder(best.params), set(self.steps))
+        verdict = self._verdict(self.trial_folder(best.params), set().union(*self.steps))
         improved = verdict.score > default.score
         return TuningOutcome(
             self.label, self.folder, default, verdict, dict(best.params), improved, len(complete), pruned
@@ -260,7 +260,7 @@ class MethodTuning:
         else:
             why = f"no trial of {outcome.trials} beat the defaults: the defaults kept"
         header = (
-            f"# {self.label} tuned on {len(self.steps)} training instances of {self.plan.path.name};"
+            f"# {self.label} tuned on {sum(map(len, self.steps))} training instances of {self.plan.path.name};"
             f" defaults: {outcome.default.describe()}\n# {why}\n"
         )
         text = header + yaml.safe_dump([self.tuned_entry(outcome)], sort_keys=False, default_flow_style=None)
@@ -271,9 +271,13 @@ def _key(spec: RunSpec) -> tuple[str, str]:
     return (spec.map_label, spec.instance)
 
 
-def _instance_steps(specs: list[RunSpec]) -> list[tuple[str, str]]:
-    """The grid's (map, instance) pairs in its run order: a trial's steps."""
-    return list(dict.fromkeys(_key(spec) for spec in specs))
+def _instance_steps(specs: list[RunSpec], steps: int) -> list[frozenset[tuple[str, str]]]:
+    """The grid's (map, instance) pairs in its run order, in `steps` consecutive groups of near-equal size (fewer
+    when there are fewer instances): a trial's steps."""
+    keys = list(dict.fromkeys(_key(spec) for spec in specs))
+    count = min(steps, len(keys))
+    bounds = [round(index * len(keys) / count) for index in range(count + 1)]
+    return [frozenset(keys[start:end]) for start, end in zip(bounds, bounds[1:], strict=False)]
 
 
 def _finished(study) -> int:

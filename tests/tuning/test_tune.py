@@ -5,6 +5,7 @@ running again what it stored."""
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import pandas as pd
 import pytest
@@ -19,7 +20,7 @@ from slambench.engine.identity import expand
 from slambench.report.plots import plot_folder
 from slambench.report.sensitivity import sensitivity_figure
 from slambench.tuning import load_tuning, tune
-from slambench.tuning.study import MethodTuning
+from slambench.tuning.study import MethodTuning, _instance_steps
 from slambench.tuning.verdict import Verdict
 
 pytestmark = pytest.mark.slow
@@ -38,6 +39,15 @@ def test_the_score_ranks_success_first_then_ert(successes, extra, ert_a, ert_b):
             >= Verdict(successes, runs, slower, 3900.0, False).score
         )
     assert 0.0 <= fewer.score <= 1.0 and Verdict(0, runs, math.inf, 3900.0, False).score == 0.0
+
+
+@given(instances=st.integers(1, 40), steps=st.integers(1, 12))
+def test_a_trials_steps_split_its_instances_in_order_into_near_equal_groups(instances, steps):
+    specs = [SimpleNamespace(map_label="m", instance=f"i{n:02d}") for n in range(instances) for _ in range(2)]
+    groups = _instance_steps(specs, steps)
+    assert len(groups) == min(steps, instances)
+    assert [key for group in groups for key in sorted(group)] == [("m", f"i{n:02d}") for n in range(instances)]
+    assert max(map(len, groups)) - min(map(len, groups)) <= 1
 
 
 def test_tune_writes_trials_a_tuned_entry_that_runs_as_written_and_the_held_out_folder(write_tuning, tmp_path):
