@@ -172,3 +172,19 @@ def test_bad_suite_definitions_are_refused_naming_the_key(entry, message):
 def test_a_suite_entry_is_not_loaded_as_one_map():
     with pytest.raises(InputError, match="is a suite"):
         load_map(REAL)
+
+
+@pytest.mark.parametrize("name", ["artificial", "real"])
+def test_query_skip_takes_the_suite_after_the_first_k_disjoint_from_it_and_together_the_larger_one(name):
+    first = instances({"name": name, "queries": 4})
+    after = instances({"name": name, "queries": 3, "query_skip": 4})
+    both = instances({"name": name, "queries": 7})
+    assert not {i.id for i in first} & {i.id for i in after}
+    by_id = {i.id: i.entry for i in both}
+    assert {i.id: i.entry for i in first + after} == by_id
+    assert all("query_skip" not in entry for entry in by_id.values())
+
+
+def test_a_negative_query_skip_is_refused_naming_the_key():
+    with pytest.raises(InputError, match="maps.artificial.query_skip: 'query_skip' must be a non-negative integer"):
+        instances({"name": "artificial", "queries": 2, "query_skip": -1})
