@@ -1,7 +1,7 @@
 """Speed of bnb, the certified global optimum of E: figures measured in one run.
 
 Run: .venv/bin/python bench/bnb.py [--paper-data DIR] [--repeats 3] [--killian 30] [--buildings 0] [--per-point]
-     [--side-by-side-only]
+     [--side-by-side-only] [--figure docs/bnb-csm.png]
 
 In a fresh temporary cache (so that the grids' build is real): per map, the bound grids' build time
 (cold) and load time from the disk cache (warm, a new process would pay this); numba's kernels are
@@ -107,10 +107,12 @@ def solved(pose: np.ndarray, truth: np.ndarray) -> bool:
     return bool(translation <= 0.2 and math.degrees(rotation) <= 2.0)
 
 
-def side_by_side(entries: list[tuple[str, dict]], per_point: bool) -> None:
-    """bnb to its certificate against csm's full search per instance, global and local; medians and worsts."""
+def side_by_side(entries: list[tuple[str, dict]], per_point: bool, figure: Path | None = None) -> None:
+    """bnb to its certificate against csm's full search per instance, global and local; medians and worsts; with
+    `figure`, each instance's pair of CPU seconds as a point (bnb against csm, log axes, the diagonal drawn)."""
     import slambench
 
+    measured: dict[str, list[dict]] = {}
     for kind in ("global", "local"):
         rows = []
         print(f"\nbnb (certified) against csm (full search), {kind}, CPU seconds of the search:")
@@ -124,6 +126,7 @@ def side_by_side(entries: list[tuple[str, dict]], per_point: bool) -> None:
                 row["per-point"], old = certified_cpu(problem.fresh(), bound="per-point")
                 extra = f" | per-point {row['per-point']:6.2f} s E* {old.best_error:.6g}"
             rows.append(row)
+            measured.setdefault(kind, []).append(row)
             print(
                 f"  {label:<28} bnb {bnb_s:6.2f} s ({solver.nodes_expanded:6d} nodes, certified "
                 f"{solver.certified!s:5}, E* {solver.best_error:.6g}, solved "
@@ -144,6 +147,36 @@ def side_by_side(entries: list[tuple[str, dict]], per_point: bool) -> None:
                 old = [r["per-point"] for r in rows]
                 line += f" | per-point median {statistics.median(old):.3f} s worst {max(old):.2f} s"
             print(line, flush=True)
+    if figure is not None and measured:
+        draw(measured, figure)
+
+
+def draw(measured: dict[str, list[dict]], path: Path) -> None:
+    """bnb's certified CPU against csm's full search per instance: one point each, the diagonal y = x."""
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(5.6, 5.0), dpi=150, layout="constrained")
+    axis = figure.subplots()
+    values = [v for rows in measured.values() for r in rows for v in (r["bnb"], r["csm"])]
+    low, high = max(min(values) / 2, 1e-3), max(values) * 2
+    axis.plot([low, high], [low, high], color="0.5", linewidth=1, label="bnb = csm")
+    for kind, marker in (("global", "o"), ("local", "s")):
+        rows = measured.get(kind, [])
+        if rows:
+            bnb = [r["bnb"] for r in rows]
+            csm = [r["csm"] for r in rows]
+            label = f"{kind}: median bnb {statistics.median(bnb):.2f} s, csm {statistics.median(csm):.2f} s"
+            axis.scatter(csm, bnb, marker=marker, alpha=0.75, label=label)
+    axis.set_xscale("log")
+    axis.set_yscale("log")
+    axis.set_xlim(low, high)
+    axis.set_ylim(low, high)
+    axis.set_xlabel("csm: CPU seconds of its full search")
+    axis.set_ylabel("bnb: CPU seconds to its certificate")
+    axis.set_title("the answer key against Cartographer's search, per instance")
+    axis.legend(fontsize="small", loc="upper left")
+    figure.savefig(path)
+    print(f"figure: {path}")
 
 
 def suite_entries(killian: int, buildings: int) -> list[tuple[str, dict]]:
@@ -190,11 +223,12 @@ def main() -> None:
     parser.add_argument("--buildings", type=int, default=0, help="instances per log side by side (SLAMBENCH_DATA)")
     parser.add_argument("--per-point", action="store_true", help="also bnb with the per-point bound only")
     parser.add_argument("--side-by-side-only", action="store_true", help="only the side by side with csm")
+    parser.add_argument("--figure", type=Path, default=None, help="the side by side as a figure (PNG) at this path")
     args = parser.parse_args()
     if args.side_by_side_only:
         sys.path.insert(0, str(ROOT))
         print(f"load average before: {os.getloadavg()}")
-        side_by_side(suite_entries(args.killian, args.buildings), args.per_point)
+        side_by_side(suite_entries(args.killian, args.buildings), args.per_point, args.figure)
         print(f"\nload average after: {os.getloadavg()}")
         return
     os.environ["SLAMBENCH_CACHE"] = tempfile.mkdtemp(prefix="slambench-bench-bnb-")
@@ -272,7 +306,7 @@ def main() -> None:
             solver, times = solve(scaled, args.repeats)
             print("  " + describe(f"scale {scale}", scaled, solver, times), flush=True)
     if args.killian or args.buildings:
-        side_by_side(suite_entries(args.killian, args.buildings), args.per_point)
+        side_by_side(suite_entries(args.killian, args.buildings), args.per_point, args.figure)
     print(f"\nload average after: {os.getloadavg()}")
 
 
