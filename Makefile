@@ -54,8 +54,7 @@ benchmark: $(STAMP)
 	{ $(BIN)/slambench run configs/benchmark.yaml --out results/benchmark || [ $$? -eq 1 ]; } && \
 	$(BIN)/slambench plot results/benchmark --kind ecdf && \
 	$(BIN)/slambench plot results/benchmark --x evaluations --log && \
-	$(BIN)/slambench report results/benchmark --format html && \
-	$(BIN)/slambench report results/benchmark --side-by-side csm,karto --side-by-side mcl,amcl && \
+	$(BIN)/slambench report results/benchmark --format html --side-by-side csm,karto --side-by-side mcl,amcl && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make benchmark: %.1f s wall-clock (run + plot + report)\n", e - s }'
 
@@ -65,8 +64,7 @@ benchmark-time: $(STAMP)
 	@start=$$(date +%s.%N); \
 	{ $(BIN)/slambench run configs/benchmark-time.yaml --out results/benchmark-time || [ $$? -eq 1 ]; } && \
 	$(BIN)/slambench plot results/benchmark-time --kind ecdf --x seconds && \
-	$(BIN)/slambench report results/benchmark-time --format html && \
-	$(BIN)/slambench report results/benchmark-time --side-by-side csm,karto --side-by-side mcl,amcl && \
+	$(BIN)/slambench report results/benchmark-time --format html --side-by-side csm,karto --side-by-side mcl,amcl && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make benchmark-time: %.1f s wall-clock (run + plot + report)\n", e - s }'
 
@@ -77,8 +75,7 @@ buildings: $(STAMP)
 	$(BIN)/slambench data fetch all && \
 	{ $(BIN)/slambench run configs/buildings.yaml --out results/buildings || [ $$? -eq 1 ]; } && \
 	$(BIN)/slambench plot results/buildings --kind ecdf && \
-	$(BIN)/slambench report results/buildings --format html && \
-	$(BIN)/slambench report results/buildings --side-by-side csm,karto --side-by-side mcl,amcl && \
+	$(BIN)/slambench report results/buildings --format html --side-by-side csm,karto --side-by-side mcl,amcl && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make buildings: %.1f s wall-clock (fetch + run + plot + report)\n", e - s }'
 
@@ -89,8 +86,7 @@ buildings-time: $(STAMP)
 	$(BIN)/slambench data fetch all && \
 	{ $(BIN)/slambench run configs/buildings-time.yaml --out results/buildings-time || [ $$? -eq 1 ]; } && \
 	$(BIN)/slambench plot results/buildings-time --kind ecdf --x seconds && \
-	$(BIN)/slambench report results/buildings-time --format html && \
-	$(BIN)/slambench report results/buildings-time --side-by-side csm,karto --side-by-side mcl,amcl && \
+	$(BIN)/slambench report results/buildings-time --format html --side-by-side csm,karto --side-by-side mcl,amcl && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make buildings-time: %.1f s wall-clock (fetch + run + plot + report)\n", e - s }'
 

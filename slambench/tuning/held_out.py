@@ -4,8 +4,8 @@ The test grid (the tuning file's `test:`) runs the method's entry as written (it
 (label LABEL-tuned) into `OUT/LABEL/test-<digest>/`, a results folder named by the tuned parameters, so that a new
 tuning never mixes with an old one's runs; `slambench report` reads it like any folder. When tuning kept the
 defaults the tuned entry is the default one: it is not run twice, and the table says so. `held_out.md` in OUT
-gathers every tuned method's rows: per (map, problem) the two success rates (Wilson intervals), Fisher's exact
-test, and the two ERTs.
+gathers every tuned method's rows: per (map, problem) the two success rates, Fisher's exact test and the two ERTs,
+and, when the test grid has several maps, the counts pooled over them per problem.
 """
 
 from __future__ import annotations
@@ -78,7 +78,10 @@ def held_out_rows(label: str, folder: Path, improved: bool) -> list[dict]:
 
 def write_held_out(out: Path, folders: dict[str, tuple[Path, bool]]) -> pd.DataFrame:
     """held_out.md and held_out.csv in `out`, over every tuned method (label -> (test folder, improved))."""
-    rows = [row for label, (folder, improved) in folders.items() for row in held_out_rows(label, folder, improved)]
+    rows = []
+    for label, (folder, improved) in folders.items():
+        cells = held_out_rows(label, folder, improved)
+        rows += _pooled(cells) + cells if len({row["map"] for row in cells}) > 1 else cells
     table = pd.DataFrame(rows)
     lines = [
         "| method | map | problem | default: success | tuned: success | Fisher p | default: ERT | tuned: ERT |",
@@ -102,5 +105,26 @@ def write_held_out(out: Path, folders: dict[str, tuple[Path, bool]]) -> pd.DataF
     return table
 
 
+def _pooled(cells: list[dict]) -> list[dict]:
+    """One row per problem over every map of a method's test grid: the summed counts and their Fisher test (ERTs
+    are per cell: pooled rows leave them out)."""
+    from slambench.analysis.stats import fisher_p
+
+    rows = []
+    for problem in dict.fromkeys(row["problem"] for row in cells):
+        part = [row for row in cells if row["problem"] == problem]
+        sums = {key: sum(row[key] for row in part) for key in ("default_successes", "default_runs", "tuned_successes",
+                                                                "tuned_runs")}  # fmt: skip
+        improved = part[0]["tuned"]
+        p = fisher_p(sums["tuned_successes"], sums["tuned_runs"], sums["default_successes"], sums["default_runs"])
+        rows.append(
+            {"algorithm": part[0]["algorithm"], "map": f"all {len(part)} maps", "problem": problem, "tuned": improved,
+             **sums, "fisher_p": p if improved else math.nan, "default_ert": math.nan, "tuned_ert": math.nan}
+        )  # fmt: skip
+    return rows
+
+
 def _number(value: float) -> str:
+    if math.isnan(value):
+        return "-"
     return "inf" if not math.isfinite(value) else f"{value:.4g}"

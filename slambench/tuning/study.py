@@ -184,7 +184,8 @@ class MethodTuning:
                 verdict = self.evaluate(tuned, report)
             except optuna.TrialPruned:
                 study.tell(trial, state=optuna.trial.TrialState.PRUNED)
-                self.log(f"{number}: pruned after {trial.user_attrs['steps']} instances ({pruned[0].describe()})")
+                steps = trial.user_attrs["steps"]
+                self.log(f"{number}: pruned after step {steps} of {len(self.steps)} ({pruned[0].describe()})")
                 continue
             study.tell(trial, verdict.score)
             self.log(f"{number}: {verdict.describe()} {json.dumps(tuned)}")

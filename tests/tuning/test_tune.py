@@ -133,3 +133,24 @@ def test_a_killed_tuning_resumes_with_the_interrupted_trial_and_keeps_its_runs(w
     assert len(after) == 3
     assert executed and not set(before.index) & set(executed)  # the stored runs were not run again
     pd.testing.assert_frame_equal(before, after.loc[before.index])
+
+
+def test_pooled_held_out_rows_sum_the_counts_of_every_map_and_test_them():
+    from scipy.stats import fisher_exact
+
+    from slambench.tuning.held_out import _pooled
+
+    cells = [
+        {"algorithm": "pso", "map": m, "problem": "local", "tuned": True, "default_successes": d, "default_runs": 9,
+         "tuned_successes": t, "tuned_runs": 9, "fisher_p": 1.0, "default_ert": 10.0, "tuned_ert": 5.0}
+        for m, d, t in (("a", 2, 7), ("b", 3, 8))
+    ]  # fmt: skip
+    [row] = _pooled(cells)
+    assert (row["map"], row["default_successes"], row["tuned_successes"], row["tuned_runs"]) == (
+        "all 2 maps",
+        5,
+        15,
+        18,
+    )
+    assert row["fisher_p"] == pytest.approx(fisher_exact([[15, 3], [5, 13]])[1])
+    assert math.isnan(row["default_ert"])
