@@ -173,7 +173,7 @@ def draw(measured: dict[str, list[dict]], path: Path) -> None:
     axis.set_ylim(low, high)
     axis.set_xlabel("csm: CPU seconds of its full search")
     axis.set_ylabel("bnb: CPU seconds to its certificate")
-    axis.set_title("the answer key against Cartographer's search, per instance")
+    axis.set_title("bnb against csm, per instance")
     axis.legend(fontsize="small", loc="upper left")
     figure.savefig(path)
     print(f"figure: {path}")
