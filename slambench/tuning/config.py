@@ -32,10 +32,18 @@ from slambench.algorithms.base import algorithm_class
 from slambench.algorithms.space import Dimension, SpaceError, space_with
 from slambench.engine.grid import AlgorithmEntry, Grid
 from slambench.engine.grid_file import TUNING_KEY, grid_from_mapping
-from slambench.engine.grid_yaml import line_of, node_at, read_yaml
+from slambench.engine.grid_yaml import grid_error, node_at, read_yaml
 from slambench.errors import InputError
 
 OVERRIDE_KEYS = ("maps", "seeds", "problems")
+
+
+def _error(message: str, path: Path, root: yaml.Node | None, *location: Any) -> InputError:
+    """An error at `tuning.<location>` of the file: its line and its key path."""
+    where = (TUNING_KEY, *location)
+    return grid_error(message, path, root, where, ".".join(map(str, where)))  # type: ignore[return-value]
+
+
 SHOWN_OVERLAPS = 3
 
 
@@ -87,9 +95,8 @@ def load_tuning(path: str | Path) -> TuningPlan:
         section = TuningSection.model_validate(data[TUNING_KEY])
     except ValidationError as error:
         first = error.errors()[0]
-        location = (TUNING_KEY, *first["loc"])
         message = "unknown key" if first["type"] == "extra_forbidden" else first["msg"]
-        raise InputError(message, source=path, line=line_of(root, location), key=".".join(map(str, location))) from None
+        raise _error(message, path, root, *first["loc"]) from None
     base = {key: value for key, value in data.items() if key != TUNING_KEY}
     train = _split_grid(base, root, section.train, "train", path)
     test = _split_grid(base, root, section.test, "test", path)
@@ -102,13 +109,8 @@ def _split_grid(base: dict[str, Any], root: yaml.Node | None, override: dict[str
     """The grid with `override`'s keys in place of its own; its errors point at the lines they come from."""
     unknown = [key for key in override if key not in OVERRIDE_KEYS]
     if unknown:
-        location = (TUNING_KEY, part, unknown[0])
-        raise InputError(
-            f"{part} may replace {', '.join(OVERRIDE_KEYS)} only (one budget for every verdict)",
-            source=path,
-            line=line_of(root, location),
-            key=".".join(map(str, location)),
-        )
+        message = f"{part} may replace {', '.join(OVERRIDE_KEYS)} only (one budget for every verdict)"
+        raise _error(message, path, root, part, unknown[0])
     merged = {**base, **override}
     return grid_from_mapping(merged, path, _merged_node(root, override, part))
 
@@ -145,24 +147,19 @@ def _check_disjoint(train: Grid, test: Grid, path: Path, root: yaml.Node | None)
     shared = [train_keys[key] for key in train_keys if key in test_keys]
     if shared:
         names = ", ".join(shared[:SHOWN_OVERLAPS]) + (", ..." if len(shared) > SHOWN_OVERLAPS else "")
-        raise InputError(
+        message = (
             f"train and test share {len(shared)} instances ({names}); split one suite with query_skip, or draw"
-            " the two from different maps",
-            source=path,
-            line=line_of(root, (TUNING_KEY, "train")),
-            key=f"{TUNING_KEY}.train",
+            " the two from different maps"
         )
+        raise _error(message, path, root, "train")
 
 
 def _spaces(train: Grid, section: TuningSection, path: Path, root: yaml.Node | None) -> dict[str, dict]:
     labels = {entry.label: entry for entry in train.algorithms}
     for label in section.space:
         if label not in labels:
-            raise InputError(
-                f"no algorithm labelled {label!r}; its labels: {', '.join(labels)}",
-                source=path,
-                line=line_of(root, (TUNING_KEY, "space", label)),
-                key=f"{TUNING_KEY}.space.{label}",
+            raise _error(
+                f"no algorithm labelled {label!r}; its labels: {', '.join(labels)}", path, root, "space", label
             )
     spaces = {}
     for label, entry in labels.items():
@@ -170,18 +167,10 @@ def _spaces(train: Grid, section: TuningSection, path: Path, root: yaml.Node | N
         try:
             space = space_with(cls, section.space.get(label, {}))
         except SpaceError as error:
-            location = (TUNING_KEY, "space", label, error.key)
-            raise InputError(
-                error.message, source=path, line=line_of(root, location), key=".".join(map(str, location))
-            ) from None
+            raise _error(error.message, path, root, "space", label, error.key) from None
         fixed = [name for name in space if name in entry.params]
         if fixed:
-            location = (TUNING_KEY, "space", label)
-            raise InputError(
-                f"{label} sets {', '.join(fixed)} in its params: a parameter is either given or tuned",
-                source=path,
-                line=line_of(root, location),
-                key=".".join(map(str, location)),
-            )
+            message = f"{label} sets {', '.join(fixed)} in its params: a parameter is either given or tuned"
+            raise _error(message, path, root, "space", label)
         spaces[label] = space
     return spaces

@@ -10,26 +10,23 @@ and, when the test grid has several maps, the counts pooled over them per proble
 
 from __future__ import annotations
 
-import hashlib
 import math
 from pathlib import Path
 
 import pandas as pd
 
 from slambench.engine.grid import AlgorithmEntry
-from slambench.engine.identity import canonical_json
 from slambench.engine.runner import run_grid
 from slambench.errors import SlambenchError
 from slambench.store.atomic import write_text_atomically
-from slambench.tuning.study import TUNED_FILE, MethodTuning, TuningOutcome
+from slambench.tuning.study import TUNED_FILE, MethodTuning, TuningOutcome, params_digest
 
 HELD_OUT_FILE = "held_out.md"
 HELD_OUT_CSV = "held_out.csv"
 
 
 def test_folder(tuning: MethodTuning, outcome: TuningOutcome) -> Path:
-    digest = hashlib.sha256(canonical_json(outcome.tuned_params).encode()).hexdigest()[:12]
-    return tuning.folder / f"test-{digest}"
+    return tuning.folder / f"test-{params_digest(outcome.tuned_params)}"
 
 
 def run_held_out(tuning: MethodTuning, outcome: TuningOutcome) -> Path:

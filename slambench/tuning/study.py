@@ -116,10 +116,7 @@ class MethodTuning:
         )
 
     def trial_folder(self, tuned: dict[str, Any]) -> Path:
-        if not tuned:
-            return self.folder / TRIALS_DIR / DEFAULT_DIR
-        digest = hashlib.sha256(canonical_json(tuned).encode()).hexdigest()[:12]
-        return self.folder / TRIALS_DIR / digest
+        return self.folder / TRIALS_DIR / (params_digest(tuned) if tuned else DEFAULT_DIR)
 
     def evaluate(self, tuned: dict[str, Any], report: Callable[[int, Verdict], None] | None = None) -> Verdict:
         """Run `tuned` (parameters beside the entry's own) on the training instances, one step per group;
@@ -266,6 +263,11 @@ class MethodTuning:
         )
         text = header + yaml.safe_dump([self.tuned_entry(outcome)], sort_keys=False, default_flow_style=None)
         write_text_atomically(self.folder / TUNED_FILE, text)
+
+
+def params_digest(params: dict[str, Any]) -> str:
+    """A parameter set's folder name: 12 hex digits of its canonical JSON."""
+    return hashlib.sha256(canonical_json(params).encode()).hexdigest()[:12]
 
 
 def _key(spec: RunSpec) -> tuple[str, str]:

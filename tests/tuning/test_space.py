@@ -15,13 +15,25 @@ from slambench.algorithms.space import Choice, NumberRange, SpaceError, Tune, pa
 TUNED_BY_CONFIG = ("sga", "pso", "qiga", "gaqpr", "icp", "de", "cmaes", "multistart-icp", "mcl", "csm")
 
 
-@pytest.mark.parametrize("name", sorted(registered()))
+SPACES = {name: parameter_space(cls) for name, cls in sorted(registered().items())}
+
+
+@pytest.mark.parametrize("name", [name for name, space in SPACES.items() if space])
 def test_every_registered_space_proposes_only_values_its_model_accepts(name):
     cls = registered()[name]
-    for parameter, dimension in parameter_space(cls).items():
-        values = dimension.values if isinstance(dimension, Choice) else (dimension.low, dimension.high)
-        for value in values:
-            cls.Params(**{parameter: int(value) if getattr(dimension, "integer", False) else value})
+    for parameter, dimension in SPACES[name].items():
+        if isinstance(dimension, Choice):
+            values = list(dimension.values)
+        else:
+            values = [dimension.low, (dimension.low + dimension.high) / 2, dimension.high]
+            values = [int(value) for value in values] if dimension.integer else values
+        for value in values:  # the model takes each as it is: no coercion, no refusal
+            assert getattr(cls.Params(**{parameter: value}), parameter) == value, (parameter, value)
+
+
+def test_a_space_without_marks_is_empty_and_the_marked_methods_are_the_tuned_ones():
+    assert {name for name, space in SPACES.items() if space} >= set(TUNED_BY_CONFIG)
+    assert SPACES["random"] == {} and SPACES["bnb"] == {}
 
 
 @pytest.mark.parametrize("name", TUNED_BY_CONFIG)
