@@ -25,6 +25,7 @@ from pydantic import (
     model_validator,
 )
 
+from slambench.engine.problems import SEQUENCE_KINDS
 from slambench.search.kernels import SQUARED_KERNEL, Kernel, parse_kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, check_objective
 
@@ -69,7 +70,7 @@ class AlgorithmEntry(_Strict):
     label: str = Field(min_length=1)
     params: dict[str, Any] = Field(default_factory=dict)
     seeds: list[StrictInt] | None = Field(None, min_length=1)
-    problems: list[Literal["local", "global"]] | None = Field(None, min_length=1)
+    problems: list[Literal["local", "global", "tracking", "kidnapped"]] | None = Field(None, min_length=1)
     sweep: dict[str, Annotated[list[Any], Field(min_length=1)]] | None = Field(None, min_length=1, exclude=True)
 
     @field_validator("seeds", mode="before")
@@ -108,14 +109,15 @@ class Grid(_Strict):
     # CPU seconds of search per run (setup not counted), checked after each generation: alone, or with
     # `generations` or `budget` (the run stops at whichever comes first). engine.loop.iterate.
     time_budget_s: float | None = Field(None, gt=0, allow_inf_nan=False)
-    population: StrictInt = Field(gt=0)
+    # Poses per generation of a population method; a sequential grid (problems tracking, kidnapped) needs none.
+    population: StrictInt | None = Field(None, gt=0)
     timeout_s: float | None = Field(None, gt=0, allow_inf_nan=False)  # per run: a run past it is stored as failed
     # The certified optimum E* of each (instance, problem), computed once by bnb and cached: the optimum_* and
     # outcome columns of the run rows. False leaves them null (and skips the branch and bound).
     optimum: bool = True
     objective: str = DEFAULT_OBJECTIVE  # a name registered in slambench.search.objective.OBJECTIVES
     maps: list[dict[str, Any]] = Field(min_length=1)
-    problems: list[Literal["local", "global"]] = Field(min_length=1)
+    problems: list[Literal["local", "global", "tracking", "kidnapped"]] = Field(min_length=1)
     # load_grid parses the file's items (a name or {name, params..., sweep}), a swept item expanded
     kernels: list[KernelValue] = Field(default_factory=lambda: [SQUARED_KERNEL], min_length=1)
     algorithms: list[AlgorithmEntry] = Field(min_length=1)
@@ -134,8 +136,24 @@ class Grid(_Strict):
     def _seed_values(cls, seeds: list[int]) -> list[int]:
         return _checked_seeds(seeds)
 
+    @property
+    def sequential(self) -> bool:
+        """Whether the grid's problems are sequential (tracking, kidnapped): a run is a window of a log's scans,
+        and neither a population nor a stopping rule applies (a sequential method's budgets are per scan)."""
+        return any(problem in SEQUENCE_KINDS for problem in self.problems)
+
     @model_validator(mode="after")
     def _generations_or_budget(self) -> Grid:
+        if self.sequential:
+            if any(problem not in SEQUENCE_KINDS for problem in self.problems):
+                raise ValueError(
+                    "a grid's problems are single-scan (local, global) or sequential (tracking, kidnapped), not both"
+                )
+            if self.population is None:  # frozen model: the derived value is set once
+                object.__setattr__(self, "population", 1)
+            return self
+        if self.population is None:
+            raise ValueError("give 'population' (poses per generation)")
         if self.generations is not None and self.budget is not None:
             raise ValueError("give either 'generations' (steps per run) or 'budget' (evaluations per run), not both")
         if self.generations is None and self.budget is None and self.time_budget_s is None:

@@ -22,6 +22,7 @@ from slambench.engine.grid_maps import resolved_maps
 from slambench.engine.grid_yaml import grid_error, line_of, read_yaml
 from slambench.engine.identity import canonical_json
 from slambench.engine.plugins import import_plugins
+from slambench.engine.problems import SEQUENCE_KINDS
 from slambench.engine.sweeps import SweepError, combinations, expand_entry
 from slambench.errors import InputError, SlambenchError
 from slambench.search.kernels import Kernel, KernelError, parse_kernel
@@ -59,9 +60,12 @@ def grid_from_mapping(data: Mapping[str, Any], path: Path, root: yaml.Node | Non
 
 
 def _check_length_keys(data: Mapping[str, Any], path: Path, root: yaml.Node | None) -> None:
-    """A run's length is `generations` or `budget` (not both), or a time budget alone."""
+    """A run's length is `generations` or `budget` (not both), or a time budget alone; a sequential grid's run is
+    its window (it may give none)."""
     given = [key for key in ("generations", "budget") if data.get(key) is not None]
-    if not given and data.get("time_budget_s") is None:
+    problems = data.get("problems")
+    sequential = isinstance(problems, list) and any(problem in SEQUENCE_KINDS for problem in problems)
+    if not given and data.get("time_budget_s") is None and not sequential:
         raise InputError(
             "required key missing (or give 'budget', evaluations per run, or 'time_budget_s', CPU seconds)",
             source=path,
@@ -171,6 +175,7 @@ def _expanded_sweeps(grid: Grid, path: Path, root: yaml.Node | None) -> tuple[Gr
 def _check_algorithms(grid: Grid, origins: list[tuple[int, bool]], path: Path, root: yaml.Node | None) -> None:
     """Every entry can be built; labels are unique; no two entries are the same algorithm and parameters."""
     from slambench.algorithms.base import canonical_params, create
+    from slambench.algorithms.sequential import is_sequential
 
     labels: dict[str, str] = {}
     configurations: dict[str, str] = {}
@@ -178,9 +183,17 @@ def _check_algorithms(grid: Grid, origins: list[tuple[int, bool]], path: Path, r
         where = ("algorithms", index, "sweep") if swept else ("algorithms", index)
         key = f"algorithms.{index}" + (".sweep" if swept else "")
         try:
-            create(entry.name, entry.params)
+            algorithm = create(entry.name, entry.params)
         except SlambenchError as error:
             raise grid_error(error.message, path, root, where, key) from None
+        if is_sequential(type(algorithm)) != grid.sequential:
+            message = (
+                f"{entry.name!r} localises from one scan: the problems tracking and kidnapped need a sequential "
+                "method (mcl-seq, amcl-seq, relocalise-track)"
+                if grid.sequential
+                else f"{entry.name!r} localises from a sequence of scans: give it the problems tracking or kidnapped"
+            )
+            raise grid_error(message, path, root, where, f"{key}.name")
         if entry.label in labels:
             raise grid_error(
                 f"label {entry.label!r} is already used by {labels[entry.label]}; labels must be unique",

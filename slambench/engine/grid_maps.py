@@ -24,6 +24,7 @@ def resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path
     from slambench.maps import parse_entry
     from slambench.maps.suites import instances
     from slambench.search.problem import load_problem
+    from slambench.search.sequence import load_sequence_problem
 
     resolved: list[dict[str, Any]] = []
     names: dict[str, int] = {}
@@ -43,11 +44,15 @@ def resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path
         names[name] = index
         try:
             parsed = parse_entry(entry).with_absolute_paths(base_dir)
+            _check_entry_kind(parsed, grid, name)
             # The exact objective only builds a KD-tree: this proves each instance's map and scan usable,
             # cheaply, and leaves the parsed maps in load_problem's per-process cache for the runs. A suite
             # is built here (or read from the disk cache) once.
             for instance in instances(parsed, base_dir, CheckedTruth()):
-                load_problem(instance.entry, grid.problems[0], objective="exact", base_dir=base_dir)
+                if grid.sequential:
+                    load_sequence_problem(instance.entry, grid.problems[0], objective="exact", base_dir=base_dir)
+                else:
+                    load_problem(instance.entry, grid.problems[0], objective="exact", base_dir=base_dir)
             if parsed.truth_mode == "checked" and not parsed.is_suite:
                 refuse_explicit(name, instance.entry, base_dir)
         except SlambenchError as error:
@@ -61,6 +66,23 @@ def resolved_maps(grid: Grid, path: Path, root: yaml.Node | None, base_dir: Path
             raise grid_error(message, path, root, where, f"maps.{index}") from None
         resolved.append(parsed.entry)
     return resolved
+
+
+def _check_entry_kind(parsed: Any, grid: Grid, name: str) -> None:
+    """A sequential grid's maps are sequence entries (`sequences:` or `sequence:`), a single-scan grid's are not."""
+    from slambench.errors import InputError
+
+    if grid.sequential and not parsed.is_sequence:
+        raise InputError(
+            f"the problems {', '.join(grid.problems)} run on windows of a log: give map {name!r} 'sequences: N'",
+            key=f"maps.{name}",
+        )
+    if not grid.sequential and parsed.is_sequence:
+        raise InputError(
+            f"map {name!r} is a sequence entry: its problems are tracking and kidnapped, not "
+            f"{', '.join(grid.problems)}",
+            key=f"maps.{name}",
+        )
 
 
 def _entry_key(key: str, name: str, index: int) -> str:

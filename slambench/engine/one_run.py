@@ -39,11 +39,12 @@ from slambench.engine.grid import RunSpec
 from slambench.engine.identity import canonical_json
 from slambench.engine.loop import RunEnd, iterate
 from slambench.engine.machine import this_machine
+from slambench.engine.problems import SEQUENCE_KINDS
 from slambench.geometry import pose_errors
 from slambench.store import encoding
 from slambench.store.cache import MemoryCache
 from slambench.store.hitting import no_target_columns, target_columns
-from slambench.store.schema import TARGET_COLUMNS
+from slambench.store.schema import SEQUENCE_COLUMNS, TARGET_COLUMNS
 from slambench.store.targets import PoseTarget
 
 if TYPE_CHECKING:
@@ -104,6 +105,10 @@ def execute_batch(specs: list[RunSpec]) -> list[Executed]:
 
 def run_one(spec: RunSpec) -> RunResult:
     """Execute one run. Never raises for a failure of the run itself: that becomes a `failed` row."""
+    if spec.problem in SEQUENCE_KINDS:
+        from slambench.engine.sequence_run import run_sequence
+
+        return run_sequence(spec)
     from slambench.algorithms.base import create
     from slambench.search.problem import load_problem
 
@@ -358,7 +363,7 @@ def run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
         "generations": spec.generations,
         "budget": spec.budget,
         "time_budget_s": spec.time_budget_s,
-        **dict.fromkeys(_NUMERIC_OUTCOME + _INSTANCE_OUTCOME + _TARGET_OUTCOME),
+        **dict.fromkeys(_NUMERIC_OUTCOME + _INSTANCE_OUTCOME + _TARGET_OUTCOME + SEQUENCE_COLUMNS),
         **outcome,
         **_VERSIONS,
         **this_machine().columns(),

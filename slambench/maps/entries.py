@@ -20,6 +20,7 @@ from slambench.errors import InputError
 from slambench.maps.base import _SOURCES, COMMON_OPTIONS, MapData
 
 SUITE_KEYS = ("queries", "query_seed", "query_skip")
+SEQUENCE_KEYS = ("sequences", "length_m", "sequence")  # maps.sequences: windows of a log's scans
 TRUTH_MODES = ("log", "checked")
 ROS_MAP_SUFFIXES = (".yaml", ".yml")
 
@@ -47,6 +48,9 @@ class _Entry(BaseModel):
 
     @classmethod
     def _check(cls, entry: dict[str, Any]) -> None:
+        if any(key in entry for key in SEQUENCE_KEYS):
+            cls._check_sequence(entry)
+            return
         if any(key in entry for key in SUITE_KEYS):
             suite_size(entry)
             cls._check_suite(entry)
@@ -61,6 +65,18 @@ class _Entry(BaseModel):
             key=f"maps.{entry['name']}.queries",
         )
 
+    @classmethod
+    def _check_sequence(cls, entry: dict[str, Any]) -> None:
+        raise InputError(
+            "'sequences:' makes windows of a log's scans: give it to real, a registered dataset, a 'log:' or a 'bag:'",
+            key=f"maps.{entry['name']}.sequences",
+        )
+
+    @property
+    def is_sequence(self) -> bool:
+        """Whether the entry is a sequence suite (`sequences:`) or one window of one (`sequence:`)."""
+        return any(key in self._entry for key in ("sequences", "sequence"))
+
     @property
     def entry(self) -> dict[str, Any]:
         """The entry's dict as given (a copy): what grid files store and run ids hash."""
@@ -68,7 +84,7 @@ class _Entry(BaseModel):
 
     @property
     def is_suite(self) -> bool:
-        return any(key in self._entry for key in (*SUITE_KEYS, "scans"))
+        return any(key in self._entry for key in (*SUITE_KEYS, "scans", "sequences"))
 
     @property
     def truth_mode(self) -> str | None:
@@ -180,6 +196,14 @@ class _LogEntry(_Entry):
                 f"'truth' must be one of {', '.join(TRUTH_MODES)}, not {mode!r}", key=f"maps.{entry['name']}.truth"
             )
         super()._check(entry)
+
+    @classmethod
+    def _check_sequence(cls, entry: dict[str, Any]) -> None:
+        from slambench.maps.sequences import check_sequence_keys
+
+        if "query_seed" in entry:
+            suite_size({**entry, "queries": 1})
+        check_sequence_keys(entry)
 
     @classmethod
     def _check_suite(cls, entry: dict[str, Any]) -> None:

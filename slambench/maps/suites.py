@@ -72,6 +72,8 @@ def instances(
 def _instances(entry: MapEntry, base_dir: Path, check: InstanceCheck | None) -> tuple[tuple[str, str], ...]:
     if entry.kind in ("files", "ros-map") and entry.scans is not None:
         found = entry.scan_entries()
+    elif entry.is_sequence and "sequences" in entry.entry:
+        found = sequence_suite(entry, base_dir, check)
     elif entry.queries is not None or entry.query_seed is not None:
         found = query_suite(entry, base_dir, check)
     else:
@@ -100,6 +102,24 @@ def query_suite(entry: MapEntry, base_dir: Path, check: InstanceCheck | None = N
             cached = _log_suite(base, resolved, raw, queries, seed, base_dir, check, skip)
         else:
             cached = _scene_suite(base, source, queries, seed, skip)
+        with atomic_path(path) as temporary:
+            Path(temporary).write_text(json.dumps({"version": SUITE_VERSION, "instances": cached}, indent=1))
+    return cached
+
+
+def sequence_suite(entry: MapEntry, base_dir: Path, check: InstanceCheck | None = None) -> list[tuple[str, dict]]:
+    """The (id, entry) pairs of a `sequences:` suite (maps.sequences' rule), or read from the disk cache."""
+    from slambench.maps.sequences import SEQUENCE_VERSION, sequence_options
+    from slambench.maps.sequences import sequence_suite as build
+
+    base, _ = sequence_options(entry.entry)
+    base.pop("query_seed", None)
+    _, raw = entry.with_entry(base).log_source(base_dir)
+    parts = (SUITE_VERSION, SEQUENCE_VERSION, raw.digest, json.dumps(entry.entry, sort_keys=True))
+    path = cache_dir() / f"suite-{content_hash(*parts, *(() if check is None else (check.key,)))}.json"
+    cached = _read_suite(path)
+    if cached is None:
+        cached = build(entry.entry, entry, base_dir, _seeded, check)
         with atomic_path(path) as temporary:
             Path(temporary).write_text(json.dumps({"version": SUITE_VERSION, "instances": cached}, indent=1))
     return cached

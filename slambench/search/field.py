@@ -126,13 +126,24 @@ class FieldObjective(Objective):
         own_reach = float(np.hypot(self.scan_points[:, 0], self.scan_points[:, 1]).max(initial=0.0))
         self.field, self.loaded_from_cache = field_for(self.map_points, max(own_reach, reach or 0.0))
         self.setup_seconds = time.perf_counter() - started
+        to_grid = 1.0 / self.field.cell
+        self._site_x = np.ascontiguousarray(self.field.sites[:, 0] * to_grid)
+        self._site_y = np.ascontiguousarray(self.field.sites[:, 1] * to_grid)
+        self._scan_in_grid_units()
+
+    def _scan_in_grid_units(self) -> None:
         # The kernel works in grid units (cells, origin at the grid's corner).
         to_grid = 1.0 / self.field.cell
         self._scan_x = np.ascontiguousarray(self.scan_points[:, 0] * to_grid)
         self._scan_y = np.ascontiguousarray(self.scan_points[:, 1] * to_grid)
-        self._site_x = np.ascontiguousarray(self.field.sites[:, 0] * to_grid)
-        self._site_y = np.ascontiguousarray(self.field.sites[:, 1] * to_grid)
         self._reach = float(np.hypot(self._scan_x, self._scan_y).max(initial=0.0))
+
+    def for_scan(self, scan_points: np.ndarray) -> FieldObjective:
+        """The same field for another scan, which must lie within the reach the field was built for (a sequence's
+        field is built for its log's query range, and its scans are clipped to it)."""
+        bound = super().for_scan(scan_points)
+        bound._scan_in_grid_units()
+        return bound
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         field = self.field

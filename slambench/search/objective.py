@@ -11,6 +11,7 @@ name maps to the class that implements it, imported on first use (scipy and numb
 
 from __future__ import annotations
 
+import copy
 import importlib
 import math
 import time
@@ -47,6 +48,12 @@ class Objective(ABC):
 
     @abstractmethod
     def __call__(self, poses: np.ndarray) -> np.ndarray: ...
+
+    def for_scan(self, scan_points: np.ndarray) -> Objective:
+        """This map's objective for another scan, sharing what was built for the map (a sequence's scans)."""
+        bound = copy.copy(self)
+        bound.scan_points = np.ascontiguousarray(scan_points, dtype=float)
+        return bound
 
 
 class ExactObjective(Objective):

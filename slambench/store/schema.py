@@ -70,6 +70,23 @@ TARGET_FIELDS = [
 ]
 TARGET_COLUMNS = tuple(name for name, _ in TARGET_FIELDS)
 
+# A sequential run's figures (answers.trajectory; null in a single-scan run's row): the window's travel and scans,
+# when it first localised for good (travel, scans, CPU seconds), the share of scans localised, lost events, and the
+# trajectory errors after localisation (evo's APE and RPE, translation RMSE).
+SEQUENCE_FIELDS = [
+    ("travelled_m", pa.float64()),
+    ("sequence_scans", pa.int64()),
+    ("localised", pa.bool_()),
+    ("localise_distance_m", pa.float64()),
+    ("localise_scans", pa.int64()),
+    ("localise_cpu_s", pa.float64()),
+    ("localised_fraction", pa.float64()),
+    ("lost_events", pa.int64()),
+    ("ate_m", pa.float64()),
+    ("rpe_m", pa.float64()),
+]
+SEQUENCE_COLUMNS = tuple(name for name, _ in SEQUENCE_FIELDS)
+
 RUN_SCHEMA = pa.schema(
     [
         ("run_id", pa.string()),
@@ -124,6 +141,7 @@ RUN_SCHEMA = pa.schema(
         ("machine_calibration_s", pa.float64()),  # CPU seconds of the fixed reference workload, once per process
         ("created_at", pa.timestamp("us", tz="UTC")),
         *TARGET_FIELDS,
+        *SEQUENCE_FIELDS,
     ]
 )
 
@@ -135,7 +153,7 @@ OUTCOMES = ("solved", "optimum-elsewhere", "not-converged")  # the values of a r
 DEFAULT_KERNEL = "squared"  # the `kernel` of rows stored before there was one (slambench.search.kernels)
 # The only columns that may differ between identical runs (of the runs and of the generations tables).
 MACHINE_COLUMNS = ("machine_cpu", "machine_cores", "machine_calibration_s")  # where it ran, not what it found
-TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at", *MACHINE_COLUMNS, *HIT_CPU_COLUMNS)
+TIMING_COLUMNS = ("elapsed_s", "cpu_s", "setup_s", "created_at", *MACHINE_COLUMNS, *HIT_CPU_COLUMNS, "localise_cpu_s")
 
 GRID_FILE = "grid.yaml"
 RUNS_DIR = "runs"
