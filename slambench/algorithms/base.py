@@ -234,6 +234,7 @@ BUILTIN_MODULES = (
     "slambench.algorithms.karto",
     "slambench.algorithms.gicp",
     "slambench.algorithms.nav2_amcl",
+    "slambench.algorithms.relocalise_track",
 )
 
 _MODULE_OF = {
@@ -242,6 +243,7 @@ _MODULE_OF = {
     "open3d-fgr": "open3d_registration",
     "vgicp": "gicp",
     "amcl": "nav2_amcl",
+    "relocalise-track": "relocalise_track",
 }
 _loaded = False
 
