@@ -68,10 +68,34 @@ BAD_GRIDS = {
     "repeated-seed": ({"seeds": [1, 1]}, "seeds: seeds must not repeat"),
     "negative-generations": ({"generations": -5}, "generations: Input should be greater than 0"),
     "zero-population": ({"population": 0}, "population: Input should be greater than 0"),
-    "unknown-problem": ({"problems": ["regional"]}, "problems.0: Input should be 'local' or 'global'"),
+    "unknown-problem": (
+        {"problems": ["regional"]},
+        "problems.0: Input should be 'local', 'global', 'tracking' or 'kidnapped'",
+    ),
     "algorithm-problem-not-in-grid": (
         {"problems": ["local"], "algorithms": [{"name": "engine-walk", "problems": ["global"]}]},
         "algorithm 'engine-walk': problems ['global'] are not among the grid's ['local']",
+    ),
+    "missing-population": ({"population": None}, "give 'population' (poses per generation)"),
+    "single-scan-and-sequential-problems": (
+        {"problems": ["local", "tracking"]},
+        "a grid's problems are single-scan (local, global) or sequential (tracking, kidnapped), not both",
+    ),
+    "sequential-method-on-single-scan-problems": (
+        {"algorithms": ["relocalise-track"]},
+        "algorithms.0.name: 'relocalise-track' localises from a sequence of scans",
+    ),
+    "single-scan-method-on-sequential-problems": (
+        {"problems": ["tracking"]},
+        "algorithms.0.name: 'engine-walk' localises from one scan",
+    ),
+    "single-scan-map-on-sequential-problems": (
+        {"problems": ["kidnapped"], "algorithms": ["relocalise-track"]},
+        "maps.0: the problems kidnapped run on windows of a log: give map 'room' 'sequences: N'",
+    ),
+    "sequences-of-a-file-map": (
+        {"maps": [{"name": "room", "map": "room.txt", "scan": "room-scan.txt", "sequences": 2}]},
+        "maps.0.sequences: 'sequences:' makes windows of a log's scans",
     ),
     "unknown-objective": ({"objective": "fast"}, "objective: unknown objective 'fast'; known: field, exact"),
     "defaults-written-out": (
