@@ -9,12 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from support.engine import comparable
 from typer.testing import CliRunner
 
 from slambench.answers.trajectory import tracking_figures
 from slambench.cli import app
 from slambench.maps.sequences import load_sequence
-from support.engine import comparable
 
 runner = CliRunner()
 WINDOW = {"name": "real", "sequence": 58, "length_m": 8.0}  # a window the rule accepts (tests/maps/test_sequences.py)

@@ -48,8 +48,10 @@ def test_a_window_holds_each_scan_with_its_stamp_odometry_and_truth(killian_wind
     assert np.all(np.diff(data.stamps) > 0)
     assert all(len(scan) > 0 and np.hypot(*scan.T).max() <= data.reach for scan in data.scans)
     # The odometry's motion between scans is the truth's up to the log's drift (a few cm per step), not its frame.
-    odometry_steps = np.array([relative_motion(a, b) for a, b in zip(data.odometry[:-1], data.odometry[1:])])
-    truth_steps = np.array([relative_motion(a, b) for a, b in zip(data.truth[:-1], data.truth[1:])])
+    odometry_steps = np.array(
+        [relative_motion(a, b) for a, b in zip(data.odometry[:-1], data.odometry[1:], strict=True)]
+    )
+    truth_steps = np.array([relative_motion(a, b) for a, b in zip(data.truth[:-1], data.truth[1:], strict=True)])
     assert np.median(np.hypot(*(odometry_steps - truth_steps)[:, :2].T)) < 0.05
     assert window_coverage(data) >= 0.7  # the rule's coverage: the other passes saw what the window sees
 
