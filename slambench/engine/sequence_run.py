@@ -19,7 +19,7 @@ import numpy as np
 
 from slambench.engine.cpu_time import SearchClock
 from slambench.engine.grid import RunSpec
-from slambench.engine.one_run import Generation, RunResult, RunTimedOut, _failed, run_generations, run_row
+from slambench.engine.run_rows import Generation, RunResult, RunTimedOut, failed_result, run_generations, run_row
 from slambench.geometry import pose_errors
 from slambench.store.hitting import no_target_columns
 from slambench.store.targets import PoseTarget
@@ -55,9 +55,9 @@ def run_sequence(spec: RunSpec) -> RunResult:
         outcome |= _first_scan_truth_offset(spec)
         return RunResult(run=run_row(spec, outcome), generations=run_generations(spec, rows))
     except RunTimedOut as error:
-        return _failed(spec, str(error), started, clock, stop="timeout")
+        return failed_result(spec, str(error), time.perf_counter() - started, clock, stop="timeout")
     except Exception as error:  # a failure is data: the grid goes on
-        return _failed(spec, f"{type(error).__name__}: {error}", started, clock)
+        return failed_result(spec, f"{type(error).__name__}: {error}", time.perf_counter() - started, clock)
 
 
 def _row(index: int, estimate: np.ndarray, problem, scan, world, clock: SearchClock, started: float) -> Generation:  # type: ignore[no-untyped-def]

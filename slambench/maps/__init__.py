@@ -31,6 +31,7 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.maps.base import _SOURCES, COMMON_OPTIONS, MapData, MapSource, parse_box, register_source
 from slambench.maps.entries import MapEntry, _load_builtin_sources, parse_entry
+from slambench.maps.sequences import SequenceData, load_window
 
 __all__ = [
     "COMMON_OPTIONS",
@@ -39,6 +40,7 @@ __all__ = [
     "MapSource",
     "builtin_maps",
     "load_map",
+    "load_sequence",
     "parse_box",
     "parse_entry",
     "register_source",
@@ -60,6 +62,11 @@ def load_map(entry: str | Mapping[str, Any] | MapEntry, base_dir: str | Path = "
             key=f"maps.{parsed.name}",
         )
     return _with_common_options(parsed.build(Path(base_dir)), parsed)
+
+
+def load_sequence(entry: Mapping[str, Any] | MapEntry, base_dir: str | Path = ".") -> SequenceData:
+    """The window of a sequence instance's entry ({name, ..., sequence: START, length_m}: maps.sequences)."""
+    return load_window(parse_entry(entry), Path(base_dir))
 
 
 def _with_common_options(data: MapData, entry: MapEntry) -> MapData:

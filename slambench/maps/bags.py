@@ -12,6 +12,10 @@ in it, whose folder holds metadata.yaml).
   scans stamped before the first pose or after the last are left out. The pose is the laser's: name the laser
   frame in `pose_frames`, or give a pose topic of the laser (a pose of the base with the laser off its centre
   moves every map point alike, as it moves the query).
+- `odom_topic` (optional): a nav_msgs/Odometry topic, the robot's raw odometry (its header stamps and planar
+  poses, the graph's `odometry`: maps.odometry gives it at each scan's stamp). A pose topic of that type is the
+  truth, never the odometry: without `odom_topic` the bag has none. An entry without it keeps the resolved
+  options and cache keys it had before the option existed.
 - `map:` the robot's map: a map_server YAML file (maps.ros; a value ending in .yaml / .yml), or a
   nav_msgs/OccupancyGrid topic of the bag (its last message; cells above 65 occupied, map_server's threshold).
   Without it the map is built from the other scans, as for a CARMEN log (maps.logs). Either way each
@@ -34,6 +38,7 @@ from slambench.errors import InputError
 from slambench.geometry import compose, wrap_angle
 from slambench.maps.carmen import PoseGraph, Scans
 from slambench.maps.logs import DATASET_OPTIONS, check_regional_options, regional_map_data
+from slambench.maps.odometry import Odometry
 from slambench.maps.options import check_counts, with_defaults
 from slambench.store.cache import MemoryCache, content_hash
 
@@ -43,6 +48,7 @@ POSE_TYPES = (
     "geometry_msgs/msg/PoseWithCovarianceStamped",
     "nav_msgs/msg/Odometry",
 )
+ODOMETRY = "nav_msgs/msg/Odometry"
 OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 TF_TOPICS = ("/tf", "/tf_static")
 TF_TYPE = "tf2_msgs/msg/TFMessage"
@@ -55,6 +61,7 @@ BAG_OPTIONS: dict[str, Any] = {
     "scan_topic": None,
     "pose_topic": None,
     "pose_frames": None,
+    "odom_topic": None,
     "map": None,
     **DATASET_OPTIONS,
 }
@@ -69,7 +76,8 @@ class BagSource:
 
     label: str
     path: str
-    topics: str  # JSON of scan_topic, pose_topic, pose_frames, map: with the bag's content, the cache key
+    topics: str  # JSON of scan_topic, pose_topic, pose_frames, map (odom_topic when given): with the bag's content,
+    # the cache key
     bag_digest: str
 
     @property
@@ -106,6 +114,13 @@ def resolve_bag_options(name: str, options: dict[str, Any], base_dir: Path) -> t
             "or 'pose_frames: [FIXED, LASER]' (tf)",
             key=key,
         )
+    # Absent rather than None when not given: the resolved options and the topics are cache keys (maps.logs'
+    # map_cache_path, the source's digest), unchanged for every entry that existed before the option.
+    odom_topic = resolved.pop("odom_topic")
+    if odom_topic is not None:
+        if not isinstance(odom_topic, str) or not odom_topic:
+            raise InputError("'odom_topic' is a nav_msgs/Odometry topic of the bag", key=f"{key}.odom_topic")
+        resolved["odom_topic"] = odom_topic
     frames = resolved["pose_frames"]
     if frames is not None and not (
         isinstance(frames, list) and len(frames) == 2 and all(isinstance(f, str) and f for f in frames)
@@ -121,9 +136,10 @@ def resolve_bag_options(name: str, options: dict[str, Any], base_dir: Path) -> t
     if resolved["scan"] is not None:
         check_counts(name, resolved, ["scan"])
     check_regional_options(name, {**resolved, "scan": resolved["scan"] or 0})
-    topics = json.dumps(
-        {k: resolved[k] for k in ("scan_topic", "pose_topic", "pose_frames", "map")} | {"name": name}, sort_keys=True
-    )
+    read = {k: resolved[k] for k in ("scan_topic", "pose_topic", "pose_frames", "map")} | {"name": name}
+    if odom_topic is not None:
+        read["odom_topic"] = odom_topic
+    topics = json.dumps(read, sort_keys=True)
     return resolved, BagSource(str(bag), str(bag), topics, _bag_digest(bag, f"{key}.bag"))
 
 
@@ -195,6 +211,9 @@ def _read_graph(path: str, topics_json: str) -> PoseGraph:
             poses_at = functools.partial(_interpolate, pose_times, poses)
         else:
             poses_at = _tf_poses(reader, by_topic, topics["pose_frames"], bag, f"maps.{name}.pose_frames")
+        odometry = None
+        if topics.get("odom_topic") is not None:
+            odometry = _odometry(reader, by_topic, topics["odom_topic"], bag, f"maps.{name}.odom_topic")
         map_points = None
         if isinstance(topics["map"], str) and not topics["map"].lower().endswith(MAP_SUFFIXES):
             key = f"maps.{name}.map"
@@ -224,10 +243,17 @@ def _read_graph(path: str, topics_json: str) -> PoseGraph:
         pose=pose[kept],
         vertex=np.full(count, -1),
         line=np.flatnonzero(kept) + 1,  # the message's number on the scan topic
+        stamp=scan_times[kept],
     )
     empty = np.empty((0,))
     return PoseGraph(
-        empty.astype(np.int64), np.empty((0, 3)), np.empty((0, 2), np.int64), np.empty((0, 3)), scans, map_points
+        empty.astype(np.int64),
+        np.empty((0, 3)),
+        np.empty((0, 2), np.int64),
+        np.empty((0, 3)),
+        scans,
+        map_points,
+        odometry,
     )
 
 
@@ -276,6 +302,14 @@ def _interpolate(times: np.ndarray, poses: np.ndarray, at: np.ndarray) -> tuple[
     pose = np.column_stack([np.interp(at, times, poses[:, axis]) for axis in range(3)])
     pose[:, 2] = wrap_angle(pose[:, 2])
     return pose, kept
+
+
+def _odometry(reader: Any, by_topic: dict[str, Any], topic: str, bag: Path, key: str) -> Odometry:
+    """The raw odometry track of a nav_msgs/Odometry topic: its header stamps and planar poses."""
+    times, poses = _pose_messages(reader, _connection(by_topic, topic, (ODOMETRY,), bag, key))
+    if len(times) == 0:
+        raise InputError(f"no messages on {topic}", source=bag, key=key)
+    return Odometry.track(times, poses)
 
 
 def _tf_poses(reader: Any, by_topic: dict[str, Any], frames: list[str], bag: Path, key: str):

@@ -7,6 +7,7 @@ A g2o file (such as rtb-data's killian.g2o) holds
   m e_1..e_m laser_x laser_y laser_theta robot_x robot_y robot_theta tv rv forward_safety
   side_safety turn_axis timestamp host logger_timestamp`: one scan, written right after the vertex
   it was taken at. Readings at or beyond max_range are no-returns.
+Without ODOM lines, a g2o file's odometry is its chain of consecutive edges (maps.odometry).
 The laser pose in a CARMEN line may differ from the robot pose (a sensor mounted off centre); the
 offset between them is applied on top of the vertex pose. A file without vertices (a plain CARMEN
 log) uses the robot poses of its laser lines.
@@ -17,6 +18,11 @@ points at -90 degrees (n readings pi / n apart for even n, pi / (n - 1) for odd 
 readings span 180 degrees inclusive), with no maximum range (the query range clips them), taken at
 the pose x y theta. A separate g2o file's VERTEX_SE2 lines, in file order, may replace a log's own poses
 (`with_poses`). Files are read gzip-compressed or not, or as the one .g2o file of a zip archive.
+
+Each scan keeps its line's `timestamp` (for FLASER the field after odom_theta). `ODOM x y theta tv rv accel
+timestamp host logger_timestamp` lines are the raw odometry (the graph's `odometry`, rebuilt from them by
+maps.odometry: the corrected logs re-anchor them at every scan); the FLASER odom fields are not, the corrected
+logs overwrite them with the corrected pose.
 """
 
 from __future__ import annotations
@@ -32,10 +38,13 @@ import numpy as np
 
 from slambench.errors import InputError
 from slambench.geometry import compose, transform_points, wrap_angle
+from slambench.maps.odometry import Odometry, carmen_odometry, edge_chain
 
 # ROBOTLASER1 fields after the readings and the remissions: laser pose (3), robot pose (3),
 # tv, rv, forward_safety, side_safety, turn_axis, timestamp; then host and logger_timestamp.
 _LASER_TAIL = 12
+# ODOM x y theta tv rv accel timestamp host logger_timestamp
+_ODOM_FIELDS = 10
 GZIP_MAGIC = b"\x1f\x8b"
 
 
@@ -51,6 +60,8 @@ class Scans:
     pose: np.ndarray  # (n, 3) the robot pose of each scan (its vertex, or the line's own robot pose)
     vertex: np.ndarray  # (n,) index of the scan's vertex, -1 in a file without vertices
     line: np.ndarray  # (n,) line numbers, for messages
+    # (n,) seconds: the laser line's timestamp (a bag's header stamp), where the scan lies on the odometry's track
+    stamp: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ranges)
@@ -96,6 +107,9 @@ class PoseGraph:
     # A map given with the scans (a robot's map_server map or OccupancyGrid, maps.bags), world frame (m, 2): the
     # regional maps are then cut from it instead of being built from the other passes.
     map_points: np.ndarray | None = None
+    # The raw odometry (maps.odometry: a CARMEN log's ODOM lines, a g2o file's chain of consecutive edges, a bag's
+    # odom_topic); None without one. maps.odometry.scan_odometry gives it at each scan.
+    odometry: Odometry | None = None
 
 
 LASER_TAGS = ("ROBOTLASER1", "FLASER")
@@ -112,6 +126,10 @@ def read_g2o(source: str | Path, text: str | None = None) -> PoseGraph:
     laser_rows: list[list[str]] = []
     laser_lines: list[int] = []
     laser_vertex: list[int] = []
+    odom_rows: list[list[str]] = []
+    odom_lines: list[int] = []
+    odom_before: list[int] = []  # per laser line: the ODOM lines above it
+    odom_follows: list[int] = []  # per ODOM line: the laser line right above it (no ODOM between), else -1
     for number, line in enumerate(text.splitlines(), start=1):
         tokens = line.split()
         if not tokens or tokens[0].startswith("#"):
@@ -131,7 +149,14 @@ def read_g2o(source: str | Path, text: str | None = None) -> PoseGraph:
             laser_rows.append(tokens)
             laser_lines.append(number)
             laser_vertex.append(len(vertex_rows) - 1)
-        # Other record types (VERTEX_XY, FIX, PARAMS_..., CARMEN odometry, ...) carry nothing we use.
+            odom_before.append(len(odom_rows))
+        elif tag == "ODOM":
+            _expect_fields(tokens, _ODOM_FIELDS, source, number)
+            odom_rows.append(tokens[1:8])  # x y theta tv rv accel timestamp: all checked, three poses used
+            odom_lines.append(number)
+            follows = len(laser_rows) - 1
+            odom_follows.append(follows if follows >= 0 and odom_before[follows] == len(odom_rows) - 1 else -1)
+        # Other record types (VERTEX_XY, FIX, PARAMS_..., NEFF, ...) carry nothing we use.
     if laser_rows and vertex_rows and laser_vertex[0] < 0:
         raise InputError("a laser line before any VERTEX_SE2", source=source, line=laser_lines[0])
     if not laser_rows:
@@ -147,14 +172,24 @@ def read_g2o(source: str | Path, text: str | None = None) -> PoseGraph:
         raise InputError(
             "EDGE_SE2 refers to a vertex id not in the file", source=source, line=edge_lines[int(np.argmax(unknown))]
         )
-    scans = _scans(laser_rows, laser_lines, np.array(laser_vertex), vertices[:, 1:], source)
-    return PoseGraph(
+    scans, written = _scans(laser_rows, laser_lines, np.array(laser_vertex), vertices[:, 1:], source)
+    graph = PoseGraph(
         ids=ids,
         poses=vertices[:, 1:].copy(),
         edges=edges[:, :2].astype(np.int64),
         measurements=edges[:, 2:].copy(),
         scans=scans,
     )
+    odom = _numbers(odom_rows, odom_lines, source, 7)
+    if len(odom):
+        follows = np.array(odom_follows)
+        repeats = (follows >= 0) & np.all(odom[:, :3] == written[np.maximum(follows, 0)], axis=1)
+        track = np.column_stack([odom[:, 6], odom[:, :3]])
+        return replace(graph, odometry=carmen_odometry(track, repeats, np.array(odom_before), scans.stamp))
+    chain = edge_chain(graph) if len(ids) else None
+    if chain is None:
+        return graph
+    return replace(graph, odometry=Odometry.track(scans.stamp, chain[scans.vertex], chain[scans.vertex]))
 
 
 def read_g2o_vertices(source: str | Path, text: str) -> np.ndarray:
@@ -251,7 +286,9 @@ def _is_float(token: str) -> bool:
 
 def _scans(
     rows: list[list[str]], lines: list[int], vertex: np.ndarray, vertex_poses: np.ndarray, source: str | Path
-) -> Scans:
+) -> tuple[Scans, np.ndarray]:
+    """The scans of the laser lines, and the robot pose (n, 3) each line writes (an ODOM line repeating it is
+    a corrected log's re-anchoring, maps.odometry)."""
     fields = []
     for tokens, number in zip(rows, lines, strict=True):
         if tokens[0] == "FLASER":
@@ -282,7 +319,7 @@ def _scans(
     laser_pose, robot_pose = tails[:, 0:3], tails[:, 3:6]
     offset = _relative(robot_pose, laser_pose)
     pose = vertex_poses[vertex] if len(vertex_poses) else robot_pose
-    return Scans(
+    scans = Scans(
         ranges=ranges,
         start_angle=header[:, 0],
         resolution=header[:, 2],
@@ -291,7 +328,9 @@ def _scans(
         pose=pose.copy(),
         vertex=vertex if len(vertex_poses) else np.full(len(fields), -1),
         line=np.array(lines),
+        stamp=tails[:, 11].copy(),
     )
+    return scans, robot_pose
 
 
 def _flaser_values(tokens: list[str], source: str | Path, number: int) -> np.ndarray:

@@ -18,9 +18,9 @@ from pydantic import BaseModel, ConfigDict, Discriminator, PrivateAttr, Tag, Typ
 
 from slambench.errors import InputError
 from slambench.maps.base import _SOURCES, COMMON_OPTIONS, MapData
+from slambench.maps.sequences import SEQUENCE_KEYS, check_sequence_keys
 
 SUITE_KEYS = ("queries", "query_seed", "query_skip")
-SEQUENCE_KEYS = ("sequences", "length_m", "sequence")  # maps.sequences: windows of a log's scans
 TRUTH_MODES = ("log", "checked")
 ROS_MAP_SUFFIXES = (".yaml", ".yml")
 
@@ -199,8 +199,6 @@ class _LogEntry(_Entry):
 
     @classmethod
     def _check_sequence(cls, entry: dict[str, Any]) -> None:
-        from slambench.maps.sequences import check_sequence_keys
-
         if "query_seed" in entry:
             suite_size({**entry, "queries": 1})
         check_sequence_keys(entry)

@@ -7,12 +7,13 @@ travel; `query_seed`, default 0) is a suite of N windows, picked by a rule writt
    SPACING_M apart along the trajectory), shuffled by the suite's seeded generator (maps.suites);
 2. in that order a candidate starts a window when the log goes on for `length_m` metres of the truth's travel from
    it (the window: its scans up to the first one at or beyond `length_m`), the log has odometry (maps.odometry),
-   and the window's map is usable: built from the scans taken inside the window's area (every window scan's
-   points and poses, grown by 1 m) other than the window's own pass (the run of consecutive scans around the
-   window whose poses stay inside that area grown by PASS_MARGIN, as a single query's pass is held out), it has
-   at least MIN_MAP_POINTS points and a map point within COVERAGE_M of at least MIN_COVERAGE of the window's scan
-   points at their truth, and, for a `truth: checked` suite, the instance check accepts the window's first scan
-   as a single query (answers.truth);
+   the start scan is a usable single query (maps.log_queries step 3, so that its truth can be checked), and the
+   window's map is usable: built from the scans taken inside the window's area (every window scan's points and
+   poses, grown by 1 m) other than the window's own pass (its scans and those within HOLDOUT_TRAVEL_M of travel
+   before and after it: the robot's own traversal never maps what the window sees), it has at least
+   MIN_MAP_POINTS points and a map point within COVERAGE_M of at least MIN_COVERAGE of the window's scan points at
+   their truth (other passes saw what the window sees), and, for a `truth: checked` suite, the instance check
+   accepts the window's first scan as a single query (answers.truth);
 3. the first N such windows that share no scan with an earlier one are the suite, listed by start index; ids
    `seq-<start>`.
 
@@ -32,12 +33,16 @@ import numpy as np
 
 from slambench.errors import InputError
 from slambench.geometry import transform_points
-from slambench.maps.entries import SEQUENCE_KEYS
+
+SEQUENCE_KEYS = ("sequences", "length_m", "sequence")  # an entry's keys that make it a sequence suite or window
 
 DEFAULT_LENGTH_M = 20.0
 LENGTH_LIMITS = (1.0, 1000.0)
 AREA_MARGIN = 1.0  # metres around the window's scans and poses that its map covers
-SEQUENCE_VERSION = "sequences-1"  # bump when the rule or a window's build changes: cached windows are ignored
+# Metres of travel before and after a window held out with it. A single query holds out its whole pass through its
+# region; a window's scans see most of a building, so that the pass through its area would be the whole log.
+HOLDOUT_TRAVEL_M = 10.0
+SEQUENCE_VERSION = "sequences-2"  # bump when the rule or a window's build changes: cached windows are ignored
 
 
 @dataclass(frozen=True)
@@ -112,13 +117,13 @@ def build_window(
     from scipy.spatial import cKDTree
 
     from slambench.maps.laser import thin_to_grid
-    from slambench.maps.log_queries import COVERAGE_M, MIN_COVERAGE, MIN_MAP_POINTS
-    from slambench.maps.logs import MAP_CELL, PASS_MARGIN
+    from slambench.maps.log_queries import COVERAGE_M, MIN_COVERAGE, MIN_MAP_POINTS, usable_regional_map
+    from slambench.maps.logs import MAP_CELL
     from slambench.maps.odometry import travelled
 
     scans = graph.scans
     end = window_end(travelled(scans.pose), start, length_m)
-    if end is None:
+    if end is None or usable_regional_map(graph, {**resolved, "scan": start, "holdout": "pass"}) is None:
         return None
     window = np.arange(start, end + 1)
     query_range = resolved["query_range"]
@@ -129,8 +134,8 @@ def build_window(
     low, high = corners.min(axis=0) - AREA_MARGIN, corners.max(axis=0) + AREA_MARGIN
     order = np.arange(len(scans))
     inside = np.all((scans.pose[:, :2] >= low) & (scans.pose[:, :2] <= high), axis=1)
-    first, last = window_pass(scans.pose, start, end, low - PASS_MARGIN, high + PASS_MARGIN)
-    held_out = (order >= first) & (order <= last)
+    along = travelled(scans.pose)
+    held_out = (along >= along[start] - HOLDOUT_TRAVEL_M) & (along <= along[end] + HOLDOUT_TRAVEL_M)
     if graph.map_points is None:
         points = scans.world_points(order[inside & ~held_out], query_range)
     else:
@@ -152,16 +157,6 @@ def build_window(
         "stamps": (scans.stamp[window] if scans.stamp is not None else np.full(len(window), np.nan)).astype(float),
         "scan_indices": window,
     }
-
-
-def window_pass(poses: np.ndarray, start: int, end: int, low: np.ndarray, high: np.ndarray) -> tuple[int, int]:
-    """First and last index of the run of consecutive poses around scans start..end that all lie in [low, high]."""
-    inside = np.all((poses[:, :2] >= low) & (poses[:, :2] <= high), axis=1)
-    outside_before = np.flatnonzero(~inside[:start])
-    outside_after = np.flatnonzero(~inside[end + 1 :])
-    first = int(outside_before[-1]) + 1 if len(outside_before) else 0
-    last = end + int(outside_after[0]) if len(outside_after) else len(poses) - 1
-    return first, last
 
 
 def sequence_data(name: str, arrays: dict[str, np.ndarray], resolved: dict[str, Any], label: str) -> SequenceData:
@@ -215,11 +210,9 @@ def window_arrays(
     return arrays
 
 
-def load_sequence(entry: dict[str, Any], base_dir: Path) -> SequenceData:
-    """The window of an instance entry ({name, ..., sequence: START, length_m})."""
-    from slambench.maps.entries import parse_entry
-
-    parsed = parse_entry(entry)
+def load_window(parsed: Any, base_dir: Path) -> SequenceData:
+    """The window of a parsed instance entry ({name, ..., sequence: START, length_m}; maps.entries.parse_entry)."""
+    entry = parsed.entry
     name = parsed.name
     if "sequence" not in entry:
         raise InputError("a sequence instance needs 'sequence:' (its first scan's index)", key=f"maps.{name}")

@@ -23,7 +23,8 @@ import numpy as np
 
 from slambench.errors import InputError
 from slambench.geometry import compose, wrap_angle
-from slambench.maps.sequences import SequenceData, load_sequence
+from slambench.maps import load_sequence
+from slambench.maps.sequences import SequenceData
 from slambench.search.kernels import SQUARED_KERNEL, Kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, ExactObjective, make_objective
 from slambench.search.problem import LOCAL_HALF_WIDTH, Problem
@@ -193,7 +194,7 @@ def load_sequence_problem(
         raise InputError(f"unknown sequence problem {kind!r}; known: {', '.join(SEQUENCE_KINDS)}", key="problems")
     entry_json = json.dumps(map_entry, sort_keys=True, default=str)
     base = str(Path(base_dir).resolve())
-    data = _SEQUENCES.get_or_build((entry_json, base), lambda: load_sequence(json.loads(entry_json), Path(base)))
+    data = _SEQUENCES.get_or_build((entry_json, base), lambda: load_sequence(json.loads(entry_json), base))
     kernel = kernel.resolved(data.reach)
     world = _WORLDS.get_or_build(
         (entry_json, base, objective, kernel), lambda: SequenceWorld(data.map_points, data.reach, objective, kernel)

@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from slambench.answers.trajectory import tracking_figures
 from slambench.cli import app
-from slambench.maps.sequences import load_sequence
+from slambench.maps import load_sequence
 
 runner = CliRunner()
 WINDOW = {"name": "real", "sequence": 58, "length_m": 8.0}  # a window the rule accepts (tests/maps/test_sequences.py)

@@ -3,6 +3,7 @@ corridor read back to the same instances as the equivalent CARMEN log; bad bags 
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -21,6 +22,8 @@ from slambench.errors import InputError
 from slambench.geometry import wrap_angle
 from slambench.maps import bags, load_map
 from slambench.maps.laser import cast_rays
+from slambench.maps.logs import map_cache_path
+from slambench.maps.odometry import scan_odometry
 from slambench.maps.suites import instances
 
 BEAMS = 180
@@ -289,6 +292,10 @@ def small_bag(ring):
         ({"scan": None}, "maps.mybot: a bag entry needs 'scan:'"),
         ({"map": "none.yaml"}, "none.yaml: maps.mybot.map: file not found"),
         ({"holdout": "all"}, "maps.mybot.holdout: 'holdout' must be one of index, pass"),
+        ({"odom_topic": "/odom"}, r"maps.mybot.odom_topic: topic /odom is not in the bag \(its topics: /pose, /scan\)"),
+        ({"odom_topic": "/scan"}, "maps.mybot.odom_topic: topic /scan is sensor_msgs/msg/LaserScan, not nav_msgs"),
+        ({"odom_topic": "/pose"}, "maps.mybot.odom_topic: topic /pose is geometry_msgs/msg/PoseStamped, not nav_msgs"),
+        ({"odom_topic": 3}, "maps.mybot.odom_topic: 'odom_topic' is a nav_msgs/Odometry topic of the bag"),
     ],
 )
 def test_bad_bag_entries_are_one_line_each(small_bag, change, message):
@@ -328,3 +335,82 @@ def test_a_bag_in_a_grid_is_a_path_and_its_stream_follows_its_content_not_its_pl
     here, there = specs(small_bag, None)[0], specs(elsewhere, None)[0]
     assert here.map_entry["bag"] == str(small_bag.resolve())
     assert here.stream_key == there.stream_key  # the same bytes give the same random stream
+
+
+def scan_stamps(count: int) -> np.ndarray:
+    """The header stamps write_bag gives its scans: 10 a second from 1 s."""
+    index = np.arange(count)
+    return (1 + index // 10) + 1e-9 * ((index % 10) * 100_000_000)
+
+
+def odometry_messages(track: np.ndarray, stamps: np.ndarray):
+    """write_bag's `extra`: /odom (nav_msgs/Odometry) with `track` at `stamps`, a robot's raw odometry."""
+
+    def extra(writer, store, serialize):
+        t = store.types
+        connection = writer.add_connection("/odom", bags.ODOMETRY, typestore=store)
+        zero = t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+        twist = t["geometry_msgs/msg/TwistWithCovariance"](
+            twist=t["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36)
+        )
+        for pose, stamp in zip(track, stamps, strict=True):
+            nanoseconds = round(stamp * 1e9)
+            time = t["builtin_interfaces/msg/Time"](sec=nanoseconds // 10**9, nanosec=nanoseconds % 10**9)
+            planar = t["geometry_msgs/msg/Pose"](
+                position=t["geometry_msgs/msg/Point"](x=float(pose[0]), y=float(pose[1]), z=0.0),
+                orientation=t["geometry_msgs/msg/Quaternion"](*quaternion(pose[2])),
+            )
+            message = t[bags.ODOMETRY](
+                header=t["std_msgs/msg/Header"](seq=0, stamp=time, frame_id="odom"),
+                child_frame_id="base",
+                pose=t["geometry_msgs/msg/PoseWithCovariance"](pose=planar, covariance=np.zeros(36)),
+                twist=twist,
+            )
+            writer.write(connection, nanoseconds, serialize(message, bags.ODOMETRY))
+
+    return extra
+
+
+def test_an_odom_topic_is_the_bags_odometry_interpolated_at_the_scans_stamps(ring):
+    folder, poses, _ = ring
+    poses = poses[120:180]  # along the side where the lap heads pi, then round the corner to -pi/2
+    # Odometry at its own rate and stamps (half a period after each scan), drifting away from the poses; its
+    # headings drift across +-pi.
+    count = np.arange(len(poses))
+    track = poses + np.column_stack([0.01 * count, -0.02 * count, 0.003 * count])
+    stamps = scan_stamps(len(poses)) + 0.05
+    bag = write_bag(folder / "odom.bag", "ros1", poses, extra=odometry_messages(track, stamps))
+    graph = bag_source(bag_entry(bag, odom_topic="/odom")).graph()
+    np.testing.assert_allclose(graph.scans.stamp, scan_stamps(len(poses)), atol=1e-9)
+    written = np.array(
+        [bags.yaw_of(SimpleNamespace(**dict(zip("xyzw", quaternion(a), strict=True)))) for a in track[:, 2]]
+    )
+    expected = np.column_stack(
+        [np.interp(graph.scans.stamp, stamps, v) for v in (track[:, 0], track[:, 1], np.unwrap(written))]
+    )
+    assert_same_poses(scan_odometry(graph), expected)
+    assert (written > 3.1).any() and (written < -3.1).any()  # the track does cross +-pi
+    assert_same_poses(expected[:1], track[:1])  # the first scan is stamped before the odometry: clamped
+    assert_same_poses(graph.scans.pose, poses)  # the poses are still the pose topic's
+
+
+@pytest.mark.parametrize("pose_type", ["PoseStamped", "Odometry"])
+def test_without_odom_topic_a_bag_has_no_odometry_even_when_its_pose_topic_is_odometry(ring, pose_type):
+    folder, poses, _ = ring
+    bag = write_bag(folder / f"no-odom-{pose_type}.bag", "ros1", poses[:20], pose_type)
+    graph = bag_source(bag_entry(bag)).graph()
+    assert graph.odometry is None and scan_odometry(graph) is None
+    np.testing.assert_allclose(graph.scans.stamp, scan_stamps(20), atol=1e-9)
+
+
+def test_an_entry_without_odom_topic_keeps_the_options_and_cache_keys_it_had_before_the_option(small_bag):
+    options = {"bag": str(small_bag), "scan_topic": "/scan", "pose_topic": "/pose", "scan": 3}
+    resolved, source = bags.resolve_bag_options("mybot", options, Path("."))
+    assert "odom_topic" not in resolved
+    before = {"map": None, "name": "mybot", "pose_frames": None, "pose_topic": "/pose", "scan_topic": "/scan"}
+    assert source.topics == json.dumps(before, sort_keys=True)  # the source's digest, as before the option
+    explicit, same = bags.resolve_bag_options("mybot", {**options, "odom_topic": None}, Path("."))
+    assert explicit == resolved and same == source
+    with_odom, other = bags.resolve_bag_options("mybot", {**options, "odom_topic": "/odom"}, Path("."))
+    assert with_odom["odom_topic"] == "/odom" and other.digest != source.digest  # the graph differs
+    assert map_cache_path(explicit, same) == map_cache_path(resolved, source)

@@ -8,8 +8,8 @@ import pytest
 
 from slambench.answers.truth import CheckedTruth
 from slambench.errors import InputError
-from slambench.maps import parse_entry
-from slambench.maps.sequences import load_sequence, window_coverage
+from slambench.maps import load_sequence, parse_entry
+from slambench.maps.sequences import window_coverage
 from slambench.maps.suites import instances
 from slambench.search.sequence import load_sequence_problem, relative_motion
 
