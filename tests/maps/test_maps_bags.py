@@ -414,3 +414,32 @@ def test_an_entry_without_odom_topic_keeps_the_options_and_cache_keys_it_had_bef
     with_odom, other = bags.resolve_bag_options("mybot", {**options, "odom_topic": "/odom"}, Path("."))
     assert with_odom["odom_topic"] == "/odom" and other.digest != source.digest  # the graph differs
     assert map_cache_path(explicit, same) == map_cache_path(resolved, source)
+
+
+def test_a_bag_with_an_odom_topic_gives_sequence_windows_with_its_odometry(ring):
+    """The ring's two laps as a bag with a drifting odometry: its windows are the log's rule's, and each window's
+    odometry is the odom topic at the scans' stamps."""
+    from slambench.maps import load_sequence
+
+    folder, poses, _ = ring
+    count = np.arange(len(poses))
+    track = poses + np.column_stack([0.01 * count, -0.02 * count, 0.001 * count])
+    stamps = scan_stamps(len(poses)) + 0.05
+    bag = write_bag(folder / "odom-sequences.bag", "ros1", poses, extra=odometry_messages(track, stamps))
+    windows = instances(bag_entry(bag, odom_topic="/odom", sequences=2, length_m=15.0, truth="log"))
+    assert [window.id for window in windows] == sorted((window.id for window in windows), key=lambda i: int(i[4:]))
+    assert all(window.id.startswith("seq-") and window.entry["length_m"] == 15.0 for window in windows)
+    graph = bag_source(bag_entry(bag, odom_topic="/odom")).graph()
+    expected = scan_odometry(graph)
+    for window in windows:
+        data = load_sequence(window.entry)
+        assert data.travelled()[-1] >= 15.0
+        np.testing.assert_allclose(data.odometry, expected[data.scan_indices], atol=1e-9)
+        assert not np.allclose(data.odometry, data.truth, atol=0.05)  # the odometry, not the truth, drifting
+
+
+def test_a_bag_without_odometry_gives_no_sequences(ring):
+    folder, poses, _ = ring
+    bag = write_bag(folder / "no-odometry-sequences.bag", "ros1", poses)
+    with pytest.raises(InputError, match="the log has no odometry"):
+        instances(bag_entry(bag, sequences=1, truth="log"))
