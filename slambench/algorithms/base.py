@@ -234,6 +234,8 @@ BUILTIN_MODULES = (
     "slambench.algorithms.karto",
     "slambench.algorithms.gicp",
     "slambench.algorithms.nav2_amcl",
+    "slambench.algorithms.mcl_seq",
+    "slambench.algorithms.amcl_seq",
     "slambench.algorithms.relocalise_track",
 )
 
@@ -243,6 +245,8 @@ _MODULE_OF = {
     "open3d-fgr": "open3d_registration",
     "vgicp": "gicp",
     "amcl": "nav2_amcl",
+    "mcl-seq": "mcl_seq",
+    "amcl-seq": "amcl_seq",
     "relocalise-track": "relocalise_track",
 }
 _loaded = False

@@ -67,8 +67,7 @@ def cluster_estimate(particles: np.ndarray, weights: np.ndarray) -> np.ndarray:
     keys = np.floor(particles / CLUSTER_CELL).astype(np.int64)
     cells, cell_of = np.unique(keys, axis=0, return_inverse=True)
     cell_of = cell_of.ravel()
-    touching = np.all(np.abs(cells[:, None, :] - cells[None, :, :]) <= 1, axis=2)
-    rows, columns = np.nonzero(touching)
+    rows, columns = touching_cells(cells)
     graph = coo_matrix((np.ones(rows.size), (rows, columns)), shape=(len(cells), len(cells)))
     _, cluster_of_cell = connected_components(graph, directed=False)
     cluster = cluster_of_cell[cell_of]
@@ -79,6 +78,75 @@ def cluster_estimate(particles: np.ndarray, weights: np.ndarray) -> np.ndarray:
     x, y = w @ chosen[:, :2] / w.sum()
     alpha = math.atan2(float(w @ np.sin(chosen[:, 2])), float(w @ np.cos(chosen[:, 2])))
     return np.array([x, y, alpha])
+
+
+def touching_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs (i, j) of rows of `cells` (c, 3) (distinct integer keys) that touch: each key within 1 of the
+    other's (the cell itself and its 26 neighbours), found by looking each neighbour's key up among the sorted codes."""
+    low = cells.min(axis=0) - 1
+    extent = cells.max(axis=0) - low + 2  # every neighbour's shifted key lies in [0, extent)
+    strides = np.array([extent[1] * extent[2], extent[2], 1], dtype=np.int64)
+    codes = (cells - low) @ strides
+    order = np.argsort(codes, kind="stable")
+    sorted_codes = codes[order]
+    offsets = np.array(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij")).reshape(3, -1).T
+    rows, columns = [], []
+    for offset in offsets @ strides:
+        wanted = codes + offset
+        at = np.minimum(np.searchsorted(sorted_codes, wanted), len(codes) - 1)
+        found = np.nonzero(sorted_codes[at] == wanted)[0]
+        rows.append(found)
+        columns.append(order[at[found]])
+    return np.concatenate(rows), np.concatenate(columns)
+
+
+def model_beams(scan: np.ndarray, max_beams: int, max_range: float) -> np.ndarray:
+    """The scan points (b, 2) the likelihood field model reads: amcl's subsampling (`beam_indices`), then those
+    short of `max_range` (amcl skips max-range readings)."""
+    scan = np.asarray(scan, dtype=float)
+    beams = scan[beam_indices(len(scan), max_beams)]
+    return beams[np.hypot(beams[:, 0], beams[:, 1]) < max_range]
+
+
+def likelihood_field(
+    distances: np.ndarray,
+    z_hit: float,
+    z_rand: float,
+    sigma_hit: float,
+    likelihood_max_dist: float,
+    max_range: float,
+    combine: str = "amcl",
+) -> np.ndarray:
+    """The likelihood field model's weight of each pose (n,) from its beams' end-point distances (n, b).
+
+    Distances are capped at `likelihood_max_dist`; per beam pz = z_hit exp(-d^2 / (2 sigma_hit^2)) + z_rand /
+    max_range; `combine` "amcl" is amcl's p = 1 + sum pz^3, "product" the textbook prod pz (computed in logs and
+    scaled so that the largest weight is 1). Unnormalised.
+    """
+    distances = np.minimum(distances, likelihood_max_dist)
+    pz = z_hit * np.exp(-np.square(distances) / (2.0 * sigma_hit**2)) + z_rand / max_range
+    if combine == "amcl":
+        return 1.0 + np.sum(pz**3, axis=1)
+    logs = np.sum(np.log(pz), axis=1)  # pz > 0 when z_rand > 0; a zero weight everywhere is the caller's to handle
+    return np.exp(logs - logs.max())
+
+
+def free_poses(
+    rng: np.random.Generator, lower: np.ndarray, upper: np.ndarray, count: int, occupied: np.ndarray, cell: float
+) -> np.ndarray | None:
+    """`count` poses uniform in the box (lower, upper) whose positions fall in no occupied cell (`occupied_keys` of
+    side `cell`): drawn in the box, a batch of `count` at a time, the free ones kept; None when FREE_DRAW_ROUNDS
+    batches found too few (the box holds no free cell)."""
+    kept: list[np.ndarray] = []
+    found = 0
+    for _ in range(FREE_DRAW_ROUNDS):
+        draw = lower + rng.random((count, 3)) * (upper - lower)
+        free = draw[~in_occupied_cell(draw[:, :2], occupied, cell)]
+        kept.append(free)
+        found += len(free)
+        if found >= count:
+            return np.concatenate(kept)[:count]
+    return None
 
 
 def occupied_keys(points: np.ndarray, cell: float) -> np.ndarray:
@@ -191,9 +259,7 @@ class MonteCarloLocalisation(Algorithm):
             self.particles = self.free_particles(population)
         else:
             self.particles = self.lower + rng.random((population, 3)) * (self.upper - self.lower)
-        scan = np.asarray(problem.scan_points, dtype=float)
-        beams = scan[beam_indices(len(scan), self.config.max_beams)]
-        self.beams = beams[np.hypot(beams[:, 0], beams[:, 1]) < self.config.max_range]  # amcl skips max-range
+        self.beams = model_beams(problem.scan_points, self.config.max_beams, self.config.max_range)
         self.floor = np.array(
             [self.config.min_sigma_m, self.config.min_sigma_m, math.radians(self.config.min_sigma_deg)]
         )
@@ -210,31 +276,25 @@ class MonteCarloLocalisation(Algorithm):
         """`count` poses uniform over the box's free cells (positions), angles uniform in the box."""
         self.cell = self.free_cell()
         self.occupied = occupied_keys(self.problem.map_points, self.cell)
-        kept: list[np.ndarray] = []
-        found = 0
-        for _ in range(FREE_DRAW_ROUNDS):
-            draw = self.lower + self.rng.random((count, 3)) * (self.upper - self.lower)
-            free = draw[~in_occupied_cell(draw[:, :2], self.occupied, self.cell)]
-            kept.append(free)
-            found += len(free)
-            if found >= count:
-                return np.concatenate(kept)[:count]
-        raise SlambenchError(f"mcl init: free: no free cell of the map's grid in the box (cell {self.cell:g} m)")
+        poses = free_poses(self.rng, self.lower, self.upper, count, self.occupied, self.cell)
+        if poses is None:
+            raise SlambenchError(f"mcl init: free: no free cell of the map's grid in the box (cell {self.cell:g} m)")
+        return poses
 
     def likelihoods(self, poses: np.ndarray) -> np.ndarray:
         """The likelihood field model's weight of each pose (amcl's p, or the product of the pz), unnormalised."""
         config = self.config
         world = transform_points(poses, self.beams)
         distances = self.problem.map_distances(world).reshape(len(poses), -1)
-        distances = np.minimum(distances, config.likelihood_max_dist)
-        pz = (
-            config.z_hit * np.exp(-np.square(distances) / (2.0 * config.sigma_hit**2))
-            + config.z_rand / config.max_range
+        return likelihood_field(
+            distances,
+            config.z_hit,
+            config.z_rand,
+            config.sigma_hit,
+            config.likelihood_max_dist,
+            config.max_range,
+            config.combine,
         )
-        if config.combine == "amcl":
-            return 1.0 + np.sum(pz**3, axis=1)
-        logs = np.sum(np.log(pz), axis=1)  # pz > 0 when z_rand > 0; a zero weight everywhere is handled below
-        return np.exp(logs - logs.max())
 
     def step(self) -> StepReport:
         cluster = self.config.estimate == "cluster"

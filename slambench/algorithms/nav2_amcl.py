@@ -91,6 +91,73 @@ def laser_scan(library: Any, scan_points: np.ndarray, range_max: float) -> tuple
     return library.create_laser_scan_from_list(ranges.tolist(), float(range_max)), len(ranges)
 
 
+class FilterParams(AlgorithmParams):
+    """The parameters of the library's filter, Nav2's defaults where the bindings accept them (the `amcl` methods')."""
+
+    min_particles: int = Field(500, ge=1, description="KLD's least particles (Nav2: 500)")
+    max_particles: int = Field(2000, ge=1, description="KLD's most particles, and the initial set (Nav2: 2000)")
+    alpha1: float = Field(0.2, ge=0.0, description="rotation noise from rotation (Nav2: 0.2)")
+    alpha2: float = Field(0.2, ge=0.0, description="rotation noise from translation (Nav2: 0.2)")
+    alpha3: float = Field(0.2, ge=0.0, description="translation noise from translation (Nav2: 0.2)")
+    alpha4: float = Field(0.2, ge=0.0, description="translation noise from rotation (Nav2: 0.2)")
+    alpha5: float = Field(0.2, ge=0.0, description="omni: strafe noise (Nav2: 0.2)")
+    robot_model_type: Literal["differential", "omni"] = "differential"
+    z_hit: float = Field(0.5, ge=0.0, description="Nav2: 0.5")
+    z_short: float = Field(0.05, ge=0.0, description="Nav2: 0.05")
+    z_max: float = Field(0.05, ge=0.0, description="Nav2: 0.05")
+    z_rand: float = Field(0.5, ge=0.0, description="Nav2: 0.5")
+    sigma_hit: float = Field(0.2, gt=0.0, description="metres (Nav2: 0.2)")
+    lambda_short: float = Field(0.1, gt=0.0, description="Nav2: 0.1")
+    chi_outlier: float = Field(0.05, ge=0.0, description="the bindings' README: 0.05 (unused by the beam model)")
+    max_beams: int = Field(60, ge=2, description="beams read per particle (Nav2: 60)")
+    laser_max_range: float = Field(100.0, gt=0.0, description="metres (Nav2: 100)")
+    resolution_m: float = Field(0.05, gt=0.0, le=1.0, description="the occupancy grid's cell, metres")
+
+
+def libc_srand48() -> Any:
+    """libc's srand48, which seeds the drand48 the extension draws from."""
+    srand48 = ctypes.CDLL(None).srand48
+    srand48.argtypes = [ctypes.c_long]
+    return srand48
+
+
+def new_filter(
+    library: Any, config: FilterParams, beams: int, map_points: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> Any:
+    """The library's filter of `config` on the occupancy grid of `map_points` over the box, laser at the robot's origin.
+
+    `beams` is the scan's number of beams: the beam model steps by (beams - 1) // (max_beams - 1) without the floor
+    of 1 Nav2 has, so a scan of fewer beams than max_beams would loop forever; the model then reads all of them.
+    Recovery (alpha_slow, alpha_fast) stays off: its draws are unseeded (module docstring).
+    """
+    laser = library.LaserParameters(
+        config.z_hit,
+        config.z_short,
+        config.z_max,
+        config.z_rand,
+        config.sigma_hit,
+        config.lambda_short,
+        config.chi_outlier,
+        min(config.max_beams, beams),
+    )
+    motion = library.MotionParameters(config.alpha1, config.alpha2, config.alpha3, config.alpha4, config.alpha5)
+    minimum = min(config.min_particles, config.max_particles)
+    amcl = library.AMCL(minimum, config.max_particles, 0.0, 0.0, motion, laser, config.robot_model_type)
+    amcl.set_map(occupancy_grid(library, np.asarray(map_points, dtype=float), lower, upper, config.resolution_m))
+    amcl.set_laser_pose(library.Vector3D(0.0, 0.0, 0.0))
+    return amcl
+
+
+def seeded_initial_pose(
+    library: Any, amcl: Any, rng: np.random.Generator, mean: np.ndarray, variances: np.ndarray
+) -> None:
+    """`set_initial_pose` of a diagonal Gaussian, its draw seeded from `rng` (the library's counter, under the lock)."""
+    counter = pdf_seed_counter(library)
+    with _LIBRARY_LOCK:
+        counter.value = int(rng.integers(2**31 - 1))
+        amcl.set_initial_pose(library.Vector3D(*mean), library.create_diagonal_covariance(*variances))
+
+
 @register("amcl")
 class Nav2Amcl(Algorithm):
     """Nav2's AMCL on one scan: the library's filter, updated without motion, one update per step.
@@ -113,25 +180,7 @@ class Nav2Amcl(Algorithm):
     as the bindings' README does (the beam model does not read chi_outlier). `resolution_m` is the grid's cell.
     """
 
-    class Params(AlgorithmParams):
-        min_particles: int = Field(500, ge=1, description="KLD's least particles (Nav2: 500)")
-        max_particles: int = Field(2000, ge=1, description="KLD's most particles, and the initial set (Nav2: 2000)")
-        alpha1: float = Field(0.2, ge=0.0, description="rotation noise from rotation (Nav2: 0.2)")
-        alpha2: float = Field(0.2, ge=0.0, description="rotation noise from translation (Nav2: 0.2)")
-        alpha3: float = Field(0.2, ge=0.0, description="translation noise from translation (Nav2: 0.2)")
-        alpha4: float = Field(0.2, ge=0.0, description="translation noise from rotation (Nav2: 0.2)")
-        alpha5: float = Field(0.2, ge=0.0, description="omni: strafe noise (Nav2: 0.2)")
-        robot_model_type: Literal["differential", "omni"] = "differential"
-        z_hit: float = Field(0.5, ge=0.0, description="Nav2: 0.5")
-        z_short: float = Field(0.05, ge=0.0, description="Nav2: 0.05")
-        z_max: float = Field(0.05, ge=0.0, description="Nav2: 0.05")
-        z_rand: float = Field(0.5, ge=0.0, description="Nav2: 0.5")
-        sigma_hit: float = Field(0.2, gt=0.0, description="metres (Nav2: 0.2)")
-        lambda_short: float = Field(0.1, gt=0.0, description="Nav2: 0.1")
-        chi_outlier: float = Field(0.05, ge=0.0, description="the bindings' README: 0.05 (unused by the beam model)")
-        max_beams: int = Field(60, ge=2, description="beams read per particle (Nav2: 60)")
-        laser_max_range: float = Field(100.0, gt=0.0, description="metres (Nav2: 100)")
-        resolution_m: float = Field(0.05, gt=0.0, le=1.0, description="the occupancy grid's cell, metres")
+    class Params(FilterParams):
         collapsed_m: float = Field(0.001, ge=0.0, description="finished when the set's spread is below this")
         collapsed_deg: float = Field(0.01, ge=0.0, description="... and its angular spread below this")
         max_updates: int = Field(20, ge=1, description="finished after this many updates of the scan")
@@ -143,8 +192,7 @@ class Nav2Amcl(Algorithm):
         super().__init__(**params)
         self.library = import_extra("amcl", "amcl method")
         self.counter = pdf_seed_counter(self.library)
-        self.srand48 = ctypes.CDLL(None).srand48  # the libc drand48 the extension draws from
-        self.srand48.argtypes = [ctypes.c_long]
+        self.srand48 = libc_srand48()  # the libc drand48 the extension draws from
 
     def setup(
         self, problem: Problem, rng: np.random.Generator, population: int = 30, budget: int | None = None
@@ -156,30 +204,10 @@ class Nav2Amcl(Algorithm):
         self.scan, beams = laser_scan(lib, np.asarray(problem.scan_points, dtype=float), config.laser_max_range)
         if beams < 2:
             raise SlambenchError("amcl needs at least two scan points within laser_max_range")
-        # The beam model steps by (beams - 1) // (max_beams - 1) without the floor of 1 Nav2 has: a scan of fewer
-        # beams than max_beams would loop forever, so it reads all of them.
-        laser = lib.LaserParameters(
-            config.z_hit,
-            config.z_short,
-            config.z_max,
-            config.z_rand,
-            config.sigma_hit,
-            config.lambda_short,
-            config.chi_outlier,
-            min(config.max_beams, beams),
-        )
-        motion = lib.MotionParameters(config.alpha1, config.alpha2, config.alpha3, config.alpha4, config.alpha5)
-        minimum = min(config.min_particles, config.max_particles)
-        self.filter = lib.AMCL(minimum, config.max_particles, 0.0, 0.0, motion, laser, config.robot_model_type)
-        self.filter.set_map(
-            occupancy_grid(lib, np.asarray(problem.map_points, dtype=float), lower, upper, config.resolution_m)
-        )
-        self.filter.set_laser_pose(lib.Vector3D(0.0, 0.0, 0.0))
+        self.filter = new_filter(lib, config, beams, problem.map_points, lower, upper)
         centre, half = 0.5 * (lower + upper), 0.5 * (upper - lower)
         variances = np.maximum(half**2 / 3.0, 1e-12)
-        with _LIBRARY_LOCK:
-            self.counter.value = int(rng.integers(2**31 - 1))
-            self.filter.set_initial_pose(lib.Vector3D(*centre), lib.create_diagonal_covariance(*variances))
+        seeded_initial_pose(lib, self.filter, rng, centre, variances)
         self.odometry = lib.Vector3D(0.0, 0.0, 0.0)
         self.updates = 0
         self.estimate = centre.copy()

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from slambench.algorithms.base import Algorithm, create, register, registered
+from slambench.algorithms.sequential import is_sequential
 from slambench.engine.loop import iterate
 from slambench.errors import SlambenchError
 
@@ -49,8 +50,14 @@ CASES = [(name, {}) for name in registered()] + [
     (name, params) for name, options in OPTIONS.items() for params in options
 ]
 CASE_IDS = [name + "".join(f"-{value}" for value in params.values()) for name, params in CASES]
+# The single-scan loop's tests run the single-scan methods; the sequential ones have their own conformance suite
+# (test_sequential_conformance.py). Every method's parameter model and name obey the tests over all cases.
+STEPPED = [
+    (case, case_id) for case, case_id in zip(CASES, CASE_IDS, strict=True) if not is_sequential(registered()[case[0]])
+]
 
-over_cases = pytest.mark.parametrize(("name", "params"), CASES, ids=CASE_IDS)
+over_all_cases = pytest.mark.parametrize(("name", "params"), CASES, ids=CASE_IDS)
+over_cases = pytest.mark.parametrize(("name", "params"), [case for case, _ in STEPPED], ids=[i for _, i in STEPPED])
 
 
 def open3d_installed() -> bool:
@@ -192,7 +199,7 @@ def test_stored_parameters_rebuild_an_identical_run(name, params, small_problem,
     np.testing.assert_array_equal(first, trace(run(rebuilt, small_problem("local"), 9, GENERATIONS)))
 
 
-@over_cases
+@over_all_cases
 def test_an_unknown_parameter_is_refused_with_the_known_ones_listed(name, params):
     with pytest.raises(SlambenchError) as error:
         create(name, {**params, "populaton": 30})
@@ -202,7 +209,7 @@ def test_an_unknown_parameter_is_refused_with_the_known_ones_listed(name, params
         assert (field.alias or attribute) in message
 
 
-@over_cases
+@over_all_cases
 def test_a_mistyped_parameter_is_refused(name, params):
     for attribute, field in registered()[name].Params.model_fields.items():
         key = field.alias or attribute  # as YAML spells it
@@ -210,7 +217,7 @@ def test_a_mistyped_parameter_is_refused(name, params):
             create(name, {key: [1, 2]})
 
 
-@over_cases
+@over_all_cases
 def test_the_name_cannot_be_registered_twice(name, params):
     with pytest.raises(ValueError, match="already registered"):
         register(name)(type("Impostor", (Algorithm,), {}))
