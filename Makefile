@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PAPER_DATA ?= ../shared/paper-data
 
-.PHONY: install reproduce reproduce-original references benchmark benchmark-time buildings buildings-time tuning test bench lint clean
+.PHONY: install reproduce reproduce-original references benchmark benchmark-time buildings buildings-time tuning sequences test bench lint clean
 
 install: $(STAMP)
 
@@ -100,6 +100,19 @@ tuning: $(STAMP)
 	$(BIN)/slambench plot results/tuning --kind sensitivity && \
 	end=$$(date +%s.%N) && \
 	awk -v s=$$start -v e=$$end 'BEGIN { printf "make tuning: %.1f s wall-clock (fetch + tune + held-out + plot)\n", e - s }'
+
+# Sequential localisation on three windows of each log (configs/sequences.yaml), tracking and kidnapped: the runs,
+# the ECDFs of windows localised against distance and CPU, the track figures of the worst-solved windows, and the
+# report (summary.md/csv, report.html) in results/sequences/.
+sequences: $(STAMP)
+	@start=$$(date +%s.%N); \
+	$(BIN)/slambench data fetch all && \
+	{ $(BIN)/slambench run configs/sequences.yaml --out results/sequences || [ $$? -eq 1 ]; } && \
+	$(BIN)/slambench plot results/sequences --kind ecdf && \
+	$(BIN)/slambench plot results/sequences --kind tracks && \
+	$(BIN)/slambench report results/sequences --format html && \
+	end=$$(date +%s.%N) && \
+	awk -v s=$$start -v e=$$end 'BEGIN { printf "make sequences: %.1f s wall-clock (fetch + run + plot + report)\n", e - s }'
 
 # One test process per core (pytest-xdist): the suite is CPU-bound, and CI has 2 cores.
 test: $(STAMP)
