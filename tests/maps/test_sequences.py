@@ -118,3 +118,17 @@ def test_a_bad_sequence_entry_is_one_line_naming_its_key(entry, fragment):
 def test_a_window_the_rule_does_not_accept_is_refused():
     with pytest.raises(InputError, match="maps.real.sequence: the window from scan 3872 over 20 m is not usable"):
         load_sequence({"name": "real", "sequence": 3872, "length_m": 20.0}, ".")
+
+
+@pytest.mark.slow
+# Three of the nine (a window's map costs seconds to build); configs/sequences.yaml builds all nine and Killian.
+@pytest.mark.parametrize("name", ["aces", "fhw", "intel"])
+def test_the_datasets_give_sequences_with_odometry_offline(carmen, name):
+    """Each standard log gives three disjoint windows from SLAMBENCH_DATA alone (no download), each with its
+    odometry at every scan, moving as the truth does up to the drift."""
+    windows = instances({"name": name, "sequences": 3}, ".", CheckedTruth())
+    assert len(windows) == 3
+    for window in windows:
+        data = load_sequence(window.entry, ".")
+        assert np.isfinite(data.odometry).all() and len(data.odometry) == len(data.truth) >= 2
+        assert data.travelled()[-1] >= 20.0
