@@ -314,6 +314,7 @@ class PlotKind(StrEnum):
     ceiling = "ceiling"
     comparisons = "comparisons"
     sensitivity = "sensitivity"
+    tracks = "tracks"
 
 
 class ExportFormat(StrEnum):
@@ -354,19 +355,29 @@ def plot(
             help="curves (mean curves), boxplot (final results), ecdf (runtime ECDFs over instances, seeds and "
             "targets), poses (final poses on the map), ceiling (each kernel's ceiling and each method's success "
             "against it), comparisons (p-value matrix of the pairwise tests and critical-difference diagram), "
-            "sensitivity (a tuning folder: parameter importances and success against the two most important) "
-            "[default: curves and box plots].",
+            "sensitivity (a tuning folder: parameter importances and success against the two most important); "
+            "a sequential folder (problems tracking, kidnapped) has ecdf (the fraction of windows localised against "
+            "distance travelled and CPU seconds) and tracks (per map and problem its worst-solved window, a panel per "
+            "method, each run replayed once for its candidates at the last scan) "
+            "[default: curves and box plots; a sequential folder: ecdf and tracks].",
             show_default=False,
         ),
     ] = None,
 ) -> None:
     """Figures per (map, problem): by default each algorithm's mean curve over seeds with a 95% band, and box
-    plots of the final results; --kind picks one kind."""
+    plots of the final results; --kind picks one kind. A sequential folder: the localisation ECDFs and the tracks."""
     from slambench.report.plots import plot_folder
 
     for each in results_folders(folder):
+        replays = _replays(each) if kind in (None, PlotKind.tracks) else None
         paths = plot_folder(
-            each, x=x.value, metric=metric.value, fmt=fmt.value, log=log, kind=None if kind is None else kind.value
+            each,
+            x=x.value,
+            metric=metric.value,
+            fmt=fmt.value,
+            log=log,
+            kind=None if kind is None else kind.value,
+            replays=replays,
         )
         typer.echo(f"{each}: {len(paths)} figures")
         for path in paths:
@@ -399,20 +410,35 @@ def report(
 ) -> None:
     """Ranking per (map, problem): success rate, then ERT to the success target; pairwise tests; ERT per target;
     fixed budgets; the final E table. Printed and written to the folder (summary.md, summary.csv; --format html
-    also writes report.html, one self-contained page with the figures, and prints its path)."""
+    also writes report.html, one self-contained page with the figures, and prints its path). A sequential folder
+    (problems tracking, kidnapped): success, time and CPU to localise, ATE, RPE per (map, problem) and pooled per
+    problem, ranked by success then CPU to localise; its HTML page shows the track figures, replaying one run per
+    panel unless `slambench plot DIR --kind tracks` drew them after the last run was stored."""
     from slambench.analysis.claims import claims_folder
+    from slambench.analysis.sequences import is_sequential_folder
     from slambench.report.side_by_side import parse_pair
     from slambench.report.summary import report_folder
 
     pairs = [parse_pair(text) for text in side_by_side or ()]
     folders = results_folders(folder)
     for each in folders:
-        text = report_folder(each, fmt.value, pairs, per_reference_second=per_reference_second)
+        replays = _replays(each) if fmt is ReportFormat.html else None
+        text = report_folder(each, fmt.value, pairs, per_reference_second=per_reference_second, replays=replays)
         if len(folders) > 1 or folder is None:
             typer.echo(f"== {each}")
         typer.echo(str(each / "report.html") if fmt is ReportFormat.html else text)
-        if claims:
+        if claims and is_sequential_folder(each):
+            typer.echo("--claims: the paper's claims are about single-scan runs; this folder is sequential")
+        elif claims:
             typer.echo(claims_folder(each))
+
+
+def _replays(folder: Path) -> Callable[[str], Any]:
+    """run id -> the replay of that stored sequential run (engine.replay), which the report layer may not import;
+    each replay is announced on stderr. Nothing is replayed until a track figure asks."""
+    from slambench.engine.replay import replay_candidates
+
+    return replay_candidates(folder, log=lambda line: typer.echo(f"slambench: {line}", err=True))
 
 
 # -------------------------------------------------------------------------------------------------- export

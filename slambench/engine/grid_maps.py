@@ -96,14 +96,19 @@ def _entry_key(key: str, name: str, index: int) -> str:
 
 
 def map_identity(entry: Mapping[str, Any]) -> dict[str, Any]:
-    """What a run id knows of its map: the entry with file contents hashed and its source's generator version
-    (`register_source(..., version=)`): a new generator gives new ids, as an edited file does."""
+    """What a run id knows of its map: the entry with file contents hashed, its source's generator version
+    (`register_source(..., version=)`) and, for a sequence window, the window rule's: a new generator or rule gives
+    new ids, as an edited file does."""
     from slambench.maps import parse_entry
 
     parsed = parse_entry(entry)
     identity = _contents(parsed)
     if parsed.source_version is not None:
         identity["source_version"] = parsed.source_version
+    if parsed.is_sequence:  # a window is built by its rule's version: a new rule gives new runs
+        from slambench.maps.sequences import SEQUENCE_VERSION
+
+        identity["sequence_version"] = SEQUENCE_VERSION
     return identity
 
 

@@ -104,10 +104,16 @@ def replay_candidates(folder: Path, *, log: Callable[[str], None] | None = None)
     def candidates_of(run_id: str) -> Replay | None:
         nonlocal specs
         if specs is None:
-            specs = folder_specs(folder)
+            try:
+                specs = folder_specs(folder)
+            except (SlambenchError, OSError) as error:  # figures without candidates, told once
+                specs = {}
+                if log is not None:
+                    log(f"no replays: the stored grid does not expand here ({' '.join(str(error).split())})")
+                return None
         spec = specs.get(run_id)
         if spec is None:
-            if log is not None:
+            if specs and log is not None:
                 log(f"run {run_id} is not in the stored grid as this slambench expands it: drawn without a replay")
             return None
         if log is not None:

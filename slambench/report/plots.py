@@ -7,6 +7,7 @@ for SVG and PDF. Every algorithm label keeps one colour in every figure (see alg
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,8 @@ from matplotlib.ticker import LogFormatter, MaxNLocator, NullLocator, ScalarForm
 from slambench.analysis.curves import curves
 from slambench.analysis.kernel_cells import split_by_kernel
 from slambench.analysis.load import CELL, METRICS, X_AXES, check_option, load_results
+from slambench.analysis.sequences import is_sequential_folder
+from slambench.errors import SlambenchError
 from slambench.report.style import DPI, algorithm_color, algorithm_order, file_slug, save_figure
 
 FORMATS = ("png", "svg", "pdf")
@@ -41,7 +44,7 @@ METRIC_TITLES = {
 }
 
 
-KINDS = ("curves", "boxplot", "ecdf", "poses", "ceiling", "comparisons", "sensitivity")
+KINDS = ("curves", "boxplot", "ecdf", "poses", "ceiling", "comparisons", "sensitivity", "tracks")
 
 
 def plot_folder(
@@ -52,6 +55,7 @@ def plot_folder(
     fmt: str = "png",
     log: bool = False,
     kind: str | None = None,
+    replays: Callable | None = None,
 ) -> list[Path]:
     """Write the figures of a results folder into folder/plots/ and return the paths written.
 
@@ -67,7 +71,9 @@ def plot_folder(
     writes as PNG (slambench.report.comparisons); "sensitivity": `folder` is a tuning folder (slambench tune's
     OUT, or one method's OUT/LABEL) and each method gets LABEL/plots/sensitivity.<fmt> (report.sensitivity).
     With several kernels each <problem> is "<problem> (<kernel>)"
-    (analysis.kernel_cells).
+    (analysis.kernel_cells). A sequential folder (problems tracking, kidnapped) has its own figures
+    (report.tracks): kind None both, "ecdf" <problem>_localise_ecdf.<fmt>, "tracks" <map>_<problem>_tracks.<fmt>
+    (`replays`: run id -> the replay that gives a track panel its candidates, None: drawn without).
     """
     check_option(x, X_AXES, "--x")
     check_option(metric, METRICS, "--metric")
@@ -75,6 +81,12 @@ def plot_folder(
     if kind is not None:
         check_option(kind, KINDS, "--kind")
     folder = Path(folder)
+    if kind != "sensitivity" and is_sequential_folder(folder):
+        from slambench.report.sequence_plots import plot_sequences
+
+        return plot_sequences(folder, kind=kind, fmt=fmt, replays=replays)
+    if kind == "tracks":
+        raise SlambenchError("--kind tracks draws a sequential folder (problems tracking, kidnapped)", key="--kind")
     if kind == "sensitivity":
         from slambench.report.sensitivity import FIGURE_STEM, sensitivity_figures
 

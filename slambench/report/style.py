@@ -37,7 +37,17 @@ FIELD_COLORS = {
     "karto": "#e6550d",
     "amcl": "#31a354",
 }
-KNOWN_COLORS = {**PAPER_COLORS, **REFERENCE_COLORS, **FIELD_COLORS}
+# The sequential methods, and the labels configs/sequences.yaml gives its composites and its second mcl-seq.
+SEQUENTIAL_COLORS = {
+    "mcl-seq": "#bd9e39",
+    "mcl-seq-a02": "#e7ba52",
+    "amcl-seq": "#74c476",
+    "relocalise-track": "#636363",
+    "bnb-plicp": "#ad494a",
+    "csm-csm": "#5254a3",
+    "pso-icp": "#a55194",
+}
+KNOWN_COLORS = {**PAPER_COLORS, **REFERENCE_COLORS, **FIELD_COLORS, **SEQUENTIAL_COLORS}
 FALLBACK_COLORS = ("#aec7e8", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#ffbb78")
 KNOWN_ORDER = tuple(PAPER_COLORS)
 

@@ -12,15 +12,19 @@
   anytime.csv (analysis.anytime.anytime_profile: success and E targets reached by t, t on a log grid from 1 ms);
 - machines.csv (analysis.machines.machine_table: the machines of each cell, their calibration, the flag);
 - side_by_side.md with `--side-by-side OURS,THEIRS` (report.side_by_side).
+
+A sequential folder (problems tracking, kidnapped) gets report.sequences' files instead.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from slambench.analysis.load import check_option
+from slambench.analysis.sequences import is_sequential_folder
 from slambench.analysis.tables import build_report
+from slambench.errors import SlambenchError
 from slambench.report.comparisons import comparison_figures
 from slambench.report.markdown import to_markdown
 from slambench.report.side_by_side import side_by_side_markdown
@@ -39,13 +43,29 @@ PLOTS_DIR = "plots"
 
 
 def report_folder(
-    folder: Path, fmt: str = "md", side_by_side: Sequence[tuple[str, str]] = (), *, per_reference_second: bool = False
+    folder: Path,
+    fmt: str = "md",
+    side_by_side: Sequence[tuple[str, str]] = (),
+    *,
+    per_reference_second: bool = False,
+    replays: Callable | None = None,
 ) -> str:
     """Write folder/summary.md and folder/summary.csv (and folder/report.html for fmt "html"), atomically, and
     return the text of the requested format. Each (ours, theirs) of `side_by_side` adds their table
     (report.side_by_side) to folder/side_by_side.md, and to the returned text of fmt "md". per_reference_second:
-    CPU seconds in units of each run's machine calibration (analysis.machines)."""
+    CPU seconds in units of each run's machine calibration (analysis.machines). A sequential folder (its grid's
+    problems tracking, kidnapped) gets its own report (report.sequences; `replays`: run id -> the replay that
+    gives a track figure its candidates, report.tracks)."""
     check_option(fmt, REPORT_FORMATS, "--format")
+    if is_sequential_folder(Path(folder)):
+        from slambench.report.sequences import report_sequences
+
+        if side_by_side:
+            raise SlambenchError(
+                "compares single-scan runs; this folder is sequential (problems tracking, kidnapped)",
+                key="--side-by-side",
+            )
+        return report_sequences(Path(folder), fmt, per_reference_second=per_reference_second, replays=replays)
     report = build_report(Path(folder), per_reference_second=per_reference_second)
     pairs = "\n".join(side_by_side_markdown(report.summary, ours, theirs) for ours, theirs in side_by_side)
     comparisons = comparison_figures(report)

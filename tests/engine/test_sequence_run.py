@@ -100,3 +100,15 @@ def test_the_same_seed_gives_the_same_runs_and_a_rerun_skips_them(walked, tmp_pa
     assert rerun.exit_code == 0 and "0 runs to do" in rerun.output + rerun.stderr
     status = runner.invoke(app, ["status", str(folder / "out")])
     assert status.exit_code == 0, status.output
+
+
+def test_a_new_window_rule_gives_new_run_ids(tmp_path, monkeypatch):
+    from slambench.engine.grid_file import load_grid
+    from slambench.engine.identity import run_ids
+    from slambench.maps import sequences
+
+    path = grid_file(tmp_path)
+    before = run_ids(load_grid(path))
+    monkeypatch.setattr(sequences, "SEQUENCE_VERSION", "sequences-test")
+    after = run_ids(load_grid(path))
+    assert len(before) == len(after) == 2 and not set(before) & set(after)

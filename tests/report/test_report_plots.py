@@ -78,7 +78,7 @@ def test_colours_are_fixed_and_distinct_for_the_built_in_methods_and_determinist
     from slambench.algorithms import BUILTIN_MODULES, registered
 
     built_in = {name for name, cls in registered().items() if cls.__module__ in BUILTIN_MODULES}
-    assert len(built_in) == 20 and built_in <= set(KNOWN_COLORS)  # every built-in method has its own colour
+    assert len(built_in) == 23 and built_in <= set(KNOWN_COLORS)  # every built-in method has its own colour
     assert len(set(KNOWN_COLORS.values())) == len(KNOWN_COLORS)
     assert algorithm_color("pso") == KNOWN_COLORS["pso"]
     assert algorithm_color("pso-fast") == algorithm_color("pso-fast") in FALLBACK_COLORS
