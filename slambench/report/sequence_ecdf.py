@@ -71,10 +71,11 @@ def ecdf_figure(runs: pd.DataFrame, problem: str, *, reference_seconds: bool = F
         axes.set_ylim(-0.02, 1.02)
         axes.set_ylabel("fraction of (window x seed) runs localised")
         axes.grid(True, which="both", alpha=0.3)
-    maps = ", ".join(sorted(runs["map"].unique()))
+    maps = runs["map"].nunique()
     windows = runs.groupby("map")["instance"].nunique().sum()
     figure.suptitle(
-        f"{problem} problem: how soon each method localises, over {windows} windows ({maps}) and every seed\n"
+        f"{problem} problem: how soon each method localises, over {windows} windows of {maps} "
+        f"map{'s' if maps != 1 else ''} and every seed\n"
         "a run that never localised (or failed) is never counted, so a line ends at its method's localised share",
         fontsize=10,
     )
