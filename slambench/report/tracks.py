@@ -285,9 +285,9 @@ def _panel(axes, algorithm, seed, run, steps, data, truth, odometry, thresholds,
         title += f"; {int(run['lost'])} lost; {run['fraction']:.0%} of scans within"
     else:
         title = f"{algorithm}, seed {seed}: run failed\n(an unsuccessful run that never localised)"
-    axes.set_title(title, fontsize=9, color=color if run["ok"] else LOST_COLOR)
-    if notes:  # under the panel, not over its tracks
-        axes.set_xlabel("x (m)\n" + "\n".join(notes), fontsize=8, color="#444444")
+    # The notes go in the title, not under the panel: with equal aspects, constrained layout leaves an x label's
+    # extra lines over the next row's titles.
+    axes.set_title("\n".join([title, *notes]), fontsize=9, color=color if run["ok"] else LOST_COLOR)
 
 
 def replay_gap(replayed: np.ndarray, stored: np.ndarray) -> float:
