@@ -328,7 +328,7 @@ def test_a_track_figure_draws_the_map_the_tracks_and_the_replayed_candidates(seq
         low, high = panel.get_xlim()
         assert low <= truth[:, 0].min() and truth[:, 0].max() <= high  # zoomed to the tracks, truth inside
         assert high - low < 30.0
-    notes = [panel.get_xlabel() for panel in axes]
+    notes = [panel.get_title() for panel in axes]  # the notes are the titles' last lines
     assert any("replay departs" in note for note in notes)  # de-plicp's: told, and its track drawn dotted
     path = save_figure(figure, tmp_path / "tracks.png")
     assert path.stat().st_size > 10_000
