@@ -56,6 +56,12 @@ def builtin_maps() -> dict[str, str]:
 def load_map(entry: str | Mapping[str, Any] | MapEntry, base_dir: str | Path = ".") -> MapData:
     """Build the MapData of a map entry; relative file paths are resolved against `base_dir`."""
     parsed = parse_entry(entry)
+    if parsed.is_sequence:
+        raise InputError(
+            "an entry with 'sequences:' or 'sequence:' is a window of a log's stream: load it with "
+            "slambench.maps.load_sequence (the problems tracking and kidnapped)",
+            key=f"maps.{parsed.name}",
+        )
     if parsed.is_suite:
         raise InputError(
             "an entry with 'queries:' or 'scans:' is a suite: load one of its instances (slambench.maps.suites)",

@@ -132,3 +132,10 @@ def test_the_datasets_give_sequences_with_odometry_offline(carmen, name):
         data = load_sequence(window.entry, ".")
         assert np.isfinite(data.odometry).all() and len(data.odometry) == len(data.truth) >= 2
         assert data.travelled()[-1] >= 20.0
+
+
+def test_a_window_is_not_a_single_scan_map():
+    from slambench.maps import load_map
+
+    with pytest.raises(InputError, match="maps.real: an entry with 'sequences:' or 'sequence:' is a window"):
+        load_map({"name": "real", "sequence": 58, "length_m": 20.0})
