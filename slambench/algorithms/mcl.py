@@ -108,6 +108,25 @@ def model_beams(scan: np.ndarray, max_beams: int, max_range: float) -> np.ndarra
     return beams[np.hypot(beams[:, 0], beams[:, 1]) < max_range]
 
 
+class LikelihoodFieldParams(AlgorithmParams):
+    """AMCL's likelihood field model's parameters with Nav2's defaults: mcl's and mcl-seq's (`likelihood_field`)."""
+
+    z_hit: Annotated[float, Tune(0.05, 1.0)] = Field(0.5, ge=0.0, description="weight of the hit Gaussian (Nav2: 0.5)")
+    z_rand: Annotated[float, Tune(0.0, 1.0)] = Field(
+        0.5, ge=0.0, description="weight of random measurements (Nav2: 0.5)"
+    )
+    sigma_hit: Annotated[float, Tune(0.02, 1.0, log=True)] = Field(
+        0.2, gt=0.0, description="the hit Gaussian's deviation, metres (Nav2: 0.2)"
+    )
+    likelihood_max_dist: Annotated[float, Tune(0.5, 5.0)] = Field(
+        2.0, gt=0.0, description="distances capped here, metres (Nav2: 2.0)"
+    )
+    max_range: float = Field(100.0, gt=0.0, description="the laser's maximum range, metres (Nav2: 100)")
+    max_beams: Annotated[int, Tune(10, 240, log=True)] = Field(
+        60, ge=2, description="beams read per particle (Nav2: 60)"
+    )
+
+
 def likelihood_field(
     distances: np.ndarray,
     z_hit: float,
@@ -208,24 +227,8 @@ class MonteCarloLocalisation(Algorithm):
     The distances of the sensor model come from the same objective (`Problem.map_distances`).
     """
 
-    class Params(AlgorithmParams):
+    class Params(LikelihoodFieldParams):
         added_later: ClassVar[tuple[str, ...]] = ("init", "estimate", "resample")
-        z_hit: Annotated[float, Tune(0.05, 1.0)] = Field(
-            0.5, ge=0.0, description="weight of the hit Gaussian (Nav2: 0.5)"
-        )
-        z_rand: Annotated[float, Tune(0.0, 1.0)] = Field(
-            0.5, ge=0.0, description="weight of random measurements (Nav2: 0.5)"
-        )
-        sigma_hit: Annotated[float, Tune(0.02, 1.0, log=True)] = Field(
-            0.2, gt=0.0, description="the hit Gaussian's deviation, metres (Nav2: 0.2)"
-        )
-        likelihood_max_dist: Annotated[float, Tune(0.5, 5.0)] = Field(
-            2.0, gt=0.0, description="distances capped here, metres (Nav2: 2.0)"
-        )
-        max_range: float = Field(100.0, gt=0.0, description="the laser's maximum range, metres (Nav2: 100)")
-        max_beams: Annotated[int, Tune(10, 240, log=True)] = Field(
-            60, ge=2, description="beams read per particle (Nav2: 60)"
-        )
         combine: Literal["amcl", "product"] = "amcl"
         roughening: Annotated[float, Tune(0.0, 1.0)] = Field(
             0.2, ge=0.0, description="Gordon's K: sigma_j = K range_j N^(-1/3)"

@@ -55,9 +55,10 @@ from typing import Annotated, ClassVar, Literal
 import numpy as np
 from pydantic import Field
 
-from slambench.algorithms.base import AlgorithmParams, register
+from slambench.algorithms.base import register
 from slambench.algorithms.mcl import (
     CLUSTER_CELL,
+    LikelihoodFieldParams,
     cluster_estimate,
     free_poses,
     likelihood_field,
@@ -144,7 +145,7 @@ class SequentialMonteCarloLocalisation(SequentialAlgorithm):
     Nav2's behaviour. Randomness: the rng given to `reset` only.
     """
 
-    class Params(AlgorithmParams):
+    class Params(LikelihoodFieldParams):
         min_particles: Annotated[int, Tune(100, 2000, log=True)] = Field(
             500, ge=1, description="KLD's least particles (Nav2: 500)"
         )
@@ -165,22 +166,6 @@ class SequentialMonteCarloLocalisation(SequentialAlgorithm):
         )
         motion_noise: Literal["nav2", "thrun"] = Field(
             "nav2", description="rotations' noise terms: AMCL's min(|rot|, |rot - pi|), or Table 5.6's |rot|"
-        )
-        z_hit: Annotated[float, Tune(0.05, 1.0)] = Field(
-            0.5, ge=0.0, description="weight of the hit Gaussian (Nav2: 0.5)"
-        )
-        z_rand: Annotated[float, Tune(0.0, 1.0)] = Field(
-            0.5, ge=0.0, description="weight of random measurements (Nav2: 0.5)"
-        )
-        sigma_hit: Annotated[float, Tune(0.02, 1.0, log=True)] = Field(
-            0.2, gt=0.0, description="the hit Gaussian's deviation, metres (Nav2: 0.2)"
-        )
-        likelihood_max_dist: Annotated[float, Tune(0.5, 5.0)] = Field(
-            2.0, gt=0.0, description="distances capped here, metres (Nav2's laser_likelihood_max_dist: 2.0)"
-        )
-        max_range: float = Field(100.0, gt=0.0, description="the laser's maximum range, metres (Nav2: 100)")
-        max_beams: Annotated[int, Tune(10, 240, log=True)] = Field(
-            60, ge=2, description="beams read per particle (Nav2: 60)"
         )
         update_min_d: Annotated[float, Tune(0.0, 1.0)] = Field(
             0.25, ge=0.0, description="filter update after this much translation, metres (Nav2: 0.25)"

@@ -72,14 +72,7 @@ class Problem:
         own score is built from per-point distances (mcl's likelihood field); counts nothing: the caller
         counts the poses it scores (`count_evaluations`).
         """
-        points = np.ascontiguousarray(np.asarray(world_points, dtype=float).reshape(-1, 2))
-        field = getattr(self.objective, "field", None)
-        if field is not None:
-            from slambench.search.field import squared_distances  # numba: loaded only by methods that ask
-
-            return np.sqrt(squared_distances(field, points))
-        distances, _ = self.exact.tree.query(points, workers=1)
-        return distances
+        return objective_distances(self.objective, self.exact, world_points)
 
     @property
     def dimension(self) -> int:
@@ -88,6 +81,19 @@ class Problem:
     def fresh(self) -> Problem:
         """The same problem with its evaluation counter at zero (backends are shared, they hold no state)."""
         return Problem(**{**self.__dict__, "evaluations": 0})
+
+
+def objective_distances(objective: Objective, exact: ExactObjective, world_points: np.ndarray) -> np.ndarray:
+    """The distance of each world point to its nearest map point as `objective` sees it: through its distance
+    field when it has one, else `exact`'s KD-tree (a Problem's `map_distances`, a sequence world's `distances`)."""
+    points = np.ascontiguousarray(np.asarray(world_points, dtype=float).reshape(-1, 2))
+    field = getattr(objective, "field", None)
+    if field is not None:
+        from slambench.search.field import squared_distances  # numba: loaded only by methods that ask
+
+        return np.sqrt(squared_distances(field, points))
+    distances, _ = exact.tree.query(points, workers=1)
+    return distances
 
 
 @dataclass(frozen=True)

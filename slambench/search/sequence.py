@@ -15,7 +15,7 @@ from __future__ import annotations
 import copy
 import json
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,7 @@ from slambench.maps import load_sequence
 from slambench.maps.sequences import SequenceData
 from slambench.search.kernels import SQUARED_KERNEL, Kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, ExactObjective, make_objective
-from slambench.search.problem import LOCAL_HALF_WIDTH, Problem
+from slambench.search.problem import LOCAL_HALF_WIDTH, Problem, objective_distances
 from slambench.store.cache import MemoryCache
 
 SEQUENCE_KINDS = ("tracking", "kidnapped")
@@ -81,14 +81,7 @@ class SequenceWorld:
     def distances(self, world_points: np.ndarray) -> np.ndarray:
         """The distance of each (k, 2) world point to its nearest map point, as the objective sees it; uncounted:
         the caller counts the poses it scores (`count_evaluations`)."""
-        points = np.ascontiguousarray(np.asarray(world_points, dtype=float).reshape(-1, 2))
-        distance_field = getattr(self._objective, "field", None)
-        if distance_field is not None:
-            from slambench.search.field import squared_distances  # numba: loaded only by methods that ask
-
-            return np.sqrt(squared_distances(distance_field, points))
-        distances, _ = self._exact.tree.query(points, workers=1)
-        return distances
+        return objective_distances(self._objective, self._exact, world_points)
 
     def scan_problem(self, scan: np.ndarray, box: tuple[np.ndarray, np.ndarray], kind: str = "local") -> Problem:
         """A single-scan Problem of `scan` on this map in `box` (its evaluations counted here). It knows no truth:
@@ -129,7 +122,6 @@ class SequenceProblem:
     upper: np.ndarray
     objective_kind: str = DEFAULT_OBJECTIVE
     kernel: Kernel = SQUARED_KERNEL
-    _world_args: tuple = field(default=(), repr=False)
 
     @property
     def scans(self) -> tuple[np.ndarray, ...]:
