@@ -9,10 +9,12 @@ poses, local refinement for the upper bound) and Cartographer's fast correlative
   over the node (pooled grids at coarse levels, exact distances minus the node's reach at fine ones),
   squared and summed; the same pass gives an upper bound of E at the node's centre (exact at fine
   nodes). A pass that reaches the pruning threshold stops there. One pass = one evaluation. Under the
-  squared kernel, a node of at most a cell and COUPLED_MAX_HALF_RAD that this bound keeps also gets
-  `bnb_bounds.coupled_bounds` (param `bound: coupled`, the default), which keeps the points together:
-  near the optimum their residuals cancel in E's gradient, and the per-point bound's loss of about
-  2 h sum(d_i) would need nodes of a fraction of a millimetre there.
+  squared kernel, a node of at most a cell and COUPLED_MAX_HALF_RAD gets `bnb_coupled.coupled_bounds`
+  instead (param `bound: coupled`, the default), which keeps the points together: each point's squared
+  distance over the node bounded by a convex quadratic of the pose (exact where its nearest map point
+  cannot change, the convex envelope's plane from its reach box's corners where it can), their sum
+  minimised over the node. Near the optimum the residuals cancel in E's gradient, and the per-point
+  bound's loss of about 2 h sum(d_i) would need nodes of a fraction of a millimetre there.
 - Best-first: the open node with the smallest lower bound is split first (ties: the better centre),
   in two halves along its widest reach: x, y or the angle (its reach at the scan's mean range). Binary
   splits cost fewer bounds than splitting all three at once (measured: 40% fewer on the embedded real
@@ -79,7 +81,7 @@ class BranchAndBound(Algorithm):
             "coupled", description="small nodes' bound under the squared kernel: the coupled one too, or per point only"
         )
 
-    version = "2"  # bump when a run with the same parameters and seed could change
+    version = "3"  # bump when a run with the same parameters and seed could change
     deterministic = True
     population_method = False  # expands nodes, not a population: not a global stage for hybrid
 

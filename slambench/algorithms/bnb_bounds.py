@@ -12,6 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
+from slambench.algorithms.bnb_coupled import coupled_bounds
 from slambench.search.bound_grids import MARGIN_M, MM, BoundGrids
 from slambench.search.kernels import SQUARED
 from slambench.search.nearest import Buckets, nearest_squared, point_distances
@@ -21,8 +22,6 @@ from slambench.search.rho import rho_at
 FINE_LEVEL = 2  # nodes up to this level (side <= 2 cells) also use the exact distance at each point
 COUPLED_MAX_HALF_RAD = 0.02  # the coupled bound's linearised rotation: nodes up to this half-angle (1.1 deg)
 COUPLED_MAX_HALF_CELLS = 1.0  # and up to this half-width in cells
-MAX_CELLS = 9  # the coupled bound reads the lists of at most this many cells per point (else leaves it out)
-COORDINATE_SWEEPS = 12  # the coupled bound's box-constrained minimum: sweeps of exact coordinate steps
 
 
 @njit(cache=True, nogil=True)
@@ -184,176 +183,6 @@ def node_bounds(
         upper[n] = np.inf if stopped else ub
         inexact[n] = missing
     return lower, upper, inexact
-
-
-@njit(cache=True, nogil=True)
-def _nearest_everywhere(
-    nearest, best, wx, wy, ex, ey, i0, i1, j0, j1, nx, offsets, candidates, map_x, map_y
-):  # pragma: no cover - compiled
-    """Whether map point `nearest` (at squared distance `best` from w) is the nearest of the cells' lists for every
-    position within (ex, ey) of w: |v - q|^2 - |v - p|^2 is linear in v, so its least over the box is at w less
-    2 (|p - q|_x ex + |p - q|_y ey)."""
-    px = map_x[nearest]
-    py = map_y[nearest]
-    for jj in range(j0, j1 + 1):
-        for ii in range(i0, i1 + 1):
-            at = jj * nx + ii
-            for s in range(offsets[at], offsets[at + 1]):
-                q = candidates[s]
-                if q == nearest:
-                    continue
-                dx = wx - map_x[q]
-                dy = wy - map_y[q]
-                if dx * dx + dy * dy - best < 2.0 * (abs(px - map_x[q]) * ex + abs(py - map_y[q]) * ey):
-                    return False
-    return True
-
-
-@njit(cache=True, nogil=True)
-def coupled_bounds(
-    nodes, scan_x, scan_y, scan_r, ox, oy, cell, nx, ny, offsets, candidates, map_x, map_y
-):  # pragma: no cover - compiled
-    """Per small node, a lower bound of the squared-distance E that keeps the scan points together.
-
-    `node_bounds` bounds each point's distance over the node on its own, so a node of half-width h loses about
-    2 h sum(d_i) below E: near the optimum, where the residuals point every way and cancel in E's gradient,
-    that forces nodes of a fraction of a millimetre. Here, for a point whose nearest map point p is the same
-    everywhere the node can move it (its reach box lies in one cell and every other candidate of the cell's
-    list is farther from all of that box: a linear test per candidate), its squared distance is |w(u) - p|^2
-    exactly, with u = (dx, dy, dalpha) the offset from the node's centre. The rotation is linearised,
-    R(alpha + da) s = R(alpha) s + da J R(alpha) s + e with |e| <= r da^2 / 2, so those points' sum is at
-    least the convex quadratic Q(u) = sum |a_i + B_i u|^2 less sum 2 |e_i| (|a_i| + |B_i u|). Q's minimum
-    over the node's box is bounded below rigorously from any point u0 of the box by convexity:
-    Q(u0) + grad Q(u0) . (u - u0) >= Q(u0) - grad Q(u0) . u0 - sum_j |grad_j| h_j (u0 from exact coordinate
-    steps, so the bound is Q's minimum to rounding). Every other point adds its own distance bound (the
-    distance from its reach box to the cell's list, else the centre's distance less the reaches), squared.
-
-    Returns per node the larger of that bound and the per-point one (each point's own bound, summed), E at the
-    centre, and whether every point's cell had a list (else that E is not exact: the caller reads
-    `node_bounds`'s there).
-    """
-    n_nodes = nodes.shape[0]
-    lower = np.zeros(n_nodes)
-    upper = np.zeros(n_nodes)
-    complete = np.ones(n_nodes, dtype=np.bool_)
-    inv = 1.0 / cell
-    for n in range(n_nodes):
-        cx, cy, ca, hx, hy, ha = nodes[n, 0], nodes[n, 1], nodes[n, 2], nodes[n, 3], nodes[n, 4], nodes[n, 5]
-        cos_a = math.cos(ca)
-        sin_a = math.sin(ca)
-        sin_half = math.sin(min(ha, 0.5 * math.pi))
-        one_minus_cos = 1.0 - math.cos(min(ha, math.pi))
-        diagonal = math.hypot(hx, hy)
-        const = 0.0
-        g0 = 0.0
-        g1 = 0.0
-        g2 = 0.0
-        h00 = 0.0
-        h02 = 0.0
-        h12 = 0.0
-        h22 = 0.0
-        slack = 0.0
-        apart = 0.0  # the points bounded on their own
-        per_point = 0.0  # every point bounded on its own: the box's distance to the lists (the per-point bound)
-        centre = 0.0  # E at the centre, exact where every point's cell has a list (`complete`)
-        for k in range(scan_x.shape[0]):
-            qx = cos_a * scan_x[k] - sin_a * scan_y[k]
-            qy = sin_a * scan_x[k] + cos_a * scan_y[k]
-            wx = qx + cx
-            wy = qy + cy
-            ex = hx + one_minus_cos * abs(qx) + sin_half * abs(qy)
-            ey = hy + one_minus_cos * abs(qy) + sin_half * abs(qx)
-            # the cells the reach box overlaps: their lists hold the nearest map point of every position in it
-            i0 = int(math.floor((wx - ex - ox) * inv))
-            i1 = int(math.floor((wx + ex - ox) * inv))
-            j0 = int(math.floor((wy - ey - oy) * inv))
-            j1 = int(math.floor((wy + ey - oy) * inv))
-            listed = i0 >= 0 and j0 >= 0 and i1 < nx and j1 < ny and (i1 - i0 + 1) * (j1 - j0 + 1) <= MAX_CELLS
-            if listed:
-                for jj in range(j0, j1 + 1):
-                    for ii in range(i0, i1 + 1):
-                        if offsets[jj * nx + ii + 1] <= offsets[jj * nx + ii]:
-                            listed = False
-            if not listed:  # some position has no list to read: the distance at w less the reach, if w has one
-                i = int(math.floor((wx - ox) * inv))
-                j = int(math.floor((wy - oy) * inv))
-                if 0 <= i < nx and 0 <= j < ny:
-                    at = j * nx + i
-                    best = np.inf
-                    for s in range(offsets[at], offsets[at + 1]):
-                        best = min(best, (wx - map_x[candidates[s]]) ** 2 + (wy - map_y[candidates[s]]) ** 2)
-                    if best < np.inf:
-                        b = max(math.sqrt(best) - math.hypot(ex, ey), 0.0)
-                        apart += b * b
-                        per_point += b * b
-                        centre += best
-                    else:
-                        complete[n] = False
-                else:
-                    complete[n] = False
-                continue
-            best = np.inf
-            best_box = np.inf
-            nearest = -1
-            for jj in range(j0, j1 + 1):
-                for ii in range(i0, i1 + 1):
-                    at = jj * nx + ii
-                    for s in range(offsets[at], offsets[at + 1]):
-                        p = candidates[s]
-                        dx = wx - map_x[p]
-                        dy = wy - map_y[p]
-                        d2 = dx * dx + dy * dy
-                        if d2 < best:
-                            best = d2
-                            nearest = p
-                        gx = max(abs(dx) - ex, 0.0)
-                        gy = max(abs(dy) - ey, 0.0)
-                        best_box = min(best_box, gx * gx + gy * gy)
-            per_point += best_box
-            centre += best
-            unique = _nearest_everywhere(nearest, best, wx, wy, ex, ey, i0, i1, j0, j1, nx, offsets, candidates,
-                                         map_x, map_y)  # fmt: skip
-            if not unique:
-                apart += best_box  # the squared distance from the reach box to the lists' points
-                continue
-            ax = wx - map_x[nearest]
-            ay = wy - map_y[nearest]
-            # B u = (u0 - u2 qy, u1 + u2 qx): J R s = (-qy, qx)
-            const += ax * ax + ay * ay
-            g0 += ax
-            g1 += ay
-            g2 += -ax * qy + ay * qx
-            h00 += 1.0
-            h02 += -qy
-            h12 += qx
-            h22 += qx * qx + qy * qy
-            error = 0.5 * scan_r[k] * ha * ha
-            slack += 2.0 * error * (math.sqrt(best) + diagonal + scan_r[k] * ha)
-        upper[n] = centre
-        if h00 == 0.0:
-            lower[n] = per_point * (1.0 - 1e-12)
-            continue
-        # Q(u) = const + 2 g.u + u' H u, H = [[h00, 0, h02], [0, h00, h12], [h02, h12, h22]]
-        u0 = 0.0
-        u1 = 0.0
-        u2 = 0.0
-        for _ in range(COORDINATE_SWEEPS):
-            u0 = min(max(-(g0 + h02 * u2) / h00, -hx), hx)
-            u1 = min(max(-(g1 + h12 * u2) / h00, -hy), hy)
-            if h22 > 0.0:
-                u2 = min(max(-(g2 + h02 * u0 + h12 * u1) / h22, -ha), ha)
-        r0 = g0 + h00 * u0 + h02 * u2  # half the gradient
-        r1 = g1 + h00 * u1 + h12 * u2
-        r2 = g2 + h02 * u0 + h12 * u1 + h22 * u2
-        quadratic = (
-            const
-            + 2.0 * (g0 * u0 + g1 * u1 + g2 * u2)
-            + (h00 * (u0 * u0 + u1 * u1) + h22 * u2 * u2 + 2.0 * (h02 * u0 * u2 + h12 * u1 * u2))
-        )
-        minimum = quadratic - 2.0 * (r0 * u0 + r1 * u1 + r2 * u2) - 2.0 * (abs(r0) * hx + abs(r1) * hy + abs(r2) * ha)
-        coupled = max(minimum - slack, 0.0) + apart
-        lower[n] = max(coupled, per_point) * (1.0 - 1e-9)  # rounding of the sums: a bound, never above
-    return lower, upper, complete
 
 
 class ExactEnergy:
