@@ -21,7 +21,7 @@ poses, local refinement for the upper bound) and Cartographer's fast correlative
   map, 25% on the paper's artificial one).
 - Upper bounds: a centre better than the incumbent gets its exact E (one evaluation; free when the pass
   was exact) and, when it improves on it by more than the gap (a new basin), a local refinement by
-  Nelder-Mead on the exact E within the box (its evaluations counted), so that pruning starts early.
+  IRLS ICP on the exact E within the box (`bnb_refine`, its evaluations counted), so that pruning starts early.
   Once the queue is empty, a lattice of poses in the ball (a fifth of rho apart) and the refinement of
   its best give the minimum inside the ball; if that moves the incumbent, the search resumes.
 - The certificate, mode "ball" (default): every pose of the box farther than rho (rho_m in translation
@@ -63,6 +63,7 @@ SPLIT_RATIO = 1.0  # split the angle when its reach at the mean range is this ma
 MIN_HALF_M = 1e-7  # nodes smaller than this (and MIN_HALF_RAD) are not split: their bound is E to rounding
 MIN_HALF_RAD = 1e-9
 POLISH_STEPS = 5  # the final lattice in the ball: this many steps per radius
+REFINE_TOLERANCE = 1e-9  # a refinement stops at a step shorter than this (metres plus radians)
 
 
 @register("bnb")
@@ -235,7 +236,7 @@ class BranchAndBound(Algorithm):
         (a new basin, most likely), else taken as it is (the final polish refines the last one)."""
         pose = node[:3].copy()
         if self.config.refine_evaluations > 0 and value < self.threshold:
-            pose, value = self._refine(pose, value, node)
+            pose, value = self._refine(pose, value)
         self._set_incumbent(pose, value)
 
     def _set_incumbent(self, pose: np.ndarray, value: float) -> None:
@@ -247,40 +248,51 @@ class BranchAndBound(Algorithm):
                     heapq.heappush(self.heap, entry)
                 self.parked = []
 
-    def _refine(self, pose: np.ndarray, value: float, node: np.ndarray) -> tuple[np.ndarray, float]:
-        started = time.perf_counter()
+    def _refine(self, pose: np.ndarray, value: float, *, precise: bool = False) -> tuple[np.ndarray, float]:
+        """IRLS ICP on the exact E from `pose` (E `value`) within the box (`bnb_refine`); `precise`: then a
+        Nelder-Mead from where ICP stopped (an ICP fixed point can sit a fraction of a millimetre from the
+        minimum, where a scan point's nearest map point changes). Evaluations counted; at most
+        `refine_evaluations` each."""
         limit = self.config.refine_evaluations
         if self.budget is not None:
             limit = min(limit, max(0, self.spend_cap - self.evaluations))
-        if limit < 8:
+        if limit < 2:  # one evaluation would only repeat `value`
             return pose, value
+        started = time.perf_counter()
+        refined, refined_value, spent = self.energy.refine(pose, self.lower, self.upper, limit, REFINE_TOLERANCE)
+        self.problem.count_evaluations(spent)
+        self.evaluations += spent
+        if precise and limit - spent >= 8:
+            refined, refined_value = self._nelder_mead(refined, refined_value, limit - spent)
+        self.seconds["refinement"] += time.perf_counter() - started
+        if refined_value < value:
+            return refined, refined_value
+        return pose, value
+
+    def _nelder_mead(self, pose: np.ndarray, value: float, limit: int) -> tuple[np.ndarray, float]:
+        from scipy.optimize import minimize  # imported on use: `slambench status` imports every algorithm
+
         count = 0
 
         def energy(q: np.ndarray) -> float:
             nonlocal count
             count += 1
-            return float(self.energy(q[None, :])[0])
+            return self.energy.at(q)
 
-        steps = np.array([min(max(node[3], 1e-3), 0.05), min(max(node[4], 1e-3), 0.05), min(max(node[5], 1e-4), 0.02)])
-        simplex = np.vstack([pose, pose + np.diag(steps)])
-        simplex = np.clip(simplex, self.lower, self.upper)
-        from scipy.optimize import minimize  # imported on use: `slambench status` imports every algorithm
-
+        step = np.array([self.config.rho_m, self.config.rho_m, self.rho_rad]) / POLISH_STEPS  # the lattice's
+        simplex = np.clip(np.vstack([pose, pose + np.diag(step)]), self.lower, self.upper)
         result = minimize(
             energy,
             pose,
             method="Nelder-Mead",
             bounds=list(zip(self.lower, self.upper, strict=True)),
-            options={"initial_simplex": simplex, "maxfev": limit, "xatol": 1e-6, "fatol": 1e-10 * max(value, 1.0)},
+            options={"initial_simplex": simplex, "maxfev": limit, "xatol": 1e-7, "fatol": 1e-12 * max(value, 1.0)},
         )
         self.problem.count_evaluations(count)
         self.evaluations += count
-        self.seconds["refinement"] += time.perf_counter() - started
         refined = np.clip(np.asarray(result.x, dtype=float), self.lower, self.upper)
-        refined_value = float(self.energy(refined[None, :])[0])
-        if refined_value < value:
-            return refined, refined_value
-        return pose, value
+        refined_value = self.energy.at(refined)
+        return (refined, refined_value) if refined_value < value else (pose, value)
 
     def step(self) -> StepReport:
         started = time.perf_counter()
@@ -359,13 +371,12 @@ class BranchAndBound(Algorithm):
         self.problem.count_evaluations(len(lattice))
         self.evaluations += len(lattice)
         self.seconds["refinement"] += time.perf_counter() - started
-        half = np.array([self.config.rho_m, self.config.rho_m, self.rho_rad]) / POLISH_STEPS  # the simplex
         best_pose, best_value = self.best_pose.copy(), self.best_error
         for k in np.argsort(values, kind="stable")[:3]:
-            pose, value = self._refine(lattice[k].copy(), float(values[k]), np.concatenate([lattice[k], half]))
+            pose, value = self._refine(lattice[k].copy(), float(values[k]))
             if value < best_value:
                 best_pose, best_value = pose, value
-        pose, value = self._refine(best_pose.copy(), best_value, np.concatenate([best_pose, half]))
+        pose, value = self._refine(best_pose.copy(), best_value, precise=True)
         if value < best_value:
             best_pose, best_value = pose, value
         self._set_incumbent(best_pose, best_value)

@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from slambench.algorithms.bnb_coupled import coupled_bounds
+from slambench.algorithms.bnb_refine import icp_refine, pose_energy
 from slambench.search.bound_grids import MARGIN_M, MM, BoundGrids
 from slambench.search.kernels import SQUARED
 from slambench.search.nearest import Buckets, nearest_squared, point_distances
@@ -258,6 +259,33 @@ class ExactEnergy:
             self.kernel.code,
             self.kernel_constants,
         )
+
+    def refine(
+        self, pose: np.ndarray, lower: np.ndarray, upper: np.ndarray, limit: int, tolerance: float
+    ) -> tuple[np.ndarray, float, int]:
+        """IRLS ICP on the exact E from `pose` within [lower, upper] (`bnb_refine.icp_refine`): the best pose, its E
+        and the evaluations spent (at most `limit`)."""
+        g = self.grids
+        ny, nx = g.shape
+        b = self.buckets
+        pose, value, spent = icp_refine(
+            np.asarray(pose, dtype=float), np.asarray(lower, dtype=float), np.asarray(upper, dtype=float),
+            self.scan_x, self.scan_y, *g.origin, g.cell, nx, ny, g.offsets, g.candidates, self.map_x, self.map_y,
+            *b.origin, b.size, b.shape[1], b.shape[0], b.order, b.start, self.kernel.code, self.kernel_constants,
+            int(limit), float(tolerance),
+        )  # fmt: skip
+        return pose, float(value), int(spent)
+
+    def at(self, pose: np.ndarray) -> float:
+        """The exact E at one pose (3,), in one compiled call (`bnb_refine.pose_energy`)."""
+        g = self.grids
+        ny, nx = g.shape
+        b = self.buckets
+        return pose_energy(
+            np.asarray(pose, dtype=float), self.scan_x, self.scan_y, *g.origin, g.cell, nx, ny, g.offsets,
+            g.candidates, self.map_x, self.map_y, *b.origin, b.size, b.shape[1], b.shape[0], b.order, b.start,
+            self.kernel.code, self.kernel_constants,
+        )  # fmt: skip
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=float)

@@ -113,7 +113,7 @@ def _nearest_in_list(wx, wy, first, last, candidates, map_x, map_y):  # pragma: 
 
 
 @njit(cache=True, nogil=True)
-def _nearest_point(
+def nearest_point(
     wx, wy, ox, oy, inv, shape_x, shape_y, offsets, candidates, map_x, map_y, bx0, by0, bucket, nbx, nby, order, start
 ):  # pragma: no cover - compiled
     # (squared distance, index) of w's nearest map point: through the candidate list of w's cell, or (no
@@ -284,7 +284,7 @@ def point_distances(
     order,
     start,
 ):  # pragma: no cover - compiled
-    """(n, k) exact distances of the scan points at each pose to the map (`_nearest_point`)."""
+    """(n, k) exact distances of the scan points at each pose to the map (`nearest_point`)."""
     inv = 1.0 / cell
     out = np.empty((poses.shape[0], scan_x.shape[0]))
     for n in range(poses.shape[0]):
@@ -293,7 +293,7 @@ def point_distances(
         for k in range(scan_x.shape[0]):
             wx = cos_a * scan_x[k] - sin_a * scan_y[k] + poses[n, 0]
             wy = sin_a * scan_x[k] + cos_a * scan_y[k] + poses[n, 1]
-            best, _ = _nearest_point(
+            best, _ = nearest_point(
                 wx, wy, ox, oy, inv, shape_x, shape_y, offsets, candidates, map_x, map_y, bx0, by0, bucket, nbx, nby,
                 order, start,
             )  # fmt: skip

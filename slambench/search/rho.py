@@ -28,3 +28,18 @@ def rho_at(d, code, constants):  # pragma: no cover - compiled
         c = constants[0]
         return c * c * math.log1p((d / c) ** 2)
     return -math.log1p(constants[0] * math.expm1(-(d * d) * constants[1]))
+
+
+@njit(cache=True, nogil=True)
+def weight_at(d, code, constants):  # pragma: no cover - compiled
+    """rho'(d) / (2 d), the IRLS weight of the kernel `code` (Kernel.weight): 1 for squared, the limit at d = 0."""
+    if code == SQUARED:
+        return 1.0
+    if code == TRUNCATED:
+        return 1.0 if d <= constants[0] else 0.0
+    if code == HUBER:
+        return 1.0 if d <= constants[0] else constants[0] / d
+    if code == CAUCHY:
+        return 1.0 / (1.0 + (d / constants[0]) ** 2)
+    decay = math.exp(-(d * d) * constants[1])
+    return constants[0] * constants[1] * decay / (1.0 + constants[0] * (decay - 1.0))

@@ -13,7 +13,7 @@ import slambench
 from slambench.errors import InputError
 from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel
 from slambench.search.problem import Problem
-from slambench.search.rho import rho_at
+from slambench.search.rho import rho_at, weight_at
 
 KERNEL_SPECS = [
     "squared",
@@ -65,6 +65,11 @@ def test_rho_grows_at_most_quadratically(kernel):
 def test_the_compiled_rho_is_the_vectorised_one(kernel):
     compiled = np.array([rho_at(float(x), kernel.code, kernel.constants) for x in DISTANCES])
     np.testing.assert_allclose(compiled, kernel.rho(DISTANCES), rtol=1e-13, atol=1e-300)
+
+
+def test_the_compiled_weight_is_the_vectorised_one(kernel):
+    compiled = np.array([weight_at(float(x), kernel.code, kernel.constants) for x in DISTANCES])
+    np.testing.assert_allclose(compiled, kernel.weight(DISTANCES), rtol=1e-13, atol=1e-300)
 
 
 def test_the_weights_are_half_the_derivative_over_d(kernel):
