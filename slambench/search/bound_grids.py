@@ -22,7 +22,7 @@ from slambench.store import cache
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree
 
-BNB_GRID_VERSION = 4
+BNB_GRID_VERSION = 5
 MARGIN_M = 1.0  # the area covers the map's bounding box grown by this much
 MAX_CANDIDATES = 40  # a cell with more possible nearest points gets no list (the buckets answer there)
 CANDIDATE_REACH_M = 2.0  # cells farther than this from the map get no list either (build time)
@@ -39,12 +39,16 @@ class BoundGrids:
 
     The map's area (its bounding box grown by MARGIN_M) is cut into square cells of side `cell`. Per cell:
     - `nearest`: the index of the map point nearest to the cell's centre;
-    - a candidate list (CSR: `offsets`, `candidates`): every map point that can be the nearest one of some
-      point of the cell, i.e. every map point within d(centre) + 2 x half-diagonal of the centre (for w in
-      the cell, d(w) <= d(centre) + half-diagonal and the nearest point of w is within d(w) of w). With it, the
-      distance of any point in the cell is exact. Cells whose list would exceed MAX_CANDIDATES (far from the
-      map, or in dense corners) get none: there an exact distance comes from a ring search over the map
-      points sorted into buckets (slambench.search.nearest's `Buckets`);
+    - a candidate list (CSR: `offsets`, `candidates`) that holds the nearest map point of every point of the
+      cell: every map point within d(centre) + 2 x half-diagonal of the centre (for w in the cell,
+      d(w) <= d(centre) + half-diagonal and the nearest point of w is within d(w) of w), less those that
+      another of them is strictly nearer to at all four corners (|w - a|^2 - |w - q|^2 is linear in w, so a is
+      then nearer than q over the whole cell and q is no point's nearest there). A wall sampled every few
+      centimetres keeps the one or two samples facing the cell (5.3 candidates a cell become 1.5 on Killian's
+      map), which is what bnb's bounds and the exact E read per point. With it, the distance of any point in
+      the cell is exact. Cells whose unfiltered list would exceed MAX_CANDIDATES (far from the map, or in dense
+      corners) get none: there an exact distance comes from a ring search over the map points sorted into
+      buckets (slambench.search.nearest's `Buckets`);
     - `levels[0]`: the smallest distance over the whole cell, exact where the list exists (the distance from
       the cell's square to its nearest candidate), else d(centre) - half-diagonal; in millimetres, rounded down;
     - `levels[k]`, k >= 1: the minimum of levels[0] over the window of 2^(k-1) + 1 cells (per axis) whose
@@ -261,7 +265,42 @@ def _candidate_lists(map_points, distance, origin, cell, half_diagonal):
     offsets[1:] = total
     candidates = np.empty(int(offsets[-1]), dtype=np.int32)
     _fill_candidates(*args, order, bucket_start, offsets, candidates)
-    return offsets, candidates
+    keep = _undominated(offsets, candidates, map_points, origin[0], origin[1], cell, distance.shape[1])
+    kept_before = np.zeros(len(candidates) + 1, dtype=np.int64)  # kept entries before each index
+    np.cumsum(keep, out=kept_before[1:])
+    return kept_before[offsets].astype(np.int32), np.ascontiguousarray(candidates[keep])
+
+
+@njit(cache=True, nogil=True)
+def _undominated(offsets, candidates, map_points, ox, oy, cell, nx):  # pragma: no cover - compiled
+    """Per list entry, False where another candidate of the same cell is strictly nearer at all four corners."""
+    keep = np.ones(candidates.shape[0], dtype=np.bool_)
+    corner_x = np.empty(4)
+    corner_y = np.empty(4)
+    for at in range(offsets.shape[0] - 1):
+        if offsets[at + 1] - offsets[at] < 2:
+            continue
+        x0 = ox + cell * (at % nx)
+        y0 = oy + cell * (at // nx)
+        corner_x[0], corner_x[1], corner_x[2], corner_x[3] = x0, x0 + cell, x0, x0 + cell
+        corner_y[0], corner_y[1], corner_y[2], corner_y[3] = y0, y0, y0 + cell, y0 + cell
+        for s in range(offsets[at], offsets[at + 1]):
+            q = candidates[s]
+            for t in range(offsets[at], offsets[at + 1]):
+                a = candidates[t]
+                if a == q:
+                    continue
+                nearer = True
+                for c in range(4):
+                    to_a = (corner_x[c] - map_points[a, 0]) ** 2 + (corner_y[c] - map_points[a, 1]) ** 2
+                    to_q = (corner_x[c] - map_points[q, 0]) ** 2 + (corner_y[c] - map_points[q, 1]) ** 2
+                    if to_a >= to_q:
+                        nearer = False
+                        break
+                if nearer:
+                    keep[s] = False
+                    break
+    return keep
 
 
 @njit(cache=True, nogil=True)
