@@ -144,18 +144,13 @@ class BranchAndBound(Algorithm):
             return 0.0 if self.exhausted and math.isfinite(self.best_error) else 1.0
         return max(0.0, 1.0 - min(self.lower_bound, self.best_error) / self.best_error)
 
-    def _inside_ball(self, nodes: np.ndarray) -> np.ndarray | bool:
-        """Whether each node (rows, or one row) lies wholly inside the incumbent's rho-ball."""
+    def _inside_ball(self, nodes: np.ndarray) -> np.ndarray:
+        """Whether each node (rows) lies wholly inside the incumbent's rho-ball."""
         if self.config.mode != "ball" or not math.isfinite(self.best_error):
-            return np.zeros(len(nodes), dtype=bool) if nodes.ndim == 2 else False
-        if nodes.ndim == 1:  # one node: plain floats are faster than numpy on six numbers
-            cx, cy, ca, hx, hy, ha = nodes.tolist()
-            x, y, a = self.best_pose.tolist()
-            translation = math.hypot(abs(cx - x) + hx, abs(cy - y) + hy)
-            return translation <= self.config.rho_m and abs(ca - a) + ha <= self.rho_rad
-        dx = np.abs(nodes[..., 0] - self.best_pose[0]) + nodes[..., 3]
-        dy = np.abs(nodes[..., 1] - self.best_pose[1]) + nodes[..., 4]
-        da = np.abs(nodes[..., 2] - self.best_pose[2]) + nodes[..., 5]
+            return np.zeros(len(nodes), dtype=bool)
+        dx = np.abs(nodes[:, 0] - self.best_pose[0]) + nodes[:, 3]
+        dy = np.abs(nodes[:, 1] - self.best_pose[1]) + nodes[:, 4]
+        da = np.abs(nodes[:, 2] - self.best_pose[2]) + nodes[:, 5]
         return (np.hypot(dx, dy) <= self.config.rho_m) & (da <= self.rho_rad)
 
     # -- the search -----------------------------------------------------------------------------------
@@ -175,15 +170,37 @@ class BranchAndBound(Algorithm):
         grid = np.stack(np.meshgrid(cx, cy, ca, indexing="ij"), axis=-1).reshape(-1, 3)
         return np.column_stack([grid, np.tile([hx, hy, ha], (len(grid), 1))])
 
-    def _children(self, node: np.ndarray) -> list[list[float]]:
-        """Two halves along the node's widest reach: x, y (half-widths) or the angle (at the mean range)."""
-        cx, cy, ca, hx, hy, ha = node.tolist()
-        rotation_reach = 2.0 * math.sin(0.5 * min(ha, math.pi)) * self.mean_range
-        if rotation_reach >= SPLIT_RATIO * max(hx, hy):
-            return [[cx, cy, ca - ha / 2, hx, hy, ha / 2], [cx, cy, ca + ha / 2, hx, hy, ha / 2]]
-        if hx >= hy:
-            return [[cx - hx / 2, cy, ca, hx / 2, hy, ha], [cx + hx / 2, cy, ca, hx / 2, hy, ha]]
-        return [[cx, cy - hy / 2, ca, hx, hy / 2, ha], [cx, cy + hy / 2, ca, hx, hy / 2, ha]]
+    def _split(self, popped: list[tuple[float, float, int]]) -> np.ndarray:
+        """The children of the popped open nodes that need splitting, two per node (`_children`); the others are
+        pruned (their bound reaches the threshold), parked (inside the incumbent's ball) or dropped (smaller than
+        MIN_HALF: their bound is E at their centre to rounding)."""
+        lower = np.array([entry[0] for entry in popped])
+        nodes = self.rows[np.array([entry[2] for entry in popped], dtype=np.int64)]
+        pruned = lower >= self.threshold
+        parked = ~pruned & self._inside_ball(nodes)
+        tiny = (nodes[:, 3] < MIN_HALF_M) & (nodes[:, 4] < MIN_HALF_M) & (nodes[:, 5] < MIN_HALF_RAD)
+        dropped = pruned | (~parked & tiny)
+        if dropped.any():
+            self.pruned_bound = min(self.pruned_bound, float(lower[dropped].min()))
+        self.parked.extend(popped[k] for k in np.flatnonzero(parked))
+        split = ~dropped & ~parked
+        self.nodes_expanded += int(split.sum())
+        return self._children(nodes[split])
+
+    def _children(self, nodes: np.ndarray) -> np.ndarray:
+        """Two halves of each node (rows 2k and 2k + 1 for node k) along its widest reach: x, y (half-widths) or
+        the angle (its reach at the mean range)."""
+        hx, hy, ha = nodes[:, 3], nodes[:, 4], nodes[:, 5]
+        rotation_reach = 2.0 * np.sin(0.5 * np.minimum(ha, math.pi)) * self.mean_range
+        axis = np.where(rotation_reach >= SPLIT_RATIO * np.maximum(hx, hy), 2, np.where(hx >= hy, 0, 1))
+        rows = np.arange(len(nodes))
+        half = nodes[rows, 3 + axis] / 2
+        children = np.repeat(nodes, 2, axis=0)
+        children[2 * rows, axis] -= half
+        children[2 * rows + 1, axis] += half
+        children[2 * rows, 3 + axis] = half
+        children[2 * rows + 1, 3 + axis] = half
+        return children
 
     def _evaluate(self, nodes: np.ndarray) -> list[float]:
         """Bound the nodes, file them (pruned, parked or open), improve the incumbent from their centres.
@@ -306,32 +323,16 @@ class BranchAndBound(Algorithm):
             roots, self._roots = self._roots[:count], self._roots[count:]
             exact_values += self._evaluate(roots)
         while self.evaluations < target and self.heap and not len(self._roots):
-            group: list[list[float]] = []
             room = target - self.evaluations - 1  # one for the exact E of the best new centre
-            size = 0
-            while self.heap:
-                entry = heapq.heappop(self.heap)
-                node = self.rows[entry[2]]
-                if entry[0] >= self.threshold:
-                    self.pruned_bound = min(self.pruned_bound, entry[0])
-                    continue
-                if self._inside_ball(node):
-                    self.parked.append(entry)
-                    continue
-                if node[3] < MIN_HALF_M and node[4] < MIN_HALF_M and node[5] < MIN_HALF_RAD:
-                    # a node this small bounds E at its centre to rounding: nothing left to split
-                    self.pruned_bound = min(self.pruned_bound, entry[0])
-                    continue
-                children = self._children(node)
-                if size + len(children) > room and (group or not self._may_exceed(len(children))):
-                    heapq.heappush(self.heap, entry)
+            count = room // 2  # open nodes to pop: two children each
+            if count < 1:
+                if not self._may_exceed(2):
                     break
-                group.extend(children)
-                size += len(children)
-                self.nodes_expanded += 1
-            if not group:
-                break
-            exact_values += self._evaluate(np.array(group))
+                count = 1  # a step that has spent nothing yet must make progress
+            popped = [heapq.heappop(self.heap) for _ in range(min(count, len(self.heap)))]
+            children = self._split(popped)
+            if len(children):
+                exact_values += self._evaluate(children)
         if not self.heap and not len(self._roots) and not self._polish():
             self.finished = True
             self.exhausted = True
