@@ -113,6 +113,10 @@ def side_by_side(entries: list[tuple[str, dict]], per_point: bool, figure: Path 
     import slambench
 
     measured: dict[str, list[dict]] = {}
+    if entries:  # compile (or load from numba's cache) both methods' kernels before any timing
+        warm = slambench.load_problem(entries[0][1], "local", objective="field")
+        certified_cpu(warm.fresh())
+        csm_cpu(warm.fresh())
     for kind in ("global", "local"):
         rows = []
         print(f"\nbnb (certified) against csm (full search), {kind}, CPU seconds of the search:")
