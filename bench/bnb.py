@@ -124,7 +124,8 @@ def side_by_side(entries: list[tuple[str, dict]], per_point: bool, figure: Path 
             problem = slambench.load_problem(entry, kind, objective="field")
             bnb_s, solver = certified_cpu(problem.fresh())
             csm_s, csm_pose = csm_cpu(problem.fresh())
-            row = {"bnb": bnb_s, "csm": csm_s, "certified": solver.certified}
+            suite = "Killian" if label.startswith("real ") else "buildings"
+            row = {"bnb": bnb_s, "csm": csm_s, "certified": solver.certified, "suite": suite}
             extra = ""
             if per_point:
                 row["per-point"], old = certified_cpu(problem.fresh(), bound="per-point")
@@ -132,23 +133,27 @@ def side_by_side(entries: list[tuple[str, dict]], per_point: bool, figure: Path 
             rows.append(row)
             measured.setdefault(kind, []).append(row)
             print(
-                f"  {label:<28} bnb {bnb_s:6.2f} s ({solver.nodes_expanded:6d} nodes, certified "
+                f"  {label:<28} bnb {bnb_s:7.3f} s ({solver.nodes_expanded:6d} nodes, certified "
                 f"{solver.certified!s:5}, E* {solver.best_error:.6g}, solved "
                 f"{solved(solver.best_pose, problem.truth)!s:5})"
-                f" | csm {csm_s:6.2f} s (solved {solved(csm_pose, problem.truth)!s:5}) | bnb/csm "
+                f" | csm {csm_s:7.3f} s (solved {solved(csm_pose, problem.truth)!s:5}) | bnb/csm "
                 f"{bnb_s / max(csm_s, 1e-9):6.2f}{extra}",
                 flush=True,
             )
-        if rows:
-            bnb, csm = [r["bnb"] for r in rows], [r["csm"] for r in rows]
+        for suite in ("Killian", "buildings"):
+            chosen = [r for r in rows if r["suite"] == suite]
+            if not chosen:
+                continue
+            bnb, csm = [r["bnb"] for r in chosen], [r["csm"] for r in chosen]
+            middle, worst = statistics.median(bnb), max(bnb)
             line = (
-                f"  {kind}: {len(rows)} instances, {sum(r['certified'] for r in rows)} certified | bnb median "
-                f"{statistics.median(bnb):.3f} s worst {max(bnb):.2f} s | csm median {statistics.median(csm):.3f} s "
-                f"worst {max(csm):.2f} s | median ratio {statistics.median(bnb) / statistics.median(csm):.2f}, worst "
-                f"ratio {max(bnb) / max(csm):.2f}"
+                f"  {kind}, {suite}: {len(chosen)} instances, {sum(r['certified'] for r in chosen)} certified | bnb "
+                f"median {middle:.3f} s worst {worst:.2f} s | csm median {statistics.median(csm):.3f} s worst "
+                f"{max(csm):.2f} s | median ratio {middle / statistics.median(csm):.2f}, worst ratio "
+                f"{worst / max(csm):.2f}"
             )
             if per_point:
-                old = [r["per-point"] for r in rows]
+                old = [r["per-point"] for r in chosen]
                 line += f" | per-point median {statistics.median(old):.3f} s worst {max(old):.2f} s"
             print(line, flush=True)
     if figure is not None and measured:
@@ -156,29 +161,37 @@ def side_by_side(entries: list[tuple[str, dict]], per_point: bool, figure: Path 
 
 
 def draw(measured: dict[str, list[dict]], path: Path) -> None:
-    """bnb's certified CPU against csm's full search per instance: one point each, the diagonal y = x."""
+    """bnb's certified CPU against csm's full search per instance: one point each (marker: the problem, colour: the
+    suite), the diagonal y = x and the line y = 5x (the worst case's target)."""
     from matplotlib.figure import Figure
 
-    figure = Figure(figsize=(5.6, 5.0), dpi=150, layout="constrained")
+    figure = Figure(figsize=(6.4, 5.4), dpi=150, layout="constrained")
     axis = figure.subplots()
     values = [v for rows in measured.values() for r in rows for v in (r["bnb"], r["csm"])]
     low, high = max(min(values) / 2, 1e-3), max(values) * 2
-    axis.plot([low, high], [low, high], color="0.5", linewidth=1, label="bnb = csm")
+    axis.plot([low, high], [low, high], color="0.4", linewidth=1, label="bnb = csm")
+    axis.plot([low, high], [5 * low, 5 * high], color="0.7", linewidth=1, linestyle="--", label="bnb = 5 csm")
+    colours = {"Killian": "tab:blue", "buildings": "tab:orange"}
     for kind, marker in (("global", "o"), ("local", "s")):
-        rows = measured.get(kind, [])
-        if rows:
-            bnb = [r["bnb"] for r in rows]
-            csm = [r["csm"] for r in rows]
-            label = f"{kind}: median bnb {statistics.median(bnb):.2f} s, csm {statistics.median(csm):.2f} s"
-            axis.scatter(csm, bnb, marker=marker, alpha=0.75, label=label)
+        for suite, colour in colours.items():
+            rows = [r for r in measured.get(kind, []) if r.get("suite", "Killian") == suite]
+            if rows:
+                bnb = [r["bnb"] for r in rows]
+                csm = [r["csm"] for r in rows]
+                label = (
+                    f"{suite} {kind} ({len(rows)}): median bnb {statistics.median(bnb):.2f} s, "
+                    f"csm {statistics.median(csm):.2f} s"
+                )
+                filled = colour if kind == "global" else "none"
+                axis.scatter(csm, bnb, marker=marker, facecolors=filled, edgecolors=colour, alpha=0.8, label=label)
     axis.set_xscale("log")
     axis.set_yscale("log")
     axis.set_xlim(low, high)
     axis.set_ylim(low, high)
     axis.set_xlabel("csm: CPU seconds of its full search")
     axis.set_ylabel("bnb: CPU seconds to its certificate")
-    axis.set_title("bnb against csm, per instance")
-    axis.legend(fontsize="small", loc="upper left")
+    axis.set_title("bnb's certificate against csm's search, per instance")
+    figure.legend(fontsize="x-small", loc="outside lower center", ncols=2)
     figure.savefig(path)
     print(f"figure: {path}")
 

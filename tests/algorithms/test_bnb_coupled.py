@@ -69,3 +69,21 @@ def test_the_certified_optimum_is_the_same_with_fewer_nodes(real_problem):
     assert coupled.certified and per_point.certified
     assert coupled.best_error == pytest.approx(per_point.best_error, rel=0.01)
     assert coupled.nodes_expanded < per_point.nodes_expanded
+
+
+def test_the_coupled_bound_holds_at_the_vertices_of_many_nodes(real_problem):
+    # the plane through a reach box's corners is tight at its corners: the node's vertices (every coordinate at an
+    # end of its interval) are where a wrong plane would show first, on 300 nodes of 1 to 20 mm near the optimum
+    energy = ExactEnergy(real_problem, bound_grids.grids_for(real_problem.map_points, 0.05)[0])
+    rng = np.random.default_rng(11)
+    centres = real_problem.truth + rng.uniform(-1, 1, (300, 3)) * [0.1, 0.1, np.radians(1.0)]
+    halves = np.column_stack(
+        [10 ** rng.uniform(-3, np.log10(0.02), 300), 10 ** rng.uniform(-3, np.log10(0.02), 300)]
+        + [np.radians(10 ** rng.uniform(-2.5, -0.5, 300))]
+    )
+    nodes = np.ascontiguousarray(np.column_stack([centres, halves]))
+    bounds, _, _ = energy._coupled_bounds(nodes)
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij")).reshape(3, -1).T
+    for node, bound in zip(nodes, bounds, strict=True):
+        poses = np.concatenate([node[:3] + signs * node[3:], _random_poses_of(node, 300, rng)])
+        assert bound <= real_problem.exact_error(poses).min() * (1 + 1e-12), node
