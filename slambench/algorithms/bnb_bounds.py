@@ -204,6 +204,12 @@ class ExactEnergy:
         self.buckets = Buckets.of(grids.map_points)
         self.kernel = problem.kernel
         self.kernel_constants = self.kernel.constants
+        g, b = grids, self.buckets
+        # the exact nearest-point searches' arguments (`nearest.nearest_point`), in the order every caller takes them
+        self.exact_args = (
+            self.scan_x, self.scan_y, *g.origin, g.cell, g.shape[1], g.shape[0], g.offsets, g.candidates, self.map_x,
+            self.map_y, *b.origin, b.size, b.shape[1], b.shape[0], b.order, b.start,
+        )  # fmt: skip
 
     def bounds(self, nodes: np.ndarray, threshold: float = math.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lower bounds over the nodes (a node stops summing at `threshold`), upper bounds at their centres; under
@@ -265,50 +271,16 @@ class ExactEnergy:
     ) -> tuple[np.ndarray, float, int]:
         """IRLS ICP on the exact E from `pose` within [lower, upper] (`bnb_refine.icp_refine`): the best pose, its E
         and the evaluations spent (at most `limit`)."""
-        g = self.grids
-        ny, nx = g.shape
-        b = self.buckets
         pose, value, spent = icp_refine(
             np.asarray(pose, dtype=float), np.asarray(lower, dtype=float), np.asarray(upper, dtype=float),
-            self.scan_x, self.scan_y, *g.origin, g.cell, nx, ny, g.offsets, g.candidates, self.map_x, self.map_y,
-            *b.origin, b.size, b.shape[1], b.shape[0], b.order, b.start, self.kernel.code, self.kernel_constants,
-            int(limit), float(tolerance),
+            *self.exact_args, self.kernel.code, self.kernel_constants, int(limit), float(tolerance),
         )  # fmt: skip
         return pose, float(value), int(spent)
 
     def at(self, pose: np.ndarray) -> float:
         """The exact E at one pose (3,), in one compiled call (`bnb_refine.pose_energy`)."""
-        g = self.grids
-        ny, nx = g.shape
-        b = self.buckets
-        return pose_energy(
-            np.asarray(pose, dtype=float), self.scan_x, self.scan_y, *g.origin, g.cell, nx, ny, g.offsets,
-            g.candidates, self.map_x, self.map_y, *b.origin, b.size, b.shape[1], b.shape[0], b.order, b.start,
-            self.kernel.code, self.kernel_constants,
-        )  # fmt: skip
+        return pose_energy(np.asarray(pose, dtype=float), *self.exact_args, self.kernel.code, self.kernel_constants)
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=float)
-        g = self.grids
-        ny, nx = g.shape
-        b = self.buckets
-        distances = point_distances(
-            poses,
-            self.scan_x,
-            self.scan_y,
-            *g.origin,
-            g.cell,
-            nx,
-            ny,
-            g.offsets,
-            g.candidates,
-            self.map_x,
-            self.map_y,
-            *b.origin,
-            b.size,
-            b.shape[1],
-            b.shape[0],
-            b.order,
-            b.start,
-        )
-        return self.kernel.rho(distances).sum(axis=1)
+        return self.kernel.rho(point_distances(poses, *self.exact_args)).sum(axis=1)
