@@ -9,7 +9,7 @@ poses, local refinement for the upper bound) and Cartographer's fast correlative
   over the node (pooled grids at coarse levels, exact distances minus the node's reach at fine ones),
   squared and summed; the same pass gives an upper bound of E at the node's centre (exact at fine
   nodes). A pass that reaches the pruning threshold stops there. One pass = one evaluation. Under the
-  squared kernel, a node of at most a cell and COUPLED_MAX_HALF_RAD gets `bnb_coupled.coupled_bounds`
+  squared kernel, a node of at most two cells and COUPLED_MAX_HALF_RAD gets `bnb_coupled.coupled_bounds`
   instead (param `bound: coupled`, the default), which keeps the points together: each point's squared
   distance over the node bounded by a convex quadratic of the pose (exact where its nearest map point
   cannot change, the convex envelope's plane from its reach box's corners where it can), their sum
@@ -63,6 +63,7 @@ SPLIT_RATIO = 1.0  # split the angle when its reach at the mean range is this ma
 MIN_HALF_M = 1e-7  # nodes smaller than this (and MIN_HALF_RAD) are not split: their bound is E to rounding
 MIN_HALF_RAD = 1e-9
 POLISH_STEPS = 5  # the final lattice in the ball: this many steps per radius
+SIMPLEX_STEPS = 5  # the final Nelder-Mead's first simplex: a radius over this many steps per axis
 REFINE_TOLERANCE = 1e-9  # a refinement stops at a step shorter than this (metres plus radians)
 
 
@@ -82,7 +83,7 @@ class BranchAndBound(Algorithm):
             "coupled", description="small nodes' bound under the squared kernel: the coupled one too, or per point only"
         )
 
-    version = "3"  # bump when a run with the same parameters and seed could change
+    version = "4"  # bump when a run with the same parameters and seed could change
     deterministic = True
     population_method = False  # expands nodes, not a population: not a global stage for hybrid
 
@@ -296,7 +297,7 @@ class BranchAndBound(Algorithm):
             count += 1
             return self.energy.at(q)
 
-        step = np.array([self.config.rho_m, self.config.rho_m, self.rho_rad]) / POLISH_STEPS  # the lattice's
+        step = np.array([self.config.rho_m, self.config.rho_m, self.rho_rad]) / SIMPLEX_STEPS
         simplex = np.clip(np.vstack([pose, pose + np.diag(step)]), self.lower, self.upper)
         result = minimize(
             energy,

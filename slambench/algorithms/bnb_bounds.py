@@ -22,7 +22,7 @@ from slambench.search.rho import rho_at
 
 FINE_LEVEL = 2  # nodes up to this level (side <= 2 cells) also use the exact distance at each point
 COUPLED_MAX_HALF_RAD = 0.02  # the coupled bound's linearised rotation: nodes up to this half-angle (1.1 deg)
-COUPLED_MAX_HALF_CELLS = 1.0  # and up to this half-width in cells
+COUPLED_MAX_HALF_CELLS = 2.0  # and up to this half-width in cells (measured: 1 and 2 with block lists, 2 the faster)
 
 
 @njit(cache=True, nogil=True)
@@ -223,19 +223,21 @@ class ExactEnergy:
         inexact = np.zeros(len(nodes), dtype=np.int64)
         complete = np.zeros(len(nodes), dtype=bool)
         if small.any():  # the coupled pass reads each point's lists: it gives the per-point bound and E too
-            lower[small], upper[small], complete[small] = self._coupled_bounds(nodes[small])
+            lower[small], upper[small], complete[small] = self._coupled_bounds(nodes[small], threshold)
         rest = ~complete
         if rest.any():
             rest_lower, upper[rest], inexact[rest] = self._per_point_bounds(nodes[rest], threshold)
             lower[rest] = np.where(small[rest], np.maximum(lower[rest], rest_lower), rest_lower)
         return lower, upper, inexact
 
-    def _coupled_bounds(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _coupled_bounds(
+        self, nodes: np.ndarray, threshold: float = math.inf
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         g = self.grids
         ny, nx = g.shape
         return coupled_bounds(
-            nodes, self.scan_x, self.scan_y, self.scan_r, g.origin[0], g.origin[1], g.cell, nx, ny, g.offsets,
-            g.candidates, self.map_x, self.map_y,
+            nodes, float(threshold), self.scan_x, self.scan_y, self.scan_r, g.origin[0], g.origin[1], g.cell, nx, ny,
+            g.offsets, g.candidates, g.block_offsets, g.block_candidates, self.map_x, self.map_y,
         )  # fmt: skip
 
     def _per_point_bounds(self, nodes: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

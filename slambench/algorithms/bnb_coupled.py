@@ -9,7 +9,8 @@ node's box, rigorously from below.
 
 Per point at w (its position at the centre), the node moves it within its reach box w + z, |z_x| <= ex, |z_y| <= ey
 (the translation's half-widths plus the rotation's displacement), and the cells that box overlaps hold in their
-candidate lists the nearest map point of every position in it. So d^2(w + z) = min_q |w + z - q|^2 over the lists,
+candidate lists the nearest map point of every position in it (one list when the box lies in a block of up to 4 x 4
+cells: slambench.search.block_lists). So d^2(w + z) = min_q |w + z - q|^2 over the lists,
 and d^2(w + z) - |z|^2 = min_q (|w - q|^2 + 2 z . (w - q)) is concave in z (a minimum of affine functions). A
 concave function lies above the plane through the box's lower diagonal of corners (the pair of opposite corners
 with the smaller sum; the plane's tilt across it the middle of what the other two corners allow). Hence
@@ -33,6 +34,11 @@ import math
 import numpy as np
 from numba import njit
 
+from slambench.search.block_lists import BLOCK_SIZES
+
+# block_offsets' row of a box of s cells a side is s - 2; read from its shape in the kernel, which numba's cache
+# would not recompile for a change in another module
+assert tuple(range(2, len(BLOCK_SIZES) + 2)) == BLOCK_SIZES
 MAX_CELLS = 9  # the coupled bound reads the lists of at most this many cells per point (else a constant)
 COORDINATE_SWEEPS = 12  # exact coordinate steps per quadratic
 SELECTIONS = 2  # the points' planes chosen at the centre, then at the quadratic's minimum
@@ -62,19 +68,58 @@ def _box_minimum(const, g0, g1, g2, h00, h02, h12, h22, hx, hy, ha):  # pragma: 
     return minimum, u0, u1, u2
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _read_list(candidates, lo, hi, map_x, map_y, wx, wy, ex, ey, reach):  # pragma: no cover - compiled
+    """The least squared distance from w, from the box w +- (ex, ey) and from its four corners (low x low y, high x
+    low y, low x high y, high x high y) to the list entries lo..hi, folded into `reach` (the same six)."""
+    best, best_box, low_low, high_low, low_high, high_high = reach
+    for s in range(lo, hi):
+        p = candidates[s]
+        dx = wx - map_x[p]
+        dy = wy - map_y[p]
+        best = min(best, dx * dx + dy * dy)
+        gx = max(abs(dx) - ex, 0.0)
+        gy = max(abs(dy) - ey, 0.0)
+        best_box = min(best_box, gx * gx + gy * gy)
+        low_low = min(low_low, (dx - ex) ** 2 + (dy - ey) ** 2)
+        high_low = min(high_low, (dx + ex) ** 2 + (dy - ey) ** 2)
+        low_high = min(low_high, (dx - ex) ** 2 + (dy + ey) ** 2)
+        high_high = min(high_high, (dx + ex) ** 2 + (dy + ey) ** 2)
+    return best, best_box, low_low, high_low, low_high, high_high
+
+
 @njit(cache=True, nogil=True)
 def coupled_bounds(
-    nodes, scan_x, scan_y, scan_r, ox, oy, cell, nx, ny, offsets, candidates, map_x, map_y
+    nodes,
+    threshold,
+    scan_x,
+    scan_y,
+    scan_r,
+    ox,
+    oy,
+    cell,
+    nx,
+    ny,
+    offsets,
+    candidates,
+    block_offsets,
+    block_candidates,
+    map_x,
+    map_y,
 ):  # pragma: no cover - compiled
     """Per small node (cx, cy, alpha, hx, hy, half_angle): the coupled lower bound of the squared-distance E over it
     (the larger of it and the per-point one: each point's own box distance, summed), E at the centre, and whether
-    every point's cell had a list (else that E is not exact: the caller reads `node_bounds`'s there)."""
+    every point's cell had a list (else that E is not exact: the caller reads `node_bounds`'s there).
+
+    A node whose per-point partial sum reaches `threshold` stops there, as in `node_bounds`: it is pruned, its bound
+    is that sum (still a lower bound) and its centre's E is +inf."""
     n_nodes = nodes.shape[0]
     lower = np.zeros(n_nodes)
     upper = np.zeros(n_nodes)
     complete = np.ones(n_nodes, dtype=np.bool_)
     inv = 1.0 / cell
     n_points = scan_x.shape[0]
+    max_block = block_offsets.shape[0] + 1  # a box of up to this many cells a side reads one list
     plane = np.empty((n_points, 6))  # per point: a, b / 2 (x, y), q (x, y), its slack; box distance in `boxed`
     boxed = np.empty(n_points)
     for n in range(n_nodes):
@@ -88,7 +133,11 @@ def coupled_bounds(
         per_point = 0.0  # every point bounded on its own: the box's distance to the lists (the per-point bound)
         centre = 0.0  # E at the centre, exact where every point's cell has a list (`complete`)
         planes = 0
+        stopped = False
         for k in range(n_points):
+            if per_point >= threshold:
+                stopped = True
+                break
             qx = cos_a * scan_x[k] - sin_a * scan_y[k]
             qy = sin_a * scan_x[k] + cos_a * scan_y[k]
             wx = qx + cx
@@ -100,8 +149,16 @@ def coupled_bounds(
             i1 = int(math.floor((wx + ex - ox) * inv))
             j0 = int(math.floor((wy - ey - oy) * inv))
             j1 = int(math.floor((wy + ey - oy) * inv))
-            listed = i0 >= 0 and j0 >= 0 and i1 < nx and j1 < ny and (i1 - i0 + 1) * (j1 - j0 + 1) <= MAX_CELLS
-            if listed:
+            # one list when the box lies in a cell or a block (`block_lists`), else each cell's (at most MAX_CELLS)
+            # (a block can lack a list where the box's own cells have theirs: it reaches further, or beyond the area)
+            span = max(i1 - i0, j1 - j0) + 1
+            first = j0 * nx + i0
+            inside = i0 >= 0 and j0 >= 0 and i1 < nx and j1 < ny
+            single = inside and span == 1  # its cell's list
+            row = span - 2
+            block = inside and 1 < span <= max_block and block_offsets[row, first + 1] > block_offsets[row, first]
+            listed = single or block or (inside and (i1 - i0 + 1) * (j1 - j0 + 1) <= MAX_CELLS)
+            if listed and not block:
                 for jj in range(j0, j1 + 1):
                     for ii in range(i0, i1 + 1):
                         if offsets[jj * nx + ii + 1] <= offsets[jj * nx + ii]:
@@ -125,27 +182,19 @@ def coupled_bounds(
                     complete[n] = False
                 continue
             # one pass over the lists: the squared distance at w, at the reach box's corners, and from the box
-            best = np.inf
-            best_box = np.inf
-            low_low = np.inf
-            high_low = np.inf
-            low_high = np.inf
-            high_high = np.inf
-            for jj in range(j0, j1 + 1):
-                for ii in range(i0, i1 + 1):
-                    at = jj * nx + ii
-                    for s in range(offsets[at], offsets[at + 1]):
-                        p = candidates[s]
-                        dx = wx - map_x[p]
-                        dy = wy - map_y[p]
-                        best = min(best, dx * dx + dy * dy)
-                        gx = max(abs(dx) - ex, 0.0)
-                        gy = max(abs(dy) - ey, 0.0)
-                        best_box = min(best_box, gx * gx + gy * gy)
-                        low_low = min(low_low, (dx - ex) ** 2 + (dy - ey) ** 2)
-                        high_low = min(high_low, (dx + ex) ** 2 + (dy - ey) ** 2)
-                        low_high = min(low_high, (dx - ex) ** 2 + (dy + ey) ** 2)
-                        high_high = min(high_high, (dx + ex) ** 2 + (dy + ey) ** 2)
+            reach = (np.inf, np.inf, np.inf, np.inf, np.inf, np.inf)
+            if single:
+                reach = _read_list(candidates, offsets[first], offsets[first + 1], map_x, map_y, wx, wy, ex, ey, reach)
+            elif block:
+                lo, hi = block_offsets[row, first], block_offsets[row, first + 1]
+                reach = _read_list(block_candidates, lo, hi, map_x, map_y, wx, wy, ex, ey, reach)
+            else:
+                for jj in range(j0, j1 + 1):
+                    for ii in range(i0, i1 + 1):
+                        at = jj * nx + ii
+                        lo, hi = offsets[at], offsets[at + 1]
+                        reach = _read_list(candidates, lo, hi, map_x, map_y, wx, wy, ex, ey, reach)
+            best, best_box, low_low, high_low, low_high, high_high = reach
             per_point += best_box
             centre += best
             # d^2(w + z) >= |z|^2 + a + b . z: the plane through the lower diagonal's corners (module docstring)
@@ -163,6 +212,10 @@ def coupled_bounds(
             plane[planes, 5] = 2.0 * error * (0.5 * math.hypot(bx, by) + diagonal + scan_r[k] * ha)
             boxed[planes] = best_box
             planes += 1
+        if stopped:
+            lower[n] = per_point * (1.0 - 1e-9)
+            upper[n] = np.inf
+            continue
         upper[n] = centre
         # the quadratic of the points whose plane is above their box distance at the centre, then at the last
         # quadratic's minimum: const + 2 g . u + u' H u, H = [[h00, 0, h02], [0, h00, h12], [h02, h12, h22]]

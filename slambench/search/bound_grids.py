@@ -17,12 +17,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
+from slambench.search import block_lists
 from slambench.store import cache
 
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree
 
-BNB_GRID_VERSION = 5
+BNB_GRID_VERSION = 6
 MARGIN_M = 1.0  # the area covers the map's bounding box grown by this much
 MAX_CANDIDATES = 40  # a cell with more possible nearest points gets no list (the buckets answer there)
 CANDIDATE_REACH_M = 2.0  # cells farther than this from the map get no list either (build time)
@@ -58,6 +59,8 @@ class BoundGrids:
       within MARGIN_M of the outside).
     Beyond the area, the distance to the map's bounding box is a lower bound (every map point is inside it).
     All stored distances are rounded down, so every value read is a lower bound of the true one.
+    Per block of 2 x 2 to 4 x 4 cells (by its lower-left cell): the same kind of list for the whole block
+    (`block_offsets`, `block_candidates`: slambench.search.block_lists).
     """
 
     origin: np.ndarray  # (2,) world coordinates of the area's lower-left corner
@@ -66,6 +69,8 @@ class BoundGrids:
     nearest: np.ndarray  # (ny, nx) int32
     offsets: np.ndarray  # (ny * nx + 1,) int32 into candidates
     candidates: np.ndarray  # int32 map point indices
+    block_offsets: np.ndarray  # (len(block_lists.BLOCK_SIZES), ny * nx + 1) int32 into block_candidates
+    block_candidates: np.ndarray  # int32 map point indices
     map_points: np.ndarray  # (m, 2) float64
     bbox: np.ndarray  # (4,) xmin, ymin, xmax, ymax of the map points
 
@@ -75,7 +80,8 @@ class BoundGrids:
 
     @property
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.levels, self.nearest, self.offsets, self.candidates))
+        arrays = (self.levels, self.nearest, self.offsets, self.candidates, self.block_offsets, self.block_candidates)
+        return sum(a.nbytes for a in arrays)
 
     @property
     def max_level(self) -> int:
@@ -93,6 +99,8 @@ class BoundGrids:
             "nearest": self.nearest,
             "offsets": self.offsets,
             "candidates": self.candidates,
+            "block_offsets": self.block_offsets,
+            "block_candidates": self.block_candidates,
         }
 
     @classmethod
@@ -105,6 +113,7 @@ class BoundGrids:
             cell = float(arrays["cell"])
             levels, nearest = arrays["levels"], arrays["nearest"]
             offsets, candidates = arrays["offsets"], arrays["candidates"]
+            block_offsets, block_candidates = arrays["block_offsets"], arrays["block_candidates"]
         except (KeyError, TypeError, ValueError):
             return None
         m = len(map_points)
@@ -118,13 +127,25 @@ class BoundGrids:
             return None
         if offsets[0] != 0 or offsets[-1] != len(candidates) or np.any(np.diff(offsets) < 0):
             return None
-        if (
-            nearest.min() < 0
-            or nearest.max() >= m
-            or (candidates.size and (candidates.min() < 0 or candidates.max() >= m))
-        ):
+        blocks = (len(block_lists.BLOCK_SIZES), nearest.size + 1)
+        if block_offsets.dtype != np.int32 or block_offsets.shape != blocks or block_candidates.dtype != np.int32:
             return None
-        return cls(origin, cell, levels, nearest, offsets, candidates, map_points, bounding_box(map_points))
+        flat = np.append(block_offsets[:, :-1].ravel(), block_offsets[-1, -1])  # rows run on from each other
+        if flat[0] != 0 or flat[-1] != len(block_candidates) or np.any(np.diff(flat) < 0):
+            return None
+        if np.any(block_offsets[1:, 0] != block_offsets[:-1, -1]):
+            return None
+        if nearest.min() < 0 or nearest.max() >= m or not (_indices(candidates, m) and _indices(block_candidates, m)):
+            return None
+        return cls(
+            origin, cell, levels, nearest, offsets, candidates, block_offsets, block_candidates, map_points,
+            bounding_box(map_points),
+        )  # fmt: skip
+
+
+def _indices(candidates: np.ndarray, count: int) -> bool:
+    """Whether every entry indexes one of `count` map points."""
+    return not candidates.size or (candidates.min() >= 0 and candidates.max() < count)
 
 
 def bounding_box(map_points: np.ndarray) -> np.ndarray:
@@ -229,6 +250,7 @@ def build_grids(map_points: np.ndarray, cell: float) -> BoundGrids:
             np.minimum(padded[:ny, :nx], padded[:ny, step : nx + step]),
             np.minimum(padded[step : ny + step, :nx], padded[step : ny + step, step : nx + step]),
         )
+    block_offsets, block_candidates = block_lists.block_lists(offsets, candidates, map_points, origin, cell, (ny, nx))
     return BoundGrids(
         origin=origin,
         cell=float(cell),
@@ -236,6 +258,8 @@ def build_grids(map_points: np.ndarray, cell: float) -> BoundGrids:
         nearest=nearest.reshape(ny, nx).astype(np.int32),
         offsets=offsets,
         candidates=candidates,
+        block_offsets=block_offsets,
+        block_candidates=block_candidates,
         map_points=map_points,
         bbox=bbox,
     )
@@ -265,42 +289,9 @@ def _candidate_lists(map_points, distance, origin, cell, half_diagonal):
     offsets[1:] = total
     candidates = np.empty(int(offsets[-1]), dtype=np.int32)
     _fill_candidates(*args, order, bucket_start, offsets, candidates)
-    keep = _undominated(offsets, candidates, map_points, origin[0], origin[1], cell, distance.shape[1])
-    kept_before = np.zeros(len(candidates) + 1, dtype=np.int64)  # kept entries before each index
-    np.cumsum(keep, out=kept_before[1:])
-    return kept_before[offsets].astype(np.int32), np.ascontiguousarray(candidates[keep])
-
-
-@njit(cache=True, nogil=True)
-def _undominated(offsets, candidates, map_points, ox, oy, cell, nx):  # pragma: no cover - compiled
-    """Per list entry, False where another candidate of the same cell is strictly nearer at all four corners."""
-    keep = np.ones(candidates.shape[0], dtype=np.bool_)
-    corner_x = np.empty(4)
-    corner_y = np.empty(4)
-    for at in range(offsets.shape[0] - 1):
-        if offsets[at + 1] - offsets[at] < 2:
-            continue
-        x0 = ox + cell * (at % nx)
-        y0 = oy + cell * (at // nx)
-        corner_x[0], corner_x[1], corner_x[2], corner_x[3] = x0, x0 + cell, x0, x0 + cell
-        corner_y[0], corner_y[1], corner_y[2], corner_y[3] = y0, y0, y0 + cell, y0 + cell
-        for s in range(offsets[at], offsets[at + 1]):
-            q = candidates[s]
-            for t in range(offsets[at], offsets[at + 1]):
-                a = candidates[t]
-                if a == q:
-                    continue
-                nearer = True
-                for c in range(4):
-                    to_a = (corner_x[c] - map_points[a, 0]) ** 2 + (corner_y[c] - map_points[a, 1]) ** 2
-                    to_q = (corner_x[c] - map_points[q, 0]) ** 2 + (corner_y[c] - map_points[q, 1]) ** 2
-                    if to_a >= to_q:
-                        nearer = False
-                        break
-                if nearer:
-                    keep[s] = False
-                    break
-    return keep
+    map_x, map_y = (np.ascontiguousarray(map_points[:, k]) for k in (0, 1))
+    keep = block_lists.undominated(offsets, candidates, map_x, map_y, origin[0], origin[1], cell, distance.shape[1], 1)
+    return block_lists.kept(offsets, candidates, keep)
 
 
 @njit(cache=True, nogil=True)
