@@ -46,7 +46,6 @@ Deterministic: the rng is not used. A step expands nodes until it has spent `bat
 
 from __future__ import annotations
 
-import heapq
 import math
 import time
 from typing import Literal
@@ -56,6 +55,7 @@ from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.algorithms.bnb_bounds import ExactEnergy
+from slambench.algorithms.bnb_queue import NodeQueue
 from slambench.search import bound_grids
 from slambench.search.problem import Problem
 
@@ -115,8 +115,8 @@ class BranchAndBound(Algorithm):
         self.best_pose = 0.5 * (self.lower + self.upper)
         self.rows = np.empty((1024, 6))  # node rows (cx, cy, alpha, hx, hy, ha), by id
         self.stored = 0
-        self.heap: list[tuple[float, float, int]] = []  # (lower bound, centre's upper bound, id)
-        self.parked: list[tuple[float, float, int]] = []  # inside the incumbent's ball
+        self.open = NodeQueue()  # (lower bound, centre's upper bound, id), the smallest first
+        self.parked = NodeQueue()  # inside the incumbent's ball
         self.pruned_bound = math.inf  # the smallest bound of a pruned node
         self.nodes_expanded = 0
         self.seconds = {"bounds": 0.0, "refinement": 0.0, "bookkeeping": 0.0}
@@ -132,7 +132,7 @@ class BranchAndBound(Algorithm):
     @property
     def lower_bound(self) -> float:
         """The smallest bound of E over the box outside the ball (ball mode) or over the box (relative)."""
-        open_bound = self.heap[0][0] if self.heap else math.inf
+        open_bound = self.open.min_lower()
         if len(self._roots):
             return 0.0  # part of the box has no bound yet
         return min(open_bound, self.pruned_bound)
@@ -171,19 +171,18 @@ class BranchAndBound(Algorithm):
         grid = np.stack(np.meshgrid(cx, cy, ca, indexing="ij"), axis=-1).reshape(-1, 3)
         return np.column_stack([grid, np.tile([hx, hy, ha], (len(grid), 1))])
 
-    def _split(self, popped: list[tuple[float, float, int]]) -> np.ndarray:
+    def _split(self, lower: np.ndarray, upper: np.ndarray, ids: np.ndarray) -> np.ndarray:
         """The children of the popped open nodes that need splitting, two per node (`_children`); the others are
         pruned (their bound reaches the threshold), parked (inside the incumbent's ball) or dropped (smaller than
         MIN_HALF: their bound is E at their centre to rounding)."""
-        lower = np.array([entry[0] for entry in popped])
-        nodes = self.rows[np.array([entry[2] for entry in popped], dtype=np.int64)]
+        nodes = self.rows[ids]
         pruned = lower >= self.threshold
         parked = ~pruned & self._inside_ball(nodes)
         tiny = (nodes[:, 3] < MIN_HALF_M) & (nodes[:, 4] < MIN_HALF_M) & (nodes[:, 5] < MIN_HALF_RAD)
         dropped = pruned | (~parked & tiny)
         if dropped.any():
             self.pruned_bound = min(self.pruned_bound, float(lower[dropped].min()))
-        self.parked.extend(popped[k] for k in np.flatnonzero(parked))
+        self.parked.push(lower[parked], upper[parked], ids[parked])
         split = ~dropped & ~parked
         self.nodes_expanded += int(split.sum())
         return self._children(nodes[split])
@@ -230,12 +229,9 @@ class BranchAndBound(Algorithm):
             self.pruned_bound = min(self.pruned_bound, float(lower[pruned].min()))
         kept = ~pruned
         parked = kept & self._inside_ball(nodes)
-        for k in np.flatnonzero(parked):
-            self.parked.append((float(lower[k]), float(upper[k]), int(ids[k])))
-        for bound, centre, node_id in zip(
-            lower[kept & ~parked].tolist(), upper[kept & ~parked].tolist(), ids[kept & ~parked].tolist(), strict=True
-        ):
-            heapq.heappush(self.heap, (bound, centre, node_id))
+        self.parked.push(lower[parked], upper[parked], ids[parked])
+        searched = kept & ~parked
+        self.open.push(lower[searched], upper[searched], ids[searched])
         return exact_values
 
     def _store(self, nodes: np.ndarray) -> np.ndarray:
@@ -261,10 +257,8 @@ class BranchAndBound(Algorithm):
         if value < self.best_error:
             moved = not np.array_equal(pose, self.best_pose)
             self.best_error, self.best_pose = value, pose
-            if moved and self.parked:  # the ball moved: what it covered must be searched again
-                for entry in self.parked:
-                    heapq.heappush(self.heap, entry)
-                self.parked = []
+            if moved and len(self.parked):  # the ball moved: what it covered must be searched again
+                self.open.push(*self.parked.take_all())
 
     def _refine(self, pose: np.ndarray, value: float, *, precise: bool = False) -> tuple[np.ndarray, float]:
         """IRLS ICP on the exact E from `pose` (E `value`) within the box (`bnb_refine`); `precise`: then a
@@ -323,18 +317,17 @@ class BranchAndBound(Algorithm):
             count = max(1, min(len(self._roots), target - self.evaluations - 1))
             roots, self._roots = self._roots[:count], self._roots[count:]
             exact_values += self._evaluate(roots)
-        while self.evaluations < target and self.heap and not len(self._roots):
+        while self.evaluations < target and len(self.open) and not len(self._roots):
             room = target - self.evaluations - 1  # one for the exact E of the best new centre
             count = room // 2  # open nodes to pop: two children each
             if count < 1:
                 if not self._may_exceed(2):
                     break
                 count = 1  # a step that has spent nothing yet must make progress
-            popped = [heapq.heappop(self.heap) for _ in range(min(count, len(self.heap)))]
-            children = self._split(popped)
+            children = self._split(*self.open.pop(count))
             if len(children):
                 exact_values += self._evaluate(children)
-        if not self.heap and not len(self._roots) and not self._polish():
+        if not len(self.open) and not len(self._roots) and not self._polish():
             self.finished = True
             self.exhausted = True
             # gap_reached <= gap, tested as it is defined, without the rounding of 1 - ratio
@@ -342,7 +335,7 @@ class BranchAndBound(Algorithm):
         elif self.budget is not None and (self.evaluations >= self.budget or self.evaluations + 3 > self.spend_cap):
             self.finished = True  # the next node's two children and a centre would overrun the budget
         if not exact_values:  # the report needs the E of at least one centre: the best open node's
-            exact_values.append(self._exact_at_best_open() if self.heap else self.best_error)
+            exact_values.append(self._exact_at_best_open() if len(self.open) else self.best_error)
         elapsed = time.perf_counter() - started
         self.seconds["bookkeeping"] += elapsed - (self.seconds["bounds"] + self.seconds["refinement"] - bounds_before)
         return StepReport(
@@ -383,14 +376,14 @@ class BranchAndBound(Algorithm):
             best_pose, best_value = pose, value
         self._set_incumbent(best_pose, best_value)
         self._polished = self.best_pose.copy()
-        return bool(self.heap)
+        return bool(len(self.open))
 
     def _may_exceed(self, count: int) -> bool:
         """Whether a step that has spent nothing yet may spend `count` (a step must make progress)."""
         return self.budget is None or self.evaluations + count + 1 <= self.spend_cap
 
     def _exact_at_best_open(self) -> float:
-        node = self.rows[self.heap[0][2]]
+        node = self.rows[self.open.first()[2]]
         value = float(self.energy(node[None, :3])[0])
         self.problem.count_evaluations(1)
         self.evaluations += 1
