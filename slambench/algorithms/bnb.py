@@ -362,13 +362,14 @@ class BranchAndBound(Algorithm):
         lattice = lattice[np.all((lattice >= self.lower) & (lattice <= self.upper), axis=1)]
         if self.budget is not None:
             lattice = lattice[: max(0, self.spend_cap - self.evaluations)]
-        values = self.energy(lattice) if len(lattice) else np.zeros(0)
+        # the best three of the lattice (each pose counted as an evaluation, though most stop summing early)
+        chosen, values = self.energy.least(lattice, 3) if len(lattice) else (np.zeros(0, dtype=np.int64), np.zeros(0))
         self.problem.count_evaluations(len(lattice))
         self.evaluations += len(lattice)
         self.seconds["refinement"] += time.perf_counter() - started
         best_pose, best_value = self.best_pose.copy(), self.best_error
-        for k in np.argsort(values, kind="stable")[:3]:
-            pose, value = self._refine(lattice[k].copy(), float(values[k]))
+        for k, lattice_value in zip(chosen.tolist(), values.tolist(), strict=True):
+            pose, value = self._refine(lattice[k].copy(), float(lattice_value))
             if value < best_value:
                 best_pose, best_value = pose, value
         pose, value = self._refine(best_pose.copy(), best_value, precise=True)

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from slambench.algorithms.bnb_coupled import coupled_bounds
-from slambench.algorithms.bnb_refine import icp_refine, pose_energy
+from slambench.algorithms.bnb_refine import icp_refine, least_energies, pose_energy
 from slambench.search.bound_grids import MARGIN_M, MM, BoundGrids
 from slambench.search.kernels import SQUARED
 from slambench.search.nearest import Buckets, nearest_squared, point_distances
@@ -282,6 +282,12 @@ class ExactEnergy:
     def at(self, pose: np.ndarray) -> float:
         """The exact E at one pose (3,), in one compiled call (`bnb_refine.pose_energy`)."""
         return pose_energy(np.asarray(pose, dtype=float), *self.exact_args, self.kernel.code, self.kernel_constants)
+
+    def least(self, poses: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """The indices of the `count` poses of (n, 3) with the least exact E, least first (ties: the earlier), and
+        their E (`bnb_refine.least_energies`)."""
+        poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=float)
+        return least_energies(poses, int(count), *self.exact_args, self.kernel.code, self.kernel_constants)
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=float)

@@ -50,6 +50,85 @@ def pose_energy(
     kernel_constants,
 ):  # pragma: no cover - compiled
     """The exact E at one pose (3,): the scan points' rho of the distance to their nearest map point, summed."""
+    return _energy_below(
+        pose, np.inf, scan_x, scan_y, ox, oy, cell, shape_x, shape_y, offsets, candidates, map_x, map_y, bx0, by0,
+        bucket, nbx, nby, order, start, kernel_code, kernel_constants,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def least_energies(
+    poses,
+    count,
+    scan_x,
+    scan_y,
+    ox,
+    oy,
+    cell,
+    shape_x,
+    shape_y,
+    offsets,
+    candidates,
+    map_x,
+    map_y,
+    bx0,
+    by0,
+    bucket,
+    nbx,
+    nby,
+    order,
+    start,
+    kernel_code,
+    kernel_constants,
+):  # pragma: no cover - compiled
+    """The `count` poses of (n, 3) with the least exact E, least first (ties: the earlier pose), and their E: what
+    sorting every pose's E gives, where a pose stops summing once it cannot enter the `count` best (the final
+    lattice's poses, mostly)."""
+    count = min(count, poses.shape[0])
+    best = np.full(count, np.inf)
+    chosen = np.full(count, -1, dtype=np.int64)
+    for n in range(poses.shape[0]):
+        value = _energy_below(
+            poses[n], best[count - 1], scan_x, scan_y, ox, oy, cell, shape_x, shape_y, offsets, candidates, map_x,
+            map_y, bx0, by0, bucket, nbx, nby, order, start, kernel_code, kernel_constants,
+        )  # fmt: skip
+        if value < best[count - 1]:
+            at = count - 1
+            while at > 0 and best[at - 1] > value:  # after the earlier poses of the same E
+                best[at] = best[at - 1]
+                chosen[at] = chosen[at - 1]
+                at -= 1
+            best[at] = value
+            chosen[at] = n
+    return chosen, best
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _energy_below(
+    pose,
+    stop,
+    scan_x,
+    scan_y,
+    ox,
+    oy,
+    cell,
+    shape_x,
+    shape_y,
+    offsets,
+    candidates,
+    map_x,
+    map_y,
+    bx0,
+    by0,
+    bucket,
+    nbx,
+    nby,
+    order,
+    start,
+    kernel_code,
+    kernel_constants,
+):  # pragma: no cover - compiled
+    # E at the pose, or +inf once its partial sum reaches `stop`
     inv = 1.0 / cell
     cos_a = math.cos(pose[2])
     sin_a = math.sin(pose[2])
@@ -62,6 +141,8 @@ def pose_energy(
             order, start,
         )  # fmt: skip
         value += rho_at(math.sqrt(squared), kernel_code, kernel_constants)
+        if value >= stop:
+            return np.inf
     return value
 
 

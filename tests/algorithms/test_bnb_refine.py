@@ -74,3 +74,21 @@ def test_one_pose_e_is_the_kd_trees(real):
         [real.truth + rng.normal(0, [0.1, 0.1, 0.05], (50, 3)), real.lower - 2 + rng.random((50, 3)) * 20]
     )
     np.testing.assert_allclose([energy.at(p) for p in poses], exact(poses), rtol=1e-9)
+
+
+@pytest.mark.parametrize("kernel", KERNELS[:3], ids=str)
+def test_the_least_energies_are_the_first_of_every_poses_e_sorted(real, kernel):
+    # what the final lattice's refinement starts from: the same poses and E as sorting every pose's E (stable:
+    # ties go to the earlier pose, so the repeated poses test them)
+    energy, _ = energy_under(real, kernel)
+    rng = np.random.default_rng(9)
+    poses = real.truth + rng.uniform(-1, 1, (300, 3)) * [0.05, 0.05, np.radians(0.5)]
+    poses = np.concatenate([poses, poses[::7]])
+    every = energy(poses)
+    for count in (1, 3, 10):
+        chosen, values = energy.least(poses, count)
+        expected = np.argsort(every, kind="stable")[:count]
+        assert chosen.tolist() == expected.tolist()
+        np.testing.assert_allclose(values, every[expected], rtol=1e-12)
+    chosen, values = energy.least(poses[:2], 3)  # fewer poses than asked for
+    assert sorted(chosen.tolist()) == [0, 1] and len(values) == 2
