@@ -9,7 +9,7 @@ node's box, rigorously from below.
 
 Per point at w (its position at the centre), the node moves it within its reach box w + z, |z_x| <= ex, |z_y| <= ey
 (the translation's half-widths plus the rotation's displacement), and the cells that box overlaps hold in their
-candidate lists the nearest map point of every position in it (one list when the box lies in a block of up to 4 x 4
+candidate lists the nearest map point of every position in it (one list when the box lies in a block of up to 3 x 3
 cells: slambench.search.block_lists). So d^2(w + z) = min_q |w + z - q|^2 over the lists,
 and d^2(w + z) - |z|^2 = min_q (|w - q|^2 + 2 z . (w - q)) is concave in z (a minimum of affine functions). A
 concave function lies above the plane through the box's lower diagonal of corners (the pair of opposite corners

@@ -1,14 +1,15 @@
-"""Candidate lists of squares of cells: per block of 2 x 2, 3 x 3 or 4 x 4 cells, the map points that can be the nearest
-of some position in it, each once.
+"""Candidate lists of squares of cells: per block of 2 x 2 or 3 x 3 cells, the map points that can be the nearest of
+some position in it, each once.
 
 A cell's list (slambench.search.bound_grids) holds the nearest map point of every position in the cell, so the union
 of a block's cell lists holds it for every position in the block. The union repeats the wall samples that face
 several of its cells and keeps points that are nobody's nearest in the block: a candidate that another is strictly
 nearer to at all four corners of the block is nearer over all of it (|w - a|^2 - |w - q|^2 is linear in w, the
 block is convex) and is dropped, as in the cells' own lists. On Killian's map (5 cm cells) the union of a block's
-cell lists holds 6.1, 13.7 and 24.4 entries for 2, 3 and 4 cells a side, its list 2.2, 2.9 and 3.8: bnb's coupled
-bound reads one list per scan point whose reach box lies in a block, in place of every cell the box overlaps (about
-a quarter less CPU per node, the same bound).
+cell lists holds 6.1 and 13.7 entries for 2 and 3 cells a side, its list 2.2 and 2.9: bnb's coupled bound reads one
+list per scan point whose reach box lies in a block, in place of every cell the box overlaps (about a quarter less
+CPU per node, the same bound). They take 5.9 of the bound grids' 15.6 MiB on Killian's map (blocks of 4 cells a side
+took 3.7 more and gained nothing measurable).
 
 Stored in CSR: `offsets` (len(BLOCK_SIZES), cells + 1) int32, row k for blocks of BLOCK_SIZES[k] cells, indexed by
 the block's lower-left cell, into one int32 `candidates` array (row k + 1 starts where row k ends). A block that
@@ -20,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-BLOCK_SIZES = (2, 3, 4)  # cells a side; a reach box of up to 4 cells a side reads one list (measured: 5 gave no gain)
+BLOCK_SIZES = (2, 3)  # cells a side; a reach box of up to 3 cells a side reads one list (4 and 5: no gain)
 
 
 @njit(cache=True, nogil=True)

@@ -59,7 +59,7 @@ class BoundGrids:
       within MARGIN_M of the outside).
     Beyond the area, the distance to the map's bounding box is a lower bound (every map point is inside it).
     All stored distances are rounded down, so every value read is a lower bound of the true one.
-    Per block of 2 x 2 to 4 x 4 cells (by its lower-left cell): the same kind of list for the whole block
+    Per block of 2 x 2 and 3 x 3 cells (by its lower-left cell): the same kind of list for the whole block
     (`block_offsets`, `block_candidates`: slambench.search.block_lists).
     """
 

@@ -11,6 +11,7 @@ from test_bnb import _random_poses_of, certify, small_instance
 
 import slambench
 from slambench.algorithms.bnb_bounds import ExactEnergy
+from slambench.algorithms.bnb_coupled import MAX_CELLS
 from slambench.search import bound_grids
 from slambench.search.block_lists import BLOCK_SIZES
 from slambench.search.kernels import parse_kernel
@@ -92,18 +93,14 @@ def test_the_coupled_bound_holds_at_the_vertices_of_many_nodes(real_problem):
 
 def test_a_block_list_gives_the_bound_of_its_cells_lists(real_problem):
     # a block's list holds what its cells' lists do for positions in it, so a reach box read through its block gets
-    # the bound it gets from its cells, to the bit. Blocks of 2 and 3 cells a side only cover boxes the cells' path
-    # takes too (at most MAX_CELLS = 9 cells); a box 4 cells wide is read through its block alone, so its row is
-    # emptied in both
+    # the bound it gets from its cells, to the bit (blocks of up to 3 cells a side only cover boxes the cells' path
+    # reads too: at most MAX_CELLS = 9 cells)
+    assert max(BLOCK_SIZES) ** 2 <= MAX_CELLS
     grids = bound_grids.grids_for(real_problem.map_points, 0.05)[0]
-    four = list(BLOCK_SIZES).index(4)
-    offsets = grids.block_offsets.copy()
-    offsets[four] = offsets[four, 0]  # no 4 x 4 block has a list
-    blocks = dataclasses.replace(grids, block_offsets=offsets)
-    cells = dataclasses.replace(grids, block_offsets=np.full_like(offsets, offsets[0, 0]))
+    cells = dataclasses.replace(grids, block_offsets=np.zeros_like(grids.block_offsets))
     rng = np.random.default_rng(5)
     nodes = np.ascontiguousarray(small_nodes_near(real_problem.truth, 400, rng))
-    with_blocks = ExactEnergy(real_problem, blocks)._coupled_bounds(nodes)
+    with_blocks = ExactEnergy(real_problem, grids)._coupled_bounds(nodes)
     from_cells = ExactEnergy(real_problem, cells)._coupled_bounds(nodes)
     for ours, theirs in zip(with_blocks, from_cells, strict=True):
         assert np.array_equal(ours, theirs)

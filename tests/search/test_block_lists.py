@@ -1,4 +1,4 @@
-"""The bound grids' block lists: each holds the nearest map point of every point of its block of 2 x 2 to 4 x 4 cells
+"""The bound grids' block lists: each holds the nearest map point of every point of its block of 2 x 2 or 3 x 3 cells
 (against the KD-tree), once, with no candidate that another of the list beats at all four corners of the block; a
 block with a cell without a list has none; the saved grids are refused when the block arrays are inconsistent."""
 
