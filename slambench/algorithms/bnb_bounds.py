@@ -161,7 +161,8 @@ def node_bounds(
                     point_upper = point_lower
                 else:
                     p = nearest[j, i]
-                    point_upper = math.hypot(wx - map_x[p], wy - map_y[p])
+                    # sqrt, not math.hypot: numba's hypot cost two thirds of this pass (8.9 to 3.0 us per node, in cache)
+                    point_upper = math.sqrt((wx - map_x[p]) ** 2 + (wy - map_y[p]) ** 2)
                     missing += 1
                     point_lower = 0.0
             elif fine:
@@ -170,7 +171,7 @@ def node_bounds(
             else:
                 point_lower = math.hypot(max(bbox[0] - wx, 0.0, wx - bbox[2]), max(bbox[1] - wy, 0.0, wy - bbox[3]))
                 p = nearest[min(max(j, 0), ny - 1), min(max(i, 0), nx - 1)]
-                point_upper = math.hypot(wx - map_x[p], wy - map_y[p])
+                point_upper = math.sqrt((wx - map_x[p]) ** 2 + (wy - map_y[p]) ** 2)
                 missing += 1
             t = max(t, point_lower - diagonal)
             b = max(t - chord * scan_r[k], box_bound)

@@ -172,7 +172,7 @@ def coupled_bounds(
                     for s in range(offsets[at], offsets[at + 1]):
                         best = min(best, (wx - map_x[candidates[s]]) ** 2 + (wy - map_y[candidates[s]]) ** 2)
                     if best < np.inf:
-                        b = max(math.sqrt(best) - math.hypot(ex, ey), 0.0)
+                        b = max(math.sqrt(best) - math.sqrt(ex * ex + ey * ey), 0.0)
                         apart += b * b
                         per_point += b * b
                         centre += best
@@ -209,7 +209,7 @@ def coupled_bounds(
             plane[planes, 2] = 0.5 * by
             plane[planes, 3] = qx
             plane[planes, 4] = qy
-            plane[planes, 5] = 2.0 * error * (0.5 * math.hypot(bx, by) + diagonal + scan_r[k] * ha)
+            plane[planes, 5] = 2.0 * error * (0.5 * math.sqrt(bx * bx + by * by) + diagonal + scan_r[k] * ha)
             boxed[planes] = best_box
             planes += 1
         if stopped:
