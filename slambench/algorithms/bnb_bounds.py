@@ -161,7 +161,7 @@ def node_bounds(
                     point_upper = point_lower
                 else:
                     p = nearest[j, i]
-                    # sqrt, not math.hypot: numba's hypot cost two thirds of this pass (8.9 to 3.0 us per node, in cache)
+                    # sqrt, not math.hypot: numba's hypot was two thirds of this pass (8.9 to 3.0 us a node, in cache)
                     point_upper = math.sqrt((wx - map_x[p]) ** 2 + (wy - map_y[p]) ** 2)
                     missing += 1
                     point_lower = 0.0
