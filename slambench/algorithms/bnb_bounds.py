@@ -282,7 +282,9 @@ class ExactEnergy:
 
     def at(self, pose: np.ndarray) -> float:
         """The exact E at one pose (3,), in one compiled call (`bnb_refine.pose_energy`)."""
-        return pose_energy(np.asarray(pose, dtype=float), *self.exact_args, self.kernel.code, self.kernel_constants)
+        return pose_energy(
+            np.asarray(pose, dtype=float), np.inf, *self.exact_args, self.kernel.code, self.kernel_constants
+        )
 
     def least(self, poses: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
         """The indices of the `count` poses of (n, 3) with the least exact E, least first (ties: the earlier), and

@@ -26,37 +26,6 @@ from slambench.search.rho import rho_at, weight_at
 
 
 @njit(cache=True, nogil=True)
-def pose_energy(
-    pose,
-    scan_x,
-    scan_y,
-    ox,
-    oy,
-    cell,
-    shape_x,
-    shape_y,
-    offsets,
-    candidates,
-    map_x,
-    map_y,
-    bx0,
-    by0,
-    bucket,
-    nbx,
-    nby,
-    order,
-    start,
-    kernel_code,
-    kernel_constants,
-):  # pragma: no cover - compiled
-    """The exact E at one pose (3,): the scan points' rho of the distance to their nearest map point, summed."""
-    return _energy_below(
-        pose, np.inf, scan_x, scan_y, ox, oy, cell, shape_x, shape_y, offsets, candidates, map_x, map_y, bx0, by0,
-        bucket, nbx, nby, order, start, kernel_code, kernel_constants,
-    )  # fmt: skip
-
-
-@njit(cache=True, nogil=True)
 def least_energies(
     poses,
     count,
@@ -88,7 +57,7 @@ def least_energies(
     best = np.full(count, np.inf)
     chosen = np.full(count, -1, dtype=np.int64)
     for n in range(poses.shape[0]):
-        value = _energy_below(
+        value = pose_energy(
             poses[n], best[count - 1], scan_x, scan_y, ox, oy, cell, shape_x, shape_y, offsets, candidates, map_x,
             map_y, bx0, by0, bucket, nbx, nby, order, start, kernel_code, kernel_constants,
         )  # fmt: skip
@@ -104,7 +73,7 @@ def least_energies(
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _energy_below(
+def pose_energy(
     pose,
     stop,
     scan_x,
@@ -128,7 +97,8 @@ def _energy_below(
     kernel_code,
     kernel_constants,
 ):  # pragma: no cover - compiled
-    # E at the pose, or +inf once its partial sum reaches `stop`
+    """The exact E at one pose (3,): the scan points' rho of the distance to their nearest map point, summed; +inf
+    once the partial sum reaches `stop` (+inf: never)."""
     inv = 1.0 / cell
     cos_a = math.cos(pose[2])
     sin_a = math.sin(pose[2])
