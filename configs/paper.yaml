@@ -6,7 +6,11 @@ seeds: 10
 generations: 130
 population: 30
 objective: field
-maps: [artificial, real]
+# The authors' local boxes are centred on the truth (prior: truth): the paper's five sample the box uniformly, so
+# this reproduces them; a method that takes an initial estimate is refused here (docs/instances.md#priors).
+maps:
+  - {name: artificial, prior: truth}
+  - {name: real, prior: truth}
 problems: [local, global]
 algorithms: [icp, sga, pso, qiga, gaqpr]
 success: {translation_m: 0.2, rotation_deg: 2.0}

@@ -1,4 +1,5 @@
-# configs/references.yaml on the authors' original maps and scans, with their search boxes
+# configs/references.yaml on the authors' original maps and scans, with their global boxes; the local boxes are
+# centred on starts drawn by rule, not the authors' (centred on the truth): docs/instances.md#priors
 # (../shared/paper-data/README.md; `make references-original` runs it when that folder exists).
 # Paths are relative to this file.
 name: references-original
@@ -11,12 +12,10 @@ maps:
     map: ../../shared/paper-data/roboMap.txt
     scan: ../../shared/paper-data/singleScan3.txt
     box: {x: [-12, 80], y: [-70, 34], alpha: [-3.14, 3.14]}
-    local_box: {x: [17.77, 18.37], y: [-1.15, -0.55], alpha: [1.58, 2.63]}
   - name: paper-real
     map: ../../shared/paper-data/robo_kis_map.txt
     scan: ../../shared/paper-data/kis_single_scan0.txt
     box: {x: [-12, 12], y: [-17, 11], alpha: [-3.14, 3.14]}
-    local_box: {x: [2.59, 3.19], y: [-0.93, -0.33], alpha: [0.23, 1.28]}
 problems: [local, global]
 algorithms:
   - icp

@@ -18,8 +18,10 @@ it), and calls the library's `update(scan, odom)` with each scan that opens Nav2
 - `pose` is the weighted mean of the whole set (not Nav2's heaviest cluster): of a set spread over several
   places (a kidnapped start) it is between them.
 - Initialisation: the bindings have only `set_initial_pose(mean, covariance)`, a Gaussian. This method puts it at
-  the box's centre with the standard deviations the box's half-widths (tracking's local box: 0.3 m, 0.3 m,
-  30 degrees; the kidnapped problem's box: half the map's extent in x and y, pi in angle, a very wide Gaussian).
+  the prior's estimate (the box's centre: a start drawn away from the first scan's truth) with the standard
+  deviations the box's half-widths (tracking's local box: 0.3 m, 0.3 m, 30 degrees, so the truth is within one
+  deviation on each axis; refused on a truth-centred prior; the kidnapped problem's box: half the map's extent in
+  x and y, pi in angle, a very wide Gaussian).
   There is no global initialisation in the bindings (Nav2's node has its global_localization service, which
   spreads the set over the map's free cells; the bindings do not expose it): a kidnapped start is this Gaussian,
   with particles outside the map, and the bindings' limit.
@@ -49,8 +51,9 @@ from slambench.algorithms.nav2_amcl import (
     pdf_seed_counter,
     seeded_initial_pose,
 )
-from slambench.algorithms.sequential import Box, SequentialAlgorithm
+from slambench.algorithms.sequential import Box, SequentialAlgorithm, as_prior
 from slambench.geometry import compose
+from slambench.search.prior import refuse_truth_centred
 from slambench.search.sequence import SequenceWorld, relative_motion
 
 
@@ -84,6 +87,7 @@ class Nav2AmclSequence(SequentialAlgorithm):
 
     version = "1"  # bump when a run with the same parameters and seed could change
     reproducible: ClassVar[bool] = True  # recovery, the bindings' one unseeded draw, stays off
+    takes_estimate = True  # the initial Gaussian at the prior's estimate
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
@@ -94,9 +98,11 @@ class Nav2AmclSequence(SequentialAlgorithm):
     def reset(self, world: SequenceWorld, box: Box, rng: np.random.Generator) -> None:
         lib, config = self.library, self.config
         self.world, self.rng = world, rng
-        lower, upper = (np.asarray(side, dtype=float) for side in box)
+        prior = as_prior(box)
+        refuse_truth_centred(prior, "amcl-seq", "this window")
+        lower, upper = prior.lower, prior.upper
         self.filter = new_filter(lib, config, config.max_beams, world.map_points, lower, upper)
-        centre, half = 0.5 * (lower + upper), 0.5 * (upper - lower)
+        centre, half = prior.estimate, prior.spread
         seeded_initial_pose(lib, self.filter, rng, centre, np.maximum(half**2, 1e-12))
         self.odometry = np.zeros(3)  # the odometry pose the library is given, accumulated from the deltas
         self.odometry_at_update = np.zeros(3)

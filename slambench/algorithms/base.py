@@ -108,6 +108,9 @@ class Algorithm(ABC):
     deterministic: ClassVar[bool] = False  # True: the rng changes nothing, every seed gives the same run
     counts_evaluations: ClassVar[bool] = True  # False: never evaluates E (Open3D); rows store evaluations null
     long_steps: ClassVar[bool] = False  # True: one step may overrun a time budget by far (module docstring)
+    # True: starts from the prior's estimate (`problem.prior`, slambench.search.prior: a filter's initial Gaussian,
+    # a matcher's window) rather than searching the box; refused on a truth-centred prior (the paper's boxes).
+    takes_estimate: ClassVar[bool] = False
 
     def __init__(self, **params: Any) -> None:
         self.params = dict(params)

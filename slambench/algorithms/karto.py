@@ -21,7 +21,8 @@ What the method gives it, since a problem holds map points and scan points, not 
   a reading on its own beam of a full turn 10^-4 rad apart around its viewpoint (placed to within 0.5 mm at
   10 m); Karto then keeps those facing the window's centre. On a log map both give the same match
   (tests/algorithms/test_karto.py).
-- the window: the local problem's box (its centre, its half-widths: `search_size_m` = twice the larger half
+- the window: the local problem's prior (`problem.prior`: its estimate, the box's centre, drawn away from the
+  truth; its half-widths: `search_size_m` = twice the larger half
   width, `search_angle_offset_deg` = the angle half-width), one match; the global problem's box tiled with
   such windows (the local box's size: 0.6 m, +-30 degrees; centres on a grid spaced by the window, position
   by position), one match per window, matched `batch` windows per step.
@@ -44,6 +45,7 @@ from pydantic import Field
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
 from slambench.algorithms.extras import import_extra
 from slambench.geometry import wrap_angle
+from slambench.search.prior import refuse_truth_centred
 from slambench.search.problem import LOCAL_HALF_WIDTH, Problem
 from slambench.search.spacing import median_spacing
 
@@ -146,6 +148,7 @@ class Karto(Algorithm):
     version = "2"  # bump when a run with the same parameters and seed could change
     deterministic = True
     population_method = False  # one match per window, not a population
+    takes_estimate = True  # the local window is centred on the prior's estimate
     long_steps = True  # a step is `batch` whole matches
 
     def __init__(self, **params: Any) -> None:
@@ -164,17 +167,19 @@ class Karto(Algorithm):
         # (0.05 to 0.6 s) of its budget rather than a population of them.
         self.batch = config.batch or (population if budget is not None else 1)
         lower, upper = np.asarray(problem.lower, dtype=float), np.asarray(problem.upper, dtype=float)
+        if problem.kind != "global":
+            refuse_truth_centred(problem.prior, "karto", problem.name)
         scan = np.asarray(problem.scan_points, dtype=float)
         ranges = np.hypot(scan[:, 0], scan[:, 1])
         reach = float(max(np.ceil(ranges.max(initial=0.0)), 1.0))
         self.range_threshold = config.range_threshold_m or reach + 1.0  # past the farthest reading
-        half = LOCAL_HALF_WIDTH if problem.kind == "global" else 0.5 * (upper - lower)
+        half = LOCAL_HALF_WIDTH if problem.kind == "global" else problem.prior.spread
         size = config.search_size_m or 2.0 * float(max(half[0], half[1]))
         angle_offset = math.radians(config.search_angle_offset_deg) if config.search_angle_offset_deg else half[2]
         resolution = config.resolution_m
         size = resolution * max(2, round(size / (2.0 * resolution))) * 2  # an even number of cells: Karto's assert
         self.size, self.angle_offset = size, float(angle_offset)
-        self.windows = self._windows(lower, upper, problem.kind)
+        self.windows = self._windows(lower, upper, problem.kind, problem.prior.estimate)
         coarse = math.radians(config.coarse_angle_resolution_deg)
         fine = math.radians(config.fine_search_angle_resolution_deg)
         coarse_side = round(size / (2.0 * resolution)) + 1  # Karto's coarse search: every second cell
@@ -211,14 +216,13 @@ class Karto(Algorithm):
         self.response = math.nan
         self.covariance = np.full((3, 3), math.nan)
         self.best_error = math.inf
-        self.best_pose = 0.5 * (lower + upper)
+        self.best_pose = problem.prior.estimate
         self.finished = False
 
-    def _windows(self, lower: np.ndarray, upper: np.ndarray, kind: str) -> np.ndarray:
-        """(n, 3) window centres: the box's centre (local), or a grid over the box, position by position."""
-        centre = 0.5 * (lower + upper)
+    def _windows(self, lower: np.ndarray, upper: np.ndarray, kind: str, estimate: np.ndarray) -> np.ndarray:
+        """(n, 3) window centres: the prior's estimate (local), or a grid over the box, position by position."""
         if kind != "global":
-            return centre[None, :]
+            return np.asarray(estimate, dtype=float)[None, :]
 
         def axis(d: int, spacing: float) -> np.ndarray:
             count = max(1, math.ceil((upper[d] - lower[d]) / spacing - 1e-9))

@@ -65,7 +65,7 @@ from slambench.algorithms.mcl import (
     model_beams,
     occupied_keys,
 )
-from slambench.algorithms.sequential import Box, SequentialAlgorithm
+from slambench.algorithms.sequential import Box, SequentialAlgorithm, as_prior
 from slambench.algorithms.space import Tune
 from slambench.errors import SlambenchError
 from slambench.geometry import compose, transform_points, wrap_angle
@@ -194,7 +194,8 @@ class SequentialMonteCarloLocalisation(SequentialAlgorithm):
     def reset(self, world: SequenceWorld, box: Box, rng: np.random.Generator) -> None:
         config = self.config
         self.world, self.rng = world, rng
-        self.lower, self.upper = (np.asarray(side, dtype=float).copy() for side in box)
+        prior = as_prior(box)
+        self.lower, self.upper = prior.lower.copy(), prior.upper.copy()
         self.cell = median_spacing(world.map_points)
         self.occupied = occupied_keys(world.map_points, self.cell)
         self.maximum = config.max_particles
@@ -214,7 +215,7 @@ class SequentialMonteCarloLocalisation(SequentialAlgorithm):
         self.started = False
         self.filter_updates = 0
         self.resampled_counts: list[int] = []
-        self.estimate = 0.5 * (self.lower + self.upper)
+        self.estimate = prior.estimate  # before the first update only: the particles are uniform over the box
 
     def covers_the_map(self) -> bool:
         """Whether the box spans the map's x and y extent (the kidnapped problem's box)."""

@@ -33,6 +33,7 @@ from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, re
 from slambench.algorithms.extras import import_extra
 from slambench.algorithms.tracking import BestSoFar
 from slambench.errors import SlambenchError
+from slambench.search.prior import refuse_truth_centred
 from slambench.search.problem import Problem
 
 # drand48's state and the library's counter are process-wide: one run at a time seeds and updates.
@@ -162,9 +163,11 @@ def seeded_initial_pose(
 class Nav2Amcl(Algorithm):
     """Nav2's AMCL on one scan: the library's filter, updated without motion, one update per step.
 
-    - Local problem: `set_initial_pose` at the box's centre with the box's covariance (diagonal, each variance that
-      of a uniform over the box: (half-width)^2 / 3). Global problem: the same from the global box (the bindings
-      offer no spread over free cells), so some particles start outside the box.
+    - Local problem: `set_initial_pose` at the prior's estimate (`problem.prior`, the box's centre: a start drawn
+      away from the truth, which lies uniformly in the box) with the box's covariance (diagonal, each variance that
+      of a uniform over the box: (half-width)^2 / 3, so that the Gaussian's 1.7 sigma reach the box's faces).
+      Global problem: the same from the global box (the bindings offer no spread over free cells), so some
+      particles start outside the box. Refused on a truth-centred prior (the paper's boxes).
     - One step = one `update(scan, odom)` with an unchanging odometry (a zero motion delta), then the library's
       estimate (`pose`, the weighted mean of its set) and E there. The method finishes when the set has collapsed
       (the library's covariance: sqrt(var x + var y) < `collapsed_m`, the angle's deviation < `collapsed_deg`;
@@ -187,6 +190,7 @@ class Nav2Amcl(Algorithm):
 
     version = "1"  # bump when a run with the same parameters and seed could change
     population_method = False  # the library's own particle set, not the grid's population
+    takes_estimate = True
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
@@ -200,12 +204,14 @@ class Nav2Amcl(Algorithm):
         del population, budget  # the library's particle counts; one evaluation per step
         lib, config = self.library, self.config
         self.problem, self.rng = problem, rng
+        prior = problem.prior
+        refuse_truth_centred(prior, "amcl", problem.name)
         lower, upper = np.asarray(problem.lower, dtype=float), np.asarray(problem.upper, dtype=float)
         self.scan, beams = laser_scan(lib, np.asarray(problem.scan_points, dtype=float), config.laser_max_range)
         if beams < 2:
             raise SlambenchError("amcl needs at least two scan points within laser_max_range")
         self.filter = new_filter(lib, config, beams, problem.map_points, lower, upper)
-        centre, half = 0.5 * (lower + upper), 0.5 * (upper - lower)
+        centre, half = prior.estimate, prior.spread
         variances = np.maximum(half**2 / 3.0, 1e-12)
         seeded_initial_pose(lib, self.filter, rng, centre, variances)
         self.odometry = lib.Vector3D(0.0, 0.0, 0.0)

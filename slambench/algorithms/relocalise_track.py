@@ -21,9 +21,10 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, algorithm_class, create, register, validate_params
-from slambench.algorithms.sequential import Box, SequentialAlgorithm, is_sequential
+from slambench.algorithms.sequential import Box, SequentialAlgorithm, as_prior, is_sequential
 from slambench.errors import SlambenchError
 from slambench.geometry import compose, transform_points
+from slambench.search.prior import Prior
 from slambench.search.problem import Problem
 
 
@@ -98,7 +99,7 @@ class RelocaliseTrack(SequentialAlgorithm):
 
     def reset(self, world: Any, box: Box, rng: np.random.Generator) -> None:
         self.world = world
-        self.box = (np.asarray(box[0], dtype=float), np.asarray(box[1], dtype=float))
+        self.box = as_prior(box)  # the first scan's box as given: its inner method reads its prior there
         self.rng = rng
         self.estimate: np.ndarray | None = None
         self.poor = 0
@@ -111,7 +112,7 @@ class RelocaliseTrack(SequentialAlgorithm):
     def update(self, scan: np.ndarray, odometry_delta: np.ndarray) -> np.ndarray:
         config = self.config
         if self.relocalise:
-            box = self.box if self.estimate is None else self.world.global_box
+            box = self.box if self.estimate is None else Prior.of_box(*self.world.global_box, "global")
             pose = self._run(
                 config.global_method,
                 config.global_params,

@@ -5,8 +5,12 @@ way: its constructor only validates and stores its parameters. A run of it is th
 
 1. `reset(world, box, rng)`: the method starts afresh on a map it sees through `world` (a
    slambench.search.sequence.SequenceWorld: distances to the map, E of a scan at poses, single-scan problems on the
-   map), knowing only that the robot starts somewhere in `box` = (lower, upper), each of shape (3,) (the tracking
-   problem's local box around the start, the kidnapped problem's whole map). All its randomness comes from `rng`.
+   map), knowing only that the robot starts somewhere in `box`: the engine passes the window's prior (a
+   slambench.search.prior.Prior: lower, upper, its estimate the box's centre, its spread the half-widths; the
+   tracking problem's local box around a start drawn away from the first scan's truth, the kidnapped problem's
+   whole map), a caller may pass a (lower, upper) pair; `as_prior(box)` reads either. A method that starts from
+   the estimate declares `takes_estimate` and is refused on a truth-centred prior. All its randomness comes from
+   `rng`.
 2. `update(scan, odometry_delta) -> pose`, once per scan in time order: `scan` is the scan's points (k, 2) in the
    robot frame, `odometry_delta` (3,) the robot's motion since the previous scan as its odometry measured it, in the
    frame of the previous odometry pose (dx, dy, dalpha; zeros for the first scan). It returns its estimate of the
@@ -28,11 +32,19 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from slambench.algorithms.base import Algorithm, StepReport
+from slambench.search.prior import Prior
 
 if TYPE_CHECKING:
     from slambench.search.sequence import SequenceWorld
 
-Box = tuple[np.ndarray, np.ndarray]
+Box = Prior | tuple[np.ndarray, np.ndarray]
+
+
+def as_prior(box: Box) -> Prior:
+    """The reset box as a Prior: the engine's as it is, a (lower, upper) pair as a box of unknown origin."""
+    if isinstance(box, Prior):
+        return box
+    return Prior.of_box(box[0], box[1], "box")
 
 
 class SequentialAlgorithm(Algorithm):

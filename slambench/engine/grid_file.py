@@ -54,9 +54,47 @@ def grid_from_mapping(data: Mapping[str, Any], path: Path, root: yaml.Node | Non
     grid, origins = _expanded_sweeps(grid, path, root)
     _check_algorithms(grid, origins, path, root)
     base_dir = path.resolve().parent
+    _check_priors(grid, path, root)
     grid = grid.model_copy(update={"maps": resolved_maps(grid, path, root, base_dir)})
     grid._base_dir = str(base_dir)
     return grid
+
+
+def _check_priors(grid: Grid, path: Path, root: yaml.Node | None) -> None:
+    """A method that starts from the prior's estimate (Algorithm.takes_estimate) never meets a local or tracking box
+    centred on the truth (`prior: truth`, the paper's boxes): its estimate would be the answer (maps.priors)."""
+    from slambench.algorithms.base import algorithm_class
+
+    truth_centred = [
+        (index, entry) for index, entry in enumerate(grid.maps) if isinstance(entry, Mapping) and _is_truth(entry)
+    ]
+    if not truth_centred:
+        return
+    for entry in grid.algorithms:
+        problems = entry.problems if entry.problems is not None else grid.problems
+        boxed = [problem for problem in problems if problem in ("local", "tracking")]
+        if not boxed or not algorithm_class(entry.name).takes_estimate:
+            continue
+        map_index, map_entry = truth_centred[0]
+        raise grid_error(
+            f"{entry.name!r} takes an initial estimate, and map {map_entry['name']!r} has 'prior: truth' (its "
+            f"{boxed[0]} box centred on the truth, the paper's): the estimate would be the answer; leave 'prior' out "
+            f"(the box centred on a start drawn by rule, docs/instances.md) or give {entry.label!r} the problem "
+            "global only",
+            path,
+            root,
+            ("maps", map_index, "prior"),
+            f"maps.{map_index}.prior",
+        )
+
+
+def _is_truth(entry: Mapping[str, Any]) -> bool:
+    from slambench.maps.priors import prior_mode
+
+    try:
+        return prior_mode(entry) == "truth"
+    except SlambenchError:
+        return False  # a bad value is refused with its map, by resolved_maps
 
 
 def _check_length_keys(data: Mapping[str, Any], path: Path, root: yaml.Node | None) -> None:

@@ -121,6 +121,8 @@ def map_contents(entry: Mapping[str, Any]) -> dict[str, Any]:
 
 def _contents(parsed: Any) -> dict[str, Any]:
     identity = parsed.entry
+    for key in ("prior", "prior_seed"):  # the local box's rule: in the run's identity where it applies
+        identity.pop(key, None)
     for key in parsed.path_keys:
         if isinstance(identity.get(key), str):
             identity[key] = "sha256:" + _content_sha256(Path(identity[key]))

@@ -6,7 +6,10 @@
   instance id, the problem, the algorithm's registry name, behaviour version (`Algorithm.version`), label and
   parameters after validation with every default filled in (so `{}` and the defaults written out are one run),
   the seed, population, generations, budget, time budget, objective, success thresholds, whether the optimum
-  is computed, and the kernel. The grid's name and the folder the grid file lives in are not part of it.
+  is computed, the kernel, and for the local and tracking problems the rule that drew their box
+  (maps.priors.prior_identity: none for a truth-centred box, so the runs made before the rule keep their ids).
+  An entry's `prior` and `prior_seed` keys are left out of the map's part: they change the local box only. The
+  grid's name and the folder the grid file lives in are not part of it.
 - The run's Generator is `default_rng(SeedSequence(entropy=seed, spawn_key=(stream_key,)))` where `stream_key`
   is derived (sha256) from the computation alone: the instance's map entry (file contents hashed, no versions),
   problem, algorithm name, the parameters that differ from their defaults, population, objective and budget
@@ -39,7 +42,10 @@ LEFT_OUT_AT_DEFAULT: dict[str, Any] = {
     "time_budget_s": None,
     "optimum": True,
     "kernel": SQUARED_KERNEL.spec(),
+    "prior": None,
 }
+# The problems whose box is the prior's (maps.priors): their ids name the rule that drew it.
+PRIOR_PROBLEMS = ("local", "tracking")
 
 
 def without_defaults(identity: dict[str, Any]) -> dict[str, Any]:
@@ -91,6 +97,7 @@ class _RunBlock:
 def _run_blocks(grid: Grid) -> Iterator[_RunBlock]:
     from slambench.algorithms.base import algorithm_version, canonical_params, explicit_params
     from slambench.answers.truth import CheckedTruth
+    from slambench.maps.priors import prior_identity
     from slambench.maps.suites import instances
 
     # Per algorithm entry, the same for every instance, problem, kernel and seed.
@@ -101,6 +108,7 @@ def _run_blocks(grid: Grid) -> Iterator[_RunBlock]:
         for instance in instances(map_entry, grid.base_dir, CheckedTruth()):
             computed_map = map_contents(instance.entry)
             identity = map_identity(instance.entry)
+            prior = prior_identity(instance.entry)
             for problem, kernel in ((p, k) for p in grid.problems for k in grid.kernels):
                 for index, algorithm in enumerate(grid.algorithms):
                     if algorithm.problems is not None and problem not in algorithm.problems:
@@ -131,6 +139,7 @@ def _run_blocks(grid: Grid) -> Iterator[_RunBlock]:
                             "optimum": grid.optimum,
                             "kernel": kernel.spec(),
                             "time_budget_s": grid.time_budget_s,
+                            "prior": prior if problem in PRIOR_PROBLEMS else None,
                         }
                     )
                     fields = {

@@ -34,7 +34,15 @@ from slambench.engine.grid import RunSpec
 from slambench.engine.identity import canonical_json
 from slambench.engine.loop import RunEnd, iterate
 from slambench.engine.problems import SEQUENCE_KINDS
-from slambench.engine.run_rows import Generation, RunResult, RunTimedOut, failed_result, run_generations, run_row
+from slambench.engine.run_rows import (
+    Generation,
+    RunResult,
+    RunTimedOut,
+    failed_result,
+    prior_columns,
+    run_generations,
+    run_row,
+)
 from slambench.geometry import pose_errors
 from slambench.store import encoding
 from slambench.store.cache import MemoryCache
@@ -114,7 +122,7 @@ def run_one(spec: RunSpec) -> RunResult:
                 if spec.timeout_s is not None and elapsed > spec.timeout_s:
                     raise RunTimedOut(spec.timeout_s)
         outcome = _ok_outcome(spec, problem, rows, optimum) | {"setup_s": clock.setup_s, "stop": end.reason}
-        outcome |= _truth_offset(spec)
+        outcome |= _truth_offset(spec) | prior_columns(problem.prior, problem.truth)
         return RunResult(run=run_row(spec, outcome), generations=run_generations(spec, rows))
     except RunTimedOut as error:
         return failed_result(spec, str(error), time.perf_counter() - started, clock, stop="timeout")

@@ -54,7 +54,7 @@ def replay(spec: RunSpec) -> Replay:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            algorithm.reset(problem.world, problem.box, spec.rng())
+            algorithm.reset(problem.world, problem.prior, spec.rng())
             for index, scan in enumerate(problem.scans):
                 estimates[index] = np.asarray(algorithm.update(scan, problem.odometry_delta(index)), dtype=float)
             candidates = algorithm.candidates()

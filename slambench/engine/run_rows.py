@@ -16,6 +16,7 @@ from slambench.engine.cpu_time import SearchClock
 from slambench.engine.grid import RunSpec
 from slambench.engine.identity import canonical_json
 from slambench.engine.machine import this_machine
+from slambench.geometry import pose_errors
 from slambench.store import encoding
 from slambench.store.hitting import no_target_columns
 from slambench.store.schema import SEQUENCE_COLUMNS, TARGET_COLUMNS
@@ -102,6 +103,7 @@ _NUMERIC_OUTCOME += ("translation_error_m", "rotation_error_rad")
 # Filled where known (the instance's degeneracy, its certified optimum); null otherwise.
 _INSTANCE_OUTCOME = ("degeneracy", "optimum_error", "optimum_gap", "optimum_x", "optimum_y", "optimum_alpha")
 _INSTANCE_OUTCOME += ("optimum_translation_m", "optimum_rotation_rad", "outcome", "truth_offset_m", "truth_offset_rad")
+_INSTANCE_OUTCOME += ("prior_source", "prior_x", "prior_y", "prior_alpha", "prior_offset_m", "prior_offset_rad")
 # The standard targets' columns (store.hitting): null but where the run met a target.
 _TARGET_OUTCOME = TARGET_COLUMNS
 _VERSIONS = {
@@ -129,4 +131,18 @@ def run_row(spec: RunSpec, outcome: dict[str, Any]) -> dict[str, Any]:
         **_VERSIONS,
         **this_machine().columns(),
         "created_at": datetime.now(UTC),
+    }
+
+
+def prior_columns(prior: Any, truth: np.ndarray) -> dict[str, Any]:
+    """The run row's prior columns: where the box comes from, its estimate, and the truth against it (search.prior)."""
+    estimate = np.asarray(prior.estimate, dtype=float)
+    translation, rotation = pose_errors(estimate, np.asarray(truth, dtype=float))
+    return {
+        "prior_source": prior.source,
+        "prior_x": float(estimate[0]),
+        "prior_y": float(estimate[1]),
+        "prior_alpha": float(estimate[2]),
+        "prior_offset_m": float(translation),
+        "prior_offset_rad": float(rotation),
     }

@@ -19,7 +19,15 @@ import numpy as np
 
 from slambench.engine.cpu_time import SearchClock
 from slambench.engine.grid import RunSpec
-from slambench.engine.run_rows import Generation, RunResult, RunTimedOut, failed_result, run_generations, run_row
+from slambench.engine.run_rows import (
+    Generation,
+    RunResult,
+    RunTimedOut,
+    failed_result,
+    prior_columns,
+    run_generations,
+    run_row,
+)
 from slambench.geometry import pose_errors
 from slambench.store.hitting import no_target_columns
 from slambench.store.targets import PoseTarget
@@ -42,7 +50,7 @@ def run_sequence(spec: RunSpec) -> RunResult:
         started = time.perf_counter()
         try:
             with clock.setup(algorithm):
-                algorithm.reset(world, problem.box, spec.rng())
+                algorithm.reset(world, problem.prior, spec.rng())
             for index, scan in enumerate(problem.scans):
                 with clock.step(algorithm):
                     estimate = algorithm.update(scan, problem.odometry_delta(index))
@@ -52,7 +60,7 @@ def run_sequence(spec: RunSpec) -> RunResult:
         finally:
             algorithm.close()
         outcome = _outcome(spec, problem, rows) | {"setup_s": clock.setup_s, "stop": "finished"}
-        outcome |= _first_scan_truth_offset(spec)
+        outcome |= _first_scan_truth_offset(spec) | prior_columns(problem.prior, problem.truth[0])
         return RunResult(run=run_row(spec, outcome), generations=run_generations(spec, rows))
     except RunTimedOut as error:
         return failed_result(spec, str(error), time.perf_counter() - started, clock, stop="timeout")

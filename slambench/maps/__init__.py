@@ -11,8 +11,9 @@ A map entry is what a grid file's `maps:` list and `slambench.load_problem` acce
 - `queries: N` (a built-in map or a log) or `scans: [PATH, ...]` (a file map) make an entry a suite of
   instances (`maps.suites`), each loaded as an entry of its own;
 - common options for every source: `box` (the global search box, {x: [lo, hi], y: [lo, hi],
-  alpha: [lo, hi]}), `local_box` (the local box, same form) and `start` ([x, y, alpha], the centre
-  of the local box when it should not be the ground truth).
+  alpha: [lo, hi]}), `local_box` (the local box, same form), `start` ([x, y, alpha], the centre
+  of the local box), `prior` (`drawn`, the default: the local box is centred on a start drawn by the rule of
+  maps.priors; `truth`: centred on the truth, the paper's boxes) and `prior_seed` (the rule's seed, default 0).
 `maps.entries` parses an entry once into its typed model (`parse_entry`); everything else reads the model.
 
 The maps layer owns the map sources (scene, laser, logs, files, ROS maps) and the suites and their rule.
@@ -31,6 +32,7 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.maps.base import _SOURCES, COMMON_OPTIONS, MapData, MapSource, parse_box, register_source
 from slambench.maps.entries import MapEntry, _load_builtin_sources, parse_entry
+from slambench.maps.priors import prior_mode, prior_seed
 from slambench.maps.sequences import SequenceData, load_window
 
 __all__ = [
@@ -86,4 +88,19 @@ def _with_common_options(data: MapData, entry: MapEntry) -> MapData:
         if start.shape != (3,) or not np.all(np.isfinite(start)):
             raise InputError("'start' must be three finite numbers [x, y, alpha]", key="maps.start")
         changes["start"] = start
+    changes["prior"] = _prior_source(entry)
+    changes["prior_seed"] = prior_seed(entry.entry)
     return replace(data, **changes)
+
+
+def _prior_source(entry: MapEntry) -> str:
+    """Where the entry's local box comes from (MapData.prior): `truth` where the entry says its box is built around
+    the truth (`prior: truth`: centred on it, or the authors' own `local_box`), else its own box or start, else the
+    rule's drawn start."""
+    if prior_mode(entry.entry) == "truth":
+        return "truth"
+    if entry.local_box is not None:
+        return "box"
+    if entry.start is not None:
+        return "start"
+    return "drawn"

@@ -13,7 +13,7 @@ import numpy as np
 
 from slambench.errors import InputError
 
-COMMON_OPTIONS = ("name", "box", "local_box", "start")
+COMMON_OPTIONS = ("name", "box", "local_box", "start", "prior", "prior_seed")
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,9 @@ class MapData:
     field_reach: the reach the distance field is built for when the source knows its sensor's (the
     instances of a suite on one map then share one field); None: the scan's own reach.
     reference_scans: the log's scans the map points came from, for a map cut from a log; None otherwise.
+    prior, prior_seed: where the local box comes from (maps.priors): `drawn` (centred on a start the rule draws
+    from the truth and `prior_seed`, the default), `start` or `box` (the entry's own `start:` or `local_box:`), or
+    `truth` (centred on the truth: the paper's boxes).
     """
 
     name: str
@@ -58,6 +61,8 @@ class MapData:
     options: dict[str, Any] = field(default_factory=dict)
     field_reach: float | None = None
     reference_scans: ReferenceScans | None = None
+    prior: str = "drawn"
+    prior_seed: int = 0
 
 
 # A source builds MapData from its options (the entry less the common keys) and the folder that

@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, PrivateAttr, Tag, Typ
 
 from slambench.errors import InputError
 from slambench.maps.base import _SOURCES, COMMON_OPTIONS, MapData
+from slambench.maps.priors import prior_mode, prior_seed
 from slambench.maps.sequences import SEQUENCE_KEYS, check_sequence_keys
 
 SUITE_KEYS = ("queries", "query_seed", "query_skip")
@@ -423,6 +424,8 @@ def parse_entry(entry: str | Mapping[str, Any] | _Entry) -> MapEntry:
             f"unknown map {name!r}; built-in maps are {known}, or give files with 'map:' and 'scan:'", key="maps"
         )
     model = _KINDS[kind]
+    prior_mode(entry)  # the common options every kind takes, checked once here
+    prior_seed(entry)
     model._check(entry)
     parsed = _ADAPTER.validate_python(entry)
     parsed._entry = entry

@@ -17,18 +17,23 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.maps import MapData, load_map
 from slambench.maps.base import ReferenceScans
+from slambench.maps.priors import LOCAL_HALF_WIDTH, drawn_start
 from slambench.search.degeneracy import degeneracy
 from slambench.search.kernels import SQUARED_KERNEL, Kernel, KernelError, parse_kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, ExactObjective, Objective, check_objective, make_objective
+from slambench.search.prior import Prior
 from slambench.store.cache import MemoryCache
 
 PROBLEM_KINDS = ("local", "global")
-LOCAL_HALF_WIDTH = np.array([0.3, 0.3, np.pi / 6])  # +-30 cm, +-30 degrees, as in the paper
 
 
 @dataclass
 class Problem:
-    """What an algorithm sees: bounds, the objective over a population, and (for reporting) the truth.
+    """What an algorithm sees: bounds, its prior, the objective over a population, and (for reporting) the truth.
+
+    `prior` is the box as a belief (slambench.search.prior): its estimate (the box's centre), its spread and where
+    it comes from; a method that takes an initial estimate reads it there. `truth` is the engine's, for scoring:
+    no method reads it.
 
     `error(poses)` is the configured objective and counts evaluations (one per pose);
     `exact_error(poses)` is the KD-tree reference and counts nothing; `truth_error` is its value at `truth`;
@@ -51,6 +56,11 @@ class Problem:
     evaluations: int = 0
     kernel: Kernel = SQUARED_KERNEL  # what `objective` and `exact` sum, resolved for the map
     reference_scans: ReferenceScans | None = field(default=None, repr=False)  # a log map's own scans (MapData)
+    prior: Prior | None = None  # None: the box's own (Prior.of_box(lower, upper, "box")), set in __post_init__
+
+    def __post_init__(self) -> None:
+        if self.prior is None:
+            self.prior = Prior.of_box(self.lower, self.upper, "box")
 
     def error(self, poses: np.ndarray) -> np.ndarray:
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
@@ -150,6 +160,7 @@ def problem_from_map(
     backends = backends or Backends.of(data, objective, kernel)
     lower, upper = search_box(data, kind)
     return Problem(
+        prior=Prior.of_box(lower, upper, data.prior if kind == "local" else "global"),
         name=data.name,
         kind=kind,
         map_points=data.map_points,
@@ -168,17 +179,25 @@ def problem_from_map(
 
 
 def search_box(data: MapData, kind: str) -> tuple[np.ndarray, np.ndarray]:
-    """The local box (truth or start +- 0.3 m, +- 30 degrees) or the global box (the map's extent)."""
+    """The local box (the entry's `local_box`, else its start +- 0.3 m, +- 30 degrees: the rule's drawn start,
+    maps.priors, or the truth for `prior: truth`) or the global box (the map's extent, or the entry's `box`)."""
     if kind == "local":
         if data.local_box is not None:
             return data.local_box[0].copy(), data.local_box[1].copy()
-        centre = np.asarray(data.truth if data.start is None else data.start, dtype=float)
-        return centre - LOCAL_HALF_WIDTH, centre + LOCAL_HALF_WIDTH
+        return local_centre(data) - LOCAL_HALF_WIDTH, local_centre(data) + LOCAL_HALF_WIDTH
     if data.global_box is not None:
         return data.global_box[0].copy(), data.global_box[1].copy()
     low = data.map_points.min(axis=0)
     high = data.map_points.max(axis=0)
     return np.array([low[0], low[1], -np.pi]), np.array([high[0], high[1], np.pi])
+
+
+def local_centre(data: MapData) -> np.ndarray:
+    """The local box's centre: the entry's `start`, else the truth for `prior: truth`, else the rule's drawn start."""
+    if data.start is not None:
+        return np.asarray(data.start, dtype=float)
+    truth = np.asarray(data.truth, dtype=float)
+    return truth if data.prior == "truth" else drawn_start(truth, data.prior_seed)
 
 
 # Whole suites fit: a grid of two maps x 100 instances x two problems stays in memory (the fields themselves

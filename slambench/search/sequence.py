@@ -7,7 +7,8 @@ Problems it handed out: one E per pose, one per scan pose whose point distances 
 
 A SequenceProblem is a window of a log (slambench.maps.sequences.SequenceData) under a problem kind: `tracking`
 (the start known within the local box around the first scan's truth, as the single-scan local problem) or
-`kidnapped` (the start unknown: the window map's whole extent, all headings).
+`kidnapped` (the start unknown: the window map's whole extent, all headings). The tracking box is centred on a
+start drawn by the prior rule from the first scan's truth (maps.priors), or on that truth under `prior: truth`.
 """
 
 from __future__ import annotations
@@ -24,10 +25,12 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.geometry import compose, wrap_angle
 from slambench.maps import load_sequence
+from slambench.maps.priors import LOCAL_HALF_WIDTH, drawn_start, prior_mode, prior_seed
 from slambench.maps.sequences import SequenceData
 from slambench.search.kernels import SQUARED_KERNEL, Kernel
 from slambench.search.objective import DEFAULT_OBJECTIVE, ExactObjective, make_objective
-from slambench.search.problem import LOCAL_HALF_WIDTH, Problem, objective_distances
+from slambench.search.prior import Prior
+from slambench.search.problem import Problem, objective_distances
 from slambench.store.cache import MemoryCache
 
 SEQUENCE_KINDS = ("tracking", "kidnapped")
@@ -83,16 +86,21 @@ class SequenceWorld:
         the caller counts the poses it scores (`count_evaluations`)."""
         return objective_distances(self._objective, self._exact, world_points)
 
-    def scan_problem(self, scan: np.ndarray, box: tuple[np.ndarray, np.ndarray], kind: str = "local") -> Problem:
-        """A single-scan Problem of `scan` on this map in `box` (its evaluations counted here). It knows no truth:
-        its `truth` is the box's centre, its `truth_error` NaN; a method must not read them (none does)."""
-        lower, upper = (np.asarray(side, dtype=float).copy() for side in box)
+    def scan_problem(
+        self, scan: np.ndarray, box: tuple[np.ndarray, np.ndarray] | Prior, kind: str = "local"
+    ) -> Problem:
+        """A single-scan Problem of `scan` on this map in `box` (a Prior, or a (lower, upper) pair: a box a
+        method built around its own estimate), its evaluations counted here. It knows no truth: its `truth` and
+        `truth_error` are NaN; a method must not read them (none does)."""
+        prior = box if isinstance(box, Prior) else Prior.of_box(box[0], box[1], "relative")
+        lower, upper = prior.lower.copy(), prior.upper.copy()
         problem = Problem(
+            prior=prior,
             name="sequence",
             kind=kind,
             map_points=self.map_points,
             scan_points=np.asarray(scan, dtype=float),
-            truth=(lower + upper) / 2.0,
+            truth=np.full(3, np.nan),
             lower=lower,
             upper=upper,
             objective_kind=self.objective_kind,
@@ -122,6 +130,7 @@ class SequenceProblem:
     upper: np.ndarray
     objective_kind: str = DEFAULT_OBJECTIVE
     kernel: Kernel = SQUARED_KERNEL
+    prior_source: str = "global"  # Prior.source of the reset box: drawn or truth (tracking), global (kidnapped)
 
     @property
     def scans(self) -> tuple[np.ndarray, ...]:
@@ -134,6 +143,11 @@ class SequenceProblem:
     @property
     def box(self) -> tuple[np.ndarray, np.ndarray]:
         return self.lower, self.upper
+
+    @property
+    def prior(self) -> Prior:
+        """The reset box as a belief (slambench.search.prior): what a method may read of the first pose."""
+        return Prior.of_box(self.lower, self.upper, self.prior_source)
 
     def odometry_delta(self, index: int) -> np.ndarray:
         """The odometry's motion from scan index - 1 to scan `index`, in the frame of the earlier odometry pose."""
@@ -162,10 +176,16 @@ def relative_motion(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     return np.array([c * dx + s * dy, -s * dx + c * dy, float(wrap_angle(second[2] - first[2]))])
 
 
-def sequence_box(data: SequenceData, kind: str, world: SequenceWorld) -> tuple[np.ndarray, np.ndarray]:
-    """Tracking: the first scan's truth +- the local half-width; kidnapped: the window map's extent, all headings."""
+def sequence_box(
+    data: SequenceData, kind: str, world: SequenceWorld, entry: Mapping[str, Any] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tracking: a start drawn by the prior rule from the first scan's truth (maps.priors; the truth itself under
+    the entry's `prior: truth`) +- the local half-width; kidnapped: the window map's extent, all headings."""
     if kind == "tracking":
-        return data.truth[0] - LOCAL_HALF_WIDTH, data.truth[0] + LOCAL_HALF_WIDTH
+        entry = entry or {}
+        drawn = prior_mode(entry) == "drawn"
+        centre = drawn_start(data.truth[0], prior_seed(entry)) if drawn else data.truth[0]
+        return centre - LOCAL_HALF_WIDTH, centre + LOCAL_HALF_WIDTH
     return world.global_box[0].copy(), world.global_box[1].copy()
 
 
@@ -191,8 +211,9 @@ def load_sequence_problem(
     world = _WORLDS.get_or_build(
         (entry_json, base, objective, kernel), lambda: SequenceWorld(data.map_points, data.reach, objective, kernel)
     )
-    lower, upper = sequence_box(data, kind, world)
-    problem = SequenceProblem(data.name, kind, data, world, lower, upper, objective, kernel)
+    lower, upper = sequence_box(data, kind, world, map_entry)
+    source = "global" if kind == "kidnapped" else prior_mode(map_entry)
+    problem = SequenceProblem(data.name, kind, data, world, lower, upper, objective, kernel, source)
     return problem.fresh()
 
 

@@ -122,6 +122,12 @@ RUN_SCHEMA = pa.schema(
         ("outcome", pa.string()),  # solved | optimum-elsewhere | not-converged (null without E*)
         ("truth_offset_m", pa.float64()),  # the instance's reference pose against its log's pose (answers.truth)
         ("truth_offset_rad", pa.float64()),  # 0 where the truth is not a log's (artificial scene, given truth)
+        ("prior_source", pa.string()),  # where the box comes from (search.prior): drawn, start, box, truth, global
+        ("prior_x", pa.float64()),  # the prior's estimate, the box's centre (tracking: the first scan's box)
+        ("prior_y", pa.float64()),
+        ("prior_alpha", pa.float64()),
+        ("prior_offset_m", pa.float64()),  # the truth against the prior's estimate (null in older folders)
+        ("prior_offset_rad", pa.float64()),
         ("x", pa.float64()),
         ("y", pa.float64()),
         ("alpha", pa.float64()),

@@ -2,8 +2,9 @@
 
 `importances.csv` (parameter, importance): Optuna's FanovaImportanceEvaluator (Hutter et al.'s functional ANOVA
 on a random forest fitted to the trials' scores; seeded), the share of the score's variance each parameter
-explains alone. With one parameter it explains everything; with fewer than two completed trials nothing is
-known and the file is not written.
+explains alone. With one parameter it explains everything; with fewer than two completed trials, or every
+completed trial scored the same (no variance to explain: fANOVA's forest is undefined there), nothing is known
+and the file is not written.
 
 `space.csv` (parameter, kind, low, high, log, default, tuned): the space searched, for the figure.
 
@@ -33,7 +34,7 @@ def importances(tuning: MethodTuning, study) -> pd.DataFrame | None:
     from optuna.importance import FanovaImportanceEvaluator, get_param_importances
 
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    if len(complete) < 2:
+    if len(complete) < 2 or len({trial.value for trial in complete}) < 2:
         return None
     if len(tuning.space) == 1:
         found = {next(iter(tuning.space)): 1.0}

@@ -9,6 +9,7 @@ import pytest
 from slambench.answers.truth import CheckedTruth
 from slambench.errors import InputError
 from slambench.maps import load_sequence, parse_entry
+from slambench.maps.priors import drawn_start
 from slambench.maps.sequences import window_coverage
 from slambench.maps.suites import instances
 from slambench.search.sequence import load_sequence_problem, relative_motion
@@ -72,10 +73,14 @@ def test_the_window_map_leaves_out_the_window_and_its_pass(killian_windows):
 def test_the_problems_boxes(killian_windows):
     tracking = load_sequence_problem(killian_windows[0].entry, "tracking")
     kidnapped = load_sequence_problem(killian_windows[0].entry, "kidnapped")
-    start = tracking.truth[0]
+    start = drawn_start(tracking.truth[0])  # the prior rule's (maps.priors), never the truth itself
     assert np.allclose(tracking.lower, start - [0.3, 0.3, np.pi / 6]) and np.allclose(
         tracking.upper, start + [0.3, 0.3, np.pi / 6]
     )
+    assert np.all(tracking.lower < tracking.truth[0]) and np.all(tracking.truth[0] < tracking.upper)
+    assert tracking.prior.source == "drawn" and kidnapped.prior.source == "global"
+    truth_centred = load_sequence_problem({**killian_windows[0].entry, "prior": "truth"}, "tracking")
+    assert np.allclose(truth_centred.prior.estimate, tracking.truth[0]) and truth_centred.prior.source == "truth"
     points = kidnapped.data.map_points
     assert np.allclose(kidnapped.lower, [*points.min(axis=0), -np.pi]) and np.allclose(
         kidnapped.upper, [*points.max(axis=0), np.pi]

@@ -27,6 +27,8 @@ DOUBLES = (
     "engine-fail",
     "engine-gate",
     "engine-crash",
+    "prior-centre",
+    "truth-reader",
 )  # engine_doubles registers them
 
 

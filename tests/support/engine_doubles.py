@@ -3,7 +3,8 @@
 - engine-walk: a seeded random search over the box, optionally sleeping `delay_s` per generation;
 - engine-fail: raises at its second generation;
 - engine-gate: like engine-walk, but each generation waits until the file `gate` exists (the test opens it);
-- engine-crash: kills the process it runs in (a worker dying of something the run cannot catch).
+- engine-crash: kills the process it runs in (a worker dying of something the run cannot catch);
+- prior-centre and truth-reader: the cheats of support.prior_doubles (the box's centre, the stored truth).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 from pydantic import Field
 
 from slambench.algorithms.base import Algorithm, AlgorithmParams, StepReport, register
+from support.prior_doubles import PriorCentre, TruthReader
 
 
 class RandomWalk(Algorithm):
@@ -72,3 +74,5 @@ register("engine-walk")(RandomWalk)
 register("engine-fail")(Failing)
 register("engine-gate")(Gated)
 register("engine-crash")(Crashing)
+register("prior-centre")(PriorCentre)
+register("truth-reader")(TruthReader)

@@ -7,7 +7,7 @@ def tuning_data(**section) -> dict:
     return {
         "name": "tiny-tuning",
         "seeds": 1,
-        "budget": 60,
+        "budget": 90,
         "population": 30,
         "optimum": False,
         "problems": ["local"],

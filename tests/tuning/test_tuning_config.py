@@ -16,7 +16,7 @@ from slambench.tuning.config import instance_keys, load_tuning
 
 def test_train_and_test_replace_the_grids_maps_and_keep_the_rest(write_tuning):
     plan = load_tuning(write_tuning())
-    assert plan.train.budget == plan.test.budget == 60
+    assert plan.train.budget == plan.test.budget == 90
     assert [entry.label for entry in plan.train.algorithms] == ["pso", "qiga"]
     train, test = instance_keys(plan.train), instance_keys(plan.test)
     assert sorted(train.values()) == ["artificial/q02", "artificial/q03", "artificial/q04"]
