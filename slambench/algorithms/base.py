@@ -111,6 +111,9 @@ class Algorithm(ABC):
     # True: starts from the prior's estimate (`problem.prior`, slambench.search.prior: a filter's initial Gaussian,
     # a matcher's window) rather than searching the box; refused on a truth-centred prior (the paper's boxes).
     takes_estimate: ClassVar[bool] = False
+    # Set with `finished` by a method that stops because its next step would overrun the evaluation budget (csm,
+    # bnb): the run was cut by the grid's limit, not done (its stop is `budget`, censored: engine.loop).
+    budget_spent: bool = False
 
     def __init__(self, **params: Any) -> None:
         self.params = dict(params)

@@ -333,7 +333,7 @@ class BranchAndBound(Algorithm):
             # gap_reached <= gap, tested as it is defined, without the rounding of 1 - ratio
             self.certified = self.lower_bound >= self.threshold
         elif self.budget is not None and (self.evaluations >= self.budget or self.evaluations + 3 > self.spend_cap):
-            self.finished = True  # the next node's two children and a centre would overrun the budget
+            self.finished = self.budget_spent = True  # the next node's two children and a centre would overrun it
         if not exact_values:  # the report needs the E of at least one centre: the best open node's
             exact_values.append(self._exact_at_best_open() if len(self.open) else self.best_error)
         elapsed = time.perf_counter() - started

@@ -276,7 +276,7 @@ class CorrelativeScanMatcher(Algorithm):
         if self.phase == "done":
             self.finished = True
         elif self.spend_cap is not None and self.evaluations + 4 + E_PER_ANSWER > self.spend_cap:
-            self.finished = True  # the budget is spent: the next node's children would overrun it
+            self.finished = self.budget_spent = True  # the next node's children would overrun the budget
         if self.answer is not None and not np.array_equal(self.answer, self._answered):
             self.answer_error = float(self.problem.error(self.answer[None, :])[0])
             self.evaluations += E_PER_ANSWER

@@ -28,7 +28,16 @@ from slambench.store.targets import ERROR_TARGETS, SUCCESS_KEY, hit_columns
 
 FIXED_TIMES_S = (0.01, 0.1, 1.0)
 CUT_STOPS = frozenset({"budget", "generations", "time", "timeout"})  # the grid's limits; every other stop is done
-FIXED_TIME_COLUMNS = ["runs", "successes", "censored", "success_low", "success_high", "success_km"]
+FIXED_TIME_COLUMNS = [
+    "runs",
+    "successes",
+    "stopped",
+    "censored",
+    "running",
+    "success_low",
+    "success_high",
+    "success_km",
+]
 HIT_COLUMN = hit_columns(SUCCESS_KEY).cpu_s
 PROFILE_START_S = 1e-3  # a robot's shortest latency of interest: the profile's first t
 PROFILE_PER_DECADE = 4  # t's of the profile per factor of ten
@@ -37,8 +46,9 @@ PROFILE_COLUMNS = ["runs", "reached", "censored", "reached_low", "reached_high"]
 
 
 def run_stops(runs: pd.DataFrame) -> pd.Series:
-    """Why each run ended: its stored `stop`, else inferred (a failed run "timeout" or "failed"; an ok one "budget"
-    when it spent its evaluations, "time" its time budget, "generations" its generations, else "finished")."""
+    """Why each run ended: its stored `stop`, else inferred by the loop's own rule (engine.loop: the grid's limit
+    first): a failed run "timeout" or "failed"; an ok one "time" when it spent its time budget, "budget" its
+    evaluations, "generations" its generations, else "finished"."""
     stored = runs["stop"] if "stop" in runs.columns else pd.Series(None, index=runs.index, dtype=object)
 
     def column(name: str) -> pd.Series:
@@ -53,11 +63,11 @@ def run_stops(runs: pd.DataFrame) -> pd.Series:
         [
             failed & timed_out,
             failed,
-            budget.notna() & (evaluations >= budget),
             time_budget.notna() & (cpu >= time_budget),
+            budget.notna() & (evaluations >= budget),
             budget.isna() & generations.notna() & (run >= generations),
         ],
-        ["timeout", "failed", "budget", "time", "generations"],
+        ["timeout", "failed", "time", "budget", "generations"],
         default="finished",
     )
     return stored.where(stored.notna(), pd.Series(inferred, index=runs.index)).astype(str)
@@ -81,31 +91,45 @@ def success_within(hits: np.ndarray, stops: np.ndarray, t: float) -> tuple[float
 
 
 def fixed_time_table(runs: pd.DataFrame, times: Sequence[float] = FIXED_TIMES_S) -> pd.DataFrame:
-    """Per (map, problem, algorithm) and t: runs, successes by t, runs censored before t, and success within t:
-    its bounds (success_low, success_high) and the Kaplan-Meier estimate (success_km).
+    """Per (map, problem, algorithm) and t: runs; by t, the runs that succeeded, that stopped without success by
+    their method's rule (or failed), that the grid's limit cut before t (censored) and that are still running;
+    success within t's bounds (success_low = successes / runs, success_high = (successes + censored) / runs) and
+    success_km.
 
-    `times` are in the runs' CPU-seconds unit (reference seconds after analysis.machines.per_reference_seconds);
-    each cell's time budget, where the grid gave one, is added as a further t."""
+    A cell's t's end at its time budget where the grid gave one (the budget itself is a t): beyond it every run is
+    cut, nothing is known. success_km is the Kaplan-Meier estimate only where no run is censored before t, where
+    it is successes / runs: the censoring here is by evaluation caps and timeouts, which cut the slow runs, so it
+    is informative and Kaplan-Meier's carried-forward survival would overstate success (NaN there; the bounds
+    say what is known). `times` are in the runs' CPU-seconds unit (reference seconds after
+    analysis.machines.per_reference_seconds)."""
     frame = _hits_and_ends(runs, HIT_COLUMN)
     rows = []
     for key, cell in frame.groupby(GROUP, sort=True):
-        budgets = sorted({float(b) for b in cell["_budget"].dropna()} - set(times))
-        for t in [*times, *budgets]:
-            rate, successes, censored = success_within(cell["_hit"].to_numpy(), cell["_end"].to_numpy(), t)
-            n = len(cell)
+        budget = cell["_budget"].max()
+        limit = float(budget) if np.isfinite(budget) else math.inf
+        within = sorted({t for t in times if t <= limit} | ({limit} if np.isfinite(limit) else set()))
+        hits, cut, done = (cell[column].to_numpy() for column in ("_hit", "_end", "_done"))
+        n = len(cell)
+        for t in within:
+            _, successes, censored = success_within(hits, cut, t)
+            hit = np.isfinite(hits) & (hits <= t)
+            stopped = int(np.sum(~hit & (done <= t)))
             rows.append({**dict(zip(GROUP, key, strict=True)), "t_s": t, "runs": n, "successes": successes,
-                         "censored": censored, "success_low": successes / n, "success_high": (successes + censored) / n,
-                         "success_km": rate})  # fmt: skip
+                         "stopped": stopped, "censored": censored, "running": n - successes - stopped - censored,
+                         "success_low": successes / n, "success_high": (successes + censored) / n,
+                         "success_km": successes / n if censored == 0 else math.nan})  # fmt: skip
     return pd.DataFrame(rows, columns=[*GROUP, "t_s", *FIXED_TIME_COLUMNS])
 
 
 def _hits_and_ends(runs: pd.DataFrame, hit_column: str) -> pd.DataFrame:
     """runs' GROUP columns with _hit (CPU seconds to the target, NaN without), _end (CPU seconds where the grid's
-    limit cut the run, +inf for a run that was done) and _budget (the run's time budget, NaN without one)."""
+    limit cut the run, +inf for a run that was done), _done (CPU seconds where a done run ended by its own rule or
+    failed, +inf for a cut one) and _budget (the run's time budget, NaN without one)."""
     cut = run_stops(runs).isin(CUT_STOPS).to_numpy()
     hits = runs[hit_column].astype(float).to_numpy() if hit_column in runs.columns else np.full(len(runs), np.nan)
-    ends = np.where(cut, runs["cpu_s"].astype(float).fillna(0.0).to_numpy(), np.inf)
-    return runs[GROUP].assign(_hit=hits, _end=ends, _budget=runs.get("time_budget_s", np.nan))
+    cpu = runs["cpu_s"].astype(float).fillna(0.0).to_numpy()
+    ends, done = np.where(cut, cpu, np.inf), np.where(cut, np.inf, cpu)
+    return runs[GROUP].assign(_hit=hits, _end=ends, _done=done, _budget=runs.get("time_budget_s", np.nan))
 
 
 def log_time_grid(end: float, start: float = PROFILE_START_S, per_decade: int = PROFILE_PER_DECADE) -> list[float]:

@@ -4,11 +4,14 @@ the reference workload.
 Every run row names its machine (`machine_cpu`, `machine_cores`) and the CPU seconds its process took for the fixed
 reference workload (`machine_calibration_s`, slambench.engine.machine); rows stored before slambench recorded
 them have nulls there ("unknown"; analysis.load fills the columns of such rows).
-- `machine_table`: per (map, problem) and machine, the runs and the median calibration; a cell is `flagged` when
-  the medians of its machines differ by more than CALIBRATION_TOLERANCE (the slowest over the fastest);
-- `per_reference_seconds`: every CPU-seconds column of the runs divided by the run's own calibration, so that
-  runs of two machines compare (`slambench report --per-reference-second`): one reference second is the time the
-  run's machine took for the reference workload.
+- `machine_table`: per (map, problem) and machine, the runs and their calibrations' minimum, median and maximum;
+  a row is `flagged` when its machine's calibrations spread by more than CALIBRATION_TOLERANCE (the slowest
+  process over the fastest: processes of one machine model need not run at one speed), or the medians of the
+  cell's machines differ by more than that;
+- `per_reference_seconds`: every CPU-seconds column of the runs, the time budget included, divided by the run's
+  own calibration, so that runs of two machines compare (`slambench report --per-reference-second`, whose files
+  are its own: summary-ref.md, ...): one reference second is the time the run's machine took for the reference
+  workload.
 """
 
 from __future__ import annotations
@@ -22,12 +25,14 @@ from slambench.store.schema import HIT_CPU_COLUMNS
 
 CALIBRATION_TOLERANCE = 0.20
 UNKNOWN = "unknown"
-CPU_SECONDS_COLUMNS = ("cpu_s", "setup_s", *HIT_CPU_COLUMNS)
-MACHINE_TABLE_COLUMNS = [*CELL, "machine_cpu", "machine_cores", "runs", "calibration_s", "flagged"]
+CPU_SECONDS_COLUMNS = ("cpu_s", "setup_s", "time_budget_s", "localise_cpu_s", *HIT_CPU_COLUMNS)
+MACHINE_TABLE_COLUMNS = [*CELL, "machine_cpu", "machine_cores", "runs", "calibration_min_s", "calibration_s"]
+MACHINE_TABLE_COLUMNS += ["calibration_max_s", "flagged"]
 
 
 def machine_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per (map, problem) and machine (CPU model and cores): runs, the median calibration, and the cell's flag.
+    """Per (map, problem) and machine (CPU model and cores): runs, the calibrations' min, median (calibration_s)
+    and max, and the flag (module docstring).
 
     `runs` as analysis.load gives them: the machine columns present, null where unknown."""
     named = runs.assign(
@@ -36,11 +41,16 @@ def machine_table(runs: pd.DataFrame) -> pd.DataFrame:
     )
     keys = [*CELL, "machine_cpu", "machine_cores"]
     table = named.groupby(keys, sort=True).agg(
-        runs=("run_id", "size"), calibration_s=("machine_calibration_s", "median")
+        runs=("run_id", "size"),
+        calibration_min_s=("machine_calibration_s", "min"),
+        calibration_s=("machine_calibration_s", "median"),
+        calibration_max_s=("machine_calibration_s", "max"),
     )
     table = table.reset_index()
     spread = table.groupby(CELL)["calibration_s"].agg(lambda values: _spread(values.dropna()))
-    table["flagged"] = table.set_index(CELL).index.map(spread > CALIBRATION_TOLERANCE).astype(bool)
+    between = table.set_index(CELL).index.map(spread > CALIBRATION_TOLERANCE).to_numpy(dtype=bool)
+    within = (table["calibration_max_s"] / table["calibration_min_s"] - 1.0 > CALIBRATION_TOLERANCE).to_numpy()
+    table["flagged"] = between | within
     return table[MACHINE_TABLE_COLUMNS]
 
 
@@ -74,13 +84,15 @@ def machines_markdown(table: pd.DataFrame) -> list[str]:
     lines = []
     for (map_name, problem), cell in table.groupby(CELL, sort=True):
         machines = "; ".join(
-            f"{row.machine_cpu} ({row.machine_cores} cores, calibration {row.calibration_s:.3g} s, {row.runs} runs)"
+            f"{row.machine_cpu} ({row.machine_cores} cores, calibration {row.calibration_s:.3g} s, from "
+            f"{row.calibration_min_s:.3g} to {row.calibration_max_s:.3g} s over its processes, {row.runs} runs)"
             if np.isfinite(row.calibration_s)
             else f"unknown ({row.runs} runs stored before slambench recorded the machine)"
             for row in cell.itertuples()
         )
         flag = (
-            f" **flagged: calibrations differ by more than {CALIBRATION_TOLERANCE:.0%}**"
+            f" **flagged: calibrations (between machines, or between processes of one) differ by more than "
+            f"{CALIBRATION_TOLERANCE:.0%}**"
             if cell["flagged"].any()
             else ""
         )

@@ -7,6 +7,12 @@ failed. Pairwise, for every pair of algorithms of the cell: Fisher's exact test 
 log-rank test of the hitting times of the success target (right-censored at the cell's budget where a run never
 hit it), each Holm-corrected over all pairs of the cell, with the direction: the ratio of the two ERTs and which
 of the pair is faster.
+
+A time-first cell (every run under a `time_budget_s`) is ranked as its question is asked: by success *within the
+budget* (the run's first hit of the success target at or before its time budget: a method whose step overran the
+budget and answered after it did not answer in time), then by the ERT in CPU seconds with the same criterion
+(each run's seconds to that hit, or to its end capped at the budget, over the hits within it). Its rows say so
+(`ranked_by`: `time`; `evaluations` elsewhere) and keep the final-pose success beside it (`successes_final`).
 """
 
 from __future__ import annotations
@@ -19,7 +25,9 @@ import pandas as pd
 from slambench.analysis.load import CELL, GROUP
 from slambench.analysis.stats import fisher_p, holm, logrank_p, wilson_interval
 from slambench.analysis.targets import SECONDS_COLUMNS
+from slambench.store.hitting import hit_columns
 from slambench.store.schema import OUTCOMES
+from slambench.store.targets import SUCCESS_KEY
 
 OUTCOME_COLUMNS = {outcome: "outcome_" + outcome.replace("-", "_") for outcome in OUTCOMES}
 
@@ -75,13 +83,53 @@ def ranking_table(
     # reindex: the seconds columns are NaN where `success_ert` has none
     ert = success_ert.set_index(GROUP).reindex(columns=["runs", "ert", "ert_low", "ert_high", *SECONDS_COLUMNS])
     table = table.join(ert.rename(columns={"runs": "ert_runs", "hit_median_s": "success_median_s"}), on=GROUP)
+    table = _time_first(table, runs)
     cells = [_rank(cell) for _, cell in table.groupby(CELL, sort=True)]
     return pd.concat(cells, ignore_index=True)
 
 
+def within_budget(group: pd.DataFrame) -> tuple[int, float]:
+    """(successes within the time budget, ERT in CPU seconds to them) of one time-first cell's runs: a run's hit
+    counts at or before its budget; each run spends its seconds to that hit, or to its end capped at the budget."""
+    budget = group["time_budget_s"].astype(float).to_numpy()
+    column = hit_columns(SUCCESS_KEY).cpu_s
+    hit = group[column].astype(float).to_numpy() if column in group.columns else np.full(len(group), np.nan)
+    cpu = group["cpu_s"].astype(float).fillna(0.0).to_numpy()
+    within = np.isfinite(hit) & (hit <= budget)
+    spent = np.where(within, hit, np.minimum(cpu, budget)).sum()
+    hits = int(within.sum())
+    return hits, (float(spent) / hits if hits else np.inf)
+
+
+def _time_first(table: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """Time-first cells' rows: success and ERT within the budget (module docstring); `ranked_by` on every row."""
+    table = table.assign(ranked_by="evaluations", successes_final=table["successes"])
+    if "time_budget_s" not in runs.columns:
+        return table
+    for key, group in runs.groupby(GROUP, sort=True):
+        if not group["time_budget_s"].notna().all():
+            continue
+        successes, ert_s = within_budget(group)
+        row = (table[GROUP] == pd.Series(key, index=GROUP)).all(axis=1)
+        trials = len(group)
+        low, high = wilson_interval(successes, trials)
+        table.loc[row, ["successes", "success_rate", "success_low", "success_high"]] = [
+            successes,
+            successes / trials,
+            low,
+            high,
+        ]
+        # The seconds' ERT with the same criterion as the success (its interval is the final poses': not shown).
+        table.loc[row, ["ert_s", "ert_s_low", "ert_s_high", "ranked_by"]] = [ert_s, np.nan, np.nan, "time"]
+    return table
+
+
 def _rank(cell: pd.DataFrame) -> pd.DataFrame:
-    """Competition ranking on (success rate, ERT): 1 + the number of algorithms strictly better."""
-    rate, ert = cell["success_rate"].to_numpy(dtype=float), cell["ert"].fillna(np.inf).to_numpy(dtype=float)
+    """Competition ranking on (success rate, ERT): 1 + the number of algorithms strictly better; a time-first
+    row's ERT is its seconds' (`_time_first`)."""
+    timed = (cell["ranked_by"] == "time").to_numpy()
+    ert_column = np.where(timed, cell["ert_s"].astype(float), cell["ert"].astype(float))
+    rate, ert = cell["success_rate"].to_numpy(dtype=float), np.nan_to_num(ert_column, nan=np.inf)
     order = cell.assign(_rate=-rate, _ert=ert).sort_values(["_rate", "_ert", "algorithm"], kind="stable").index
     better = (rate[None, :] > rate[:, None]) | ((rate[None, :] == rate[:, None]) & (ert[None, :] < ert[:, None]))
     rank = pd.Series(1 + better.sum(axis=1), index=cell.index).astype("Int64")

@@ -59,9 +59,9 @@ def iterate(
                 report = algorithm.step()
             steps += 1
             yield report
-            if algorithm.finished:
-                end.reason = "finished"
-                return
+            # The grid's rule first: a run whose end coincides with its limit was cut by it (censored), whatever the
+            # method says of itself (de plans its iterations from the budget; csm and bnb stop when the next step
+            # would overrun it: `budget_spent`); only an end short of every limit is the method's own.
             if time_budget_s is not None and clock.search_s >= time_budget_s:
                 end.reason = "time"
                 return
@@ -69,8 +69,14 @@ def iterate(
                 if generations is not None and steps >= generations:
                     end.reason = "generations"
                     return
-            elif report.evaluations >= budget or report.evaluations <= spent:
-                end.reason = "budget" if report.evaluations >= budget else "stalled"
+            elif report.evaluations >= budget or (algorithm.finished and algorithm.budget_spent):
+                end.reason = "budget"
+                return
+            if algorithm.finished:
+                end.reason = "finished"
+                return
+            if budget is not None and report.evaluations <= spent:
+                end.reason = "stalled"
                 return
             spent = report.evaluations
     finally:

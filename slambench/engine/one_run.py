@@ -78,6 +78,7 @@ def run_one(spec: RunSpec) -> RunResult:
     clock = SearchClock()
     end = RunEnd()
     rows: list[Generation] = []
+    optimum: Optimum | None = None
     try:
         problem = load_problem(
             spec.map_entry, spec.problem, objective=spec.objective, base_dir=spec.base_dir, kernel=spec.kernel
@@ -124,8 +125,9 @@ def run_one(spec: RunSpec) -> RunResult:
         outcome = _ok_outcome(spec, problem, rows, optimum) | {"setup_s": clock.setup_s, "stop": end.reason}
         outcome |= _truth_offset(spec) | prior_columns(problem.prior, problem.truth)
         return RunResult(run=run_row(spec, outcome), generations=run_generations(spec, rows))
-    except RunTimedOut as error:
-        return failed_result(spec, str(error), time.perf_counter() - started, clock, stop="timeout")
+    except RunTimedOut as error:  # its generations so far are kept, and the targets they reached
+        known = None if optimum is None else optimum.error
+        return failed_result(spec, str(error), time.perf_counter() - started, clock, "timeout", rows, known)
     except Exception as error:  # a failure is data: the grid goes on
         return failed_result(spec, f"{type(error).__name__}: {error}", time.perf_counter() - started, clock)
 

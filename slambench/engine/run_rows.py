@@ -18,7 +18,7 @@ from slambench.engine.identity import canonical_json
 from slambench.engine.machine import this_machine
 from slambench.geometry import pose_errors
 from slambench.store import encoding
-from slambench.store.hitting import no_target_columns
+from slambench.store.hitting import no_target_columns, target_columns
 from slambench.store.schema import SEQUENCE_COLUMNS, TARGET_COLUMNS
 from slambench.store.targets import PoseTarget
 
@@ -69,21 +69,35 @@ def run_generations(spec: RunSpec, rows: list[Generation]) -> pa.Table:
     return encoding.generations_table(_cell_columns(spec), columns or dict.fromkeys(Generation._fields, ()))
 
 
-def failed_result(spec: RunSpec, message: str, elapsed_s: float, clock: SearchClock, stop: str = "failed") -> RunResult:
-    """A failed row; its times are what the run spent before it failed (0 for what never ran)."""
+def failed_result(
+    spec: RunSpec,
+    message: str,
+    elapsed_s: float,
+    clock: SearchClock,
+    stop: str = "failed",
+    rows: list[Generation] | None = None,
+    optimum_error: float | None = None,
+) -> RunResult:
+    """A failed row; its times are what the run spent before it failed (0 for what never ran).
+
+    `rows`, the generations the run reported before it was stopped (a timed-out run's), are kept: its generations
+    table and its first hits of the targets come from them, so a target it reached before the timeout counts as
+    reached by then (the anytime tables); its final `success` stays False (it gave no answer)."""
+    rows = rows or []
+    target = PoseTarget(spec.success.translation_m, spec.success.rotation_deg)
     outcome = {
         "status": "failed",
         "message": message,
         "stop": stop,
-        "generations_run": 0,
+        "generations_run": len(rows),
         "success": False,
-        "evaluations": 0,
+        "evaluations": (rows[-1].evaluations or 0) if rows else 0,
         "elapsed_s": elapsed_s,
         "cpu_s": clock.search_s,
         "setup_s": clock.setup_s,
-        **no_target_columns(PoseTarget(spec.success.translation_m, spec.success.rotation_deg)),
+        **(target_columns(rows, target, optimum_error) if rows else no_target_columns(target)),
     }
-    return RunResult(run=run_row(spec, outcome), generations=run_generations(spec, []))
+    return RunResult(run=run_row(spec, outcome), generations=run_generations(spec, rows))
 
 
 def _cell_columns(spec: RunSpec) -> dict[str, Any]:

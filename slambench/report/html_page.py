@@ -17,7 +17,6 @@ from slambench.report.ceiling_tables import CEILING_HEADERS, CEILING_NOTES, REAC
 from slambench.report.markdown import (
     BENCHMARK_NOTES,
     PAIRWISE_HEADERS,
-    RANKING_COLUMNS,
     budget_matrix,
     cell_names,
     error_headers,
@@ -26,7 +25,9 @@ from slambench.report.markdown import (
     fixed_time_matrix,
     instance_matrix,
     pairwise_rows,
+    ranking_headers,
     ranking_rows,
+    ranking_title,
     stop_lines,
 )
 from slambench.report.style import file_slug
@@ -64,7 +65,11 @@ def to_html(report: Report, comparisons: dict | None = None) -> str:
         "<nav>" + "".join(f'<a href="#{_anchor(m, p)}">{_e(m)}, {_e(p)}</a>' for (m, p), _ in cells) + "</nav>",
         '<div class="notes">' + _notes_html(report, objective) + "</div>",
         "<h2>Machines</h2>",
-        _table(["map", "problem", "CPU", "cores", "runs", "calibration (s)", "flagged"], _machine_rows(report), left=2),
+        _table(
+            ["map", "problem", "CPU", "cores", "runs", "calibration (s): median (min-max)", "flagged"],
+            _machine_rows(report),
+            left=2,
+        ),
     ]
     figures = _figures(report)
     suites = report.suites()
@@ -72,8 +77,8 @@ def to_html(report: Report, comparisons: dict | None = None) -> str:
     for (map_name, problem), cell in cells:
         order = list(cell["algorithm"])
         parts.append(f'<h2 id="{_anchor(map_name, problem)}">{_e(map_name)} map, {_e(problem)} problem</h2>')
-        parts.append("<h3>Ranking: success, then ERT to the success target</h3>")
-        parts.append(_table([h for h, _, _ in RANKING_COLUMNS], ranking_rows(cell), left=1))
+        parts.append(f"<h3>{_e(ranking_title(cell))}</h3>")
+        parts.append(_table(ranking_headers(report.per_reference_second), ranking_rows(cell), left=1))
         pairs = report.pairwise[(report.pairwise["map"] == map_name) & (report.pairwise["problem"] == problem)]
         parts += _comparisons_html(pairs, comparisons.get((map_name, problem)))
         if not report.erts.empty:
@@ -234,7 +239,11 @@ def _links(stems: list[str]) -> str:
 def _machine_rows(report: Report) -> list[list[str]]:
     return [
         [str(row.map), str(row.problem), str(row.machine_cpu), str(row.machine_cores), str(row.runs)]
-        + [f"{row.calibration_s:.3g}" if row.calibration_s == row.calibration_s else "unknown"]
+        + [
+            f"{row.calibration_s:.3g} ({row.calibration_min_s:.3g}-{row.calibration_max_s:.3g})"
+            if row.calibration_s == row.calibration_s
+            else "unknown"
+        ]
         + ["yes" if row.flagged else ""]
         for row in report.machines.itertuples()
     ]

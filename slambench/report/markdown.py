@@ -141,6 +141,22 @@ RANKING_COLUMNS = (  # header, column, format
 )
 
 
+def ranking_headers(reference_seconds: bool) -> list[str]:
+    """The ranking table's headers; CPU seconds say their unit (reference seconds under --per-reference-second)."""
+    headers = [header for header, _, _ in RANKING_COLUMNS]
+    if not reference_seconds:
+        return headers
+    return [header.replace("CPU s", "CPU ref. s").replace("CPU (s)", "CPU (ref. s)") for header in headers]
+
+
+def ranking_title(cell: pd.DataFrame) -> str:
+    """What the cell is ranked by: success within the time budget then ERT in seconds for a time-first cell
+    (analysis.ranking), success then ERT in evaluations otherwise."""
+    if "ranked_by" in cell.columns and (cell["ranked_by"] == "time").all():
+        return "Ranking: success within the time budget, then ERT (CPU s) to it"
+    return "Ranking: success, then ERT to the success target"
+
+
 def ranking_rows(cell: pd.DataFrame) -> list[list[str]]:
     """The formatted cells of a ranking table (shared by Markdown and HTML)."""
     rows = []
@@ -239,6 +255,8 @@ def fixed_time_matrix(
             if entry["censored"]:  # the bounds: every censored run failed, or every one succeeded
                 high = _format(100.0 * entry["success_high"], ".0f")
                 text += f" ({entry['censored']} censored: {_format(100.0 * entry['success_low'], '.0f')}-{high}%)"
+            if entry["running"]:
+                text += f", {entry['running']} running"
             row.append(text)
         rows.append(row)
     return ["algorithm"] + [f"within {t:g} {unit}" for t in times], rows
@@ -253,7 +271,10 @@ def stop_lines(report: Report, map_name: str, problem: str) -> list[str]:
         f"Runs ended: {ended}. A run without success that ended by its method's rule (finished, stalled) or failed "
         "is a failure at every t; one cut by the grid's limit (budget, generations, time, timeout) before t is "
         "censored at its stop: success within t is then only known to lie between k/n (every censored run would "
-        "have failed) and (k + censored)/n (summary: fixed_times.csv, with the Kaplan-Meier estimate).",
+        "have failed) and (k + censored)/n; a run still going at t is running. The t's end at the cell's time "
+        "budget (beyond it every run is cut). fixed_times.csv counts successes, stopped, censored and running; its "
+        "Kaplan-Meier column is given only where no run is censored before t (censoring by a cap or a timeout cuts "
+        "the slow runs: informative).",
         "",
     ]
 
@@ -321,10 +342,10 @@ def to_markdown(report: Report, comparisons: dict | None = None) -> str:
         lines += [
             f"## {map_name} map, {problem} problem",
             "",
-            "### Ranking: success, then ERT to the success target",
+            f"### {ranking_title(cell)}",
             "",
         ]
-        lines += _markdown_table([h for h, _, _ in RANKING_COLUMNS], ranking_rows(cell), first_left=1)
+        lines += _markdown_table(ranking_headers(report.per_reference_second), ranking_rows(cell), first_left=1)
         pairs = report.pairwise[(report.pairwise["map"] == map_name) & (report.pairwise["problem"] == problem)]
         lines += comparison_lines(pairs, (comparisons or {}).get((map_name, problem)))
         if not report.erts.empty:

@@ -79,16 +79,28 @@ def report_folder(
         from slambench.report.html_page import to_html
 
         texts["html"] = to_html(report, comparisons)
+
+    def write(name: str, text: str) -> None:
+        write_text_atomically(report.results.folder / in_unit(name, per_reference_second), text)
+
     for kind, text in texts.items():
-        name = HTML_FILE if kind == "html" else f"summary.{kind}"
-        write_text_atomically(report.results.folder / name, text)
-    write_text_atomically(report.results.folder / PAIRWISE_FILE, report.pairwise.to_csv(index=False))
-    write_text_atomically(report.results.folder / MACHINES_FILE, report.machines.to_csv(index=False))
-    write_text_atomically(report.results.folder / FIXED_TIMES_FILE, report.fixed_times.to_csv(index=False))
-    write_text_atomically(report.results.folder / ANYTIME_FILE, report.anytime.to_csv(index=False))
+        write(HTML_FILE if kind == "html" else f"summary.{kind}", text)
+    write(PAIRWISE_FILE, report.pairwise.to_csv(index=False))
+    write(MACHINES_FILE, report.machines.to_csv(index=False))
+    write(FIXED_TIMES_FILE, report.fixed_times.to_csv(index=False))
+    write(ANYTIME_FILE, report.anytime.to_csv(index=False))
     if pairs:
-        write_text_atomically(report.results.folder / SIDE_BY_SIDE_FILE, pairs)
+        write(SIDE_BY_SIDE_FILE, pairs)
         texts["md"] += "\n" + pairs
     if not report.ceiling.empty:
-        write_text_atomically(report.results.folder / CEILING_FILE, report.ceiling_summary.to_csv(index=False))
+        write(CEILING_FILE, report.ceiling_summary.to_csv(index=False))
     return texts[fmt]
+
+
+def in_unit(name: str, reference_seconds: bool) -> str:
+    """A report file's name in its unit of seconds: `summary.md` in CPU seconds, `summary-ref.md` in reference
+    seconds (--per-reference-second), so that neither overwrites the other."""
+    if not reference_seconds:
+        return name
+    stem, dot, suffix = name.partition(".")
+    return f"{stem}-ref{dot}{suffix}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -51,8 +52,17 @@ def _small_problems() -> dict[str, Problem]:
 
 @pytest.fixture
 def small_problem(_small_problems: dict[str, Problem]) -> Callable[[str], Problem]:
-    """small_problem(kind) -> a fresh (evaluation counter 0) small synthetic problem."""
+    """small_problem(kind) -> a fresh (evaluation counter 0) small synthetic problem; its local box is centred on
+    a start drawn by the prior rule (maps.priors), as every instance's."""
     return lambda kind="local": _small_problems[kind].fresh()
+
+
+@pytest.fixture(scope="session")
+def centred_small_problem() -> Problem:
+    """The small problem's local box centred on the truth, as a user's `start:` there: for tests of a method's
+    mechanics (a convergence, a budget's arithmetic) pinned on that box, not of what it localises."""
+    data = replace(small_map_data(), start=SMALL_TRUTH.copy(), prior="start")
+    return problem_from_map(data, "local", objective="exact")
 
 
 @pytest.fixture

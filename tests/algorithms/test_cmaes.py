@@ -31,8 +31,8 @@ def test_restarts_happen_and_the_population_doubles(small_problem):
     assert set(spent[:-1]) <= set(algorithm.popsizes) and spent[0] == 30
 
 
-def test_the_budget_is_spent_exactly_once_restarts_have_grown(small_problem):
-    problem = small_problem("local")
+def test_the_budget_is_spent_exactly_once_restarts_have_grown(centred_small_problem):
+    problem = centred_small_problem.fresh()  # the run whose last restart's population is cut to what is left
     algorithm, reports = run_cmaes(problem, 0, 6001)
     assert algorithm.popsizes[-1] > 30
     assert reports[-1].evaluations == problem.evaluations == 6001

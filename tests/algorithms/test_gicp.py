@@ -86,8 +86,8 @@ def test_gicp_solves_the_local_problem_of_a_corridor_to_a_few_centimetres(run):
 
 
 @needs_small_gicp
-def test_gicp_localises_the_small_room_from_a_nearby_start(small_problem, run):
-    problem = small_problem("local")
+def test_gicp_localises_the_small_room_from_a_nearby_start(centred_small_problem, run):
+    problem = centred_small_problem.fresh()  # starts within 0.3 m and 30 degrees of the truth
     report = run(create("gicp"), problem, 1, 5)[-1]
     assert np.hypot(*(report.best_so_far_pose[:2] - problem.truth[:2])) < 0.03
     assert abs(report.best_so_far_pose[2] - problem.truth[2]) < math.radians(0.5)

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 from dataclasses import replace
 
@@ -119,3 +120,53 @@ def test_the_box_centre_answer_falls_to_chance(killian_boxes) -> None:
     centred = successes(PriorCentre, [pair[0] for pair in killian_boxes])
     drawn = successes(PriorCentre, [pair[1] for pair in killian_boxes])
     assert centred == 6 and drawn <= 1 and not shift_holds(centred, drawn)
+
+
+SEQUENTIAL = [name for name, cls in registered().items() if is_sequential(cls)]
+
+
+@pytest.fixture(scope="module")
+def short_room():
+    from support.sequences import room_sequence
+
+    return room_sequence(seed=1, steps=6)
+
+
+@pytest.mark.parametrize("name", SEQUENTIAL)
+def test_a_sequential_method_is_reset_with_the_drawn_prior_and_no_truth(name: str, short_room) -> None:
+    """The contract hands a sequential method no truth (reset: world, prior, rng; update: scan, odometry); the
+    single-scan problems its world hands out know none either (NaN). From the drawn prior each method runs."""
+    algorithm = make(name)
+    world = short_room.world()
+    prior = short_room.tracking_box()
+    assert prior.source == "drawn" and not np.allclose(prior.estimate, short_room.truth[0])
+    algorithm.reset(world, prior, np.random.default_rng(2))
+    estimates = [algorithm.update(scan, delta) for scan, delta in zip(short_room.scans, short_room.deltas, strict=True)]
+    assert np.all(np.isfinite(estimates))
+    assert np.all(np.isnan(world.scan_problem(short_room.scans[0], prior).truth))
+
+
+def test_a_tracker_composed_of_a_truth_reader_is_caught(short_room, doubles) -> None:
+    """The control of the test above: relocalise-track whose global stage reads `problem.truth` gets NaN."""
+    importlib.import_module("support.engine_doubles")  # registers truth-reader (the doubles fixture removes it)
+    algorithm = create("relocalise-track", {"global": "truth-reader", "global_budget": 10})
+    algorithm.reset(short_room.world(), short_room.tracking_box(), np.random.default_rng(2))
+    try:
+        pose = algorithm.update(short_room.scans[0], short_room.deltas[0])
+    except ValueError:  # an objective that refuses a NaN pose
+        return
+    assert not np.all(np.isfinite(pose))
+
+
+def test_a_sequential_method_that_takes_an_estimate_refuses_a_truth_centred_prior(short_room) -> None:
+    from slambench.search.prior import Prior
+
+    for name in SEQUENTIAL:
+        cls = registered()[name]
+        if not cls.takes_estimate:
+            continue
+        algorithm = make(name)
+        truth = short_room.truth[0]
+        prior = Prior.of_box(truth - 0.3, truth + 0.3, "truth")
+        with pytest.raises(SlambenchError, match="centred on the truth"):
+            algorithm.reset(short_room.world(), prior, np.random.default_rng(0))

@@ -38,22 +38,28 @@ def trace() -> pd.DataFrame:
 
 def test_success_within_each_time_counts_done_runs_as_failures_and_censors_cut_ones():
     table = fixed_time_table(trace(), times=(0.01, 0.1, 1.0)).set_index("t_s")
-    # By hand: at 0.005 all 6 at risk (S = 5/6); at 0.05 r2, r5, r3 and r6 are (r4 left at 0.03): S *= 3/4;
-    # at 0.5 r5, r3, r6: S *= 2/3.
-    assert table.loc[0.01, ["successes", "censored"]].tolist() == [1, 0]
+    # By hand, at 0.01: r1 succeeded, r6 failed (stopped), the other four still running.
+    counts = ["successes", "stopped", "censored", "running"]
+    assert table.loc[0.01, counts].tolist() == [1, 1, 0, 4]
     assert table.loc[0.01, ["success_low", "success_high", "success_km"]].tolist() == pytest.approx([1 / 6] * 3)
-    assert table.loc[0.1, ["successes", "censored"]].tolist() == [2, 1]
+    # At 0.1: r2 succeeded too, r3 stopped by its own rule at 0.02, r4 cut by its budget at 0.03, r5 running.
+    assert table.loc[0.1, counts].tolist() == [2, 2, 1, 1]
     assert table.loc[0.1, ["success_low", "success_high"]].tolist() == pytest.approx([2 / 6, 3 / 6])
-    assert table.loc[0.1, "success_km"] == pytest.approx(1 - 5 / 6 * 3 / 4)
-    assert table.loc[1.0, ["successes", "censored"]].tolist() == [3, 1]
+    # A cap cuts the slow runs: censoring is informative, so no Kaplan-Meier where a run is censored before t
+    # (its carried-forward survival, 1 - 5/6 x 3/4 = 0.375 here, would assume the cut run as likely as the rest).
+    assert np.isnan(table.loc[0.1, "success_km"])
+    assert table.loc[1.0, counts].tolist() == [3, 2, 1, 0]
     assert table.loc[1.0, ["success_low", "success_high"]].tolist() == pytest.approx([3 / 6, 4 / 6])
-    assert table.loc[1.0, "success_km"] == pytest.approx(1 - 5 / 6 * 3 / 4 * 2 / 3)  # 0.583, within the bounds
+    assert np.isnan(table.loc[1.0, "success_km"])
     assert set(table["runs"]) == {6}
 
 
-def test_a_cells_time_budget_is_one_more_time():
+def test_a_cells_time_budget_is_one_more_time_and_its_last():
     runs = trace().assign(time_budget_s=2.0)
     assert fixed_time_table(runs, times=(0.1,))["t_s"].tolist() == [0.1, 2.0]
+    # Beyond the budget every run is cut: nothing is known, no row.
+    within = fixed_time_table(trace().assign(time_budget_s=0.5), times=(0.01, 0.1, 1.0))
+    assert within["t_s"].tolist() == [0.01, 0.1, 0.5]
 
 
 def test_rows_without_a_stop_have_it_inferred_from_their_limits():

@@ -38,11 +38,27 @@ def test_runs_of_two_machines_compare_in_reference_seconds():
 
 
 def test_a_cell_is_flagged_when_its_machines_differ_by_more_than_the_tolerance():
-    within = machine_table(runs(("a", 1.0), ("a", 1.3), ("b", 1.0 + CALIBRATION_TOLERANCE - 0.01)))
+    within = machine_table(runs(("a", 1.0), ("a", 1.1), ("b", 1.0 + CALIBRATION_TOLERANCE - 0.01)))
     assert within["machine_cpu"].tolist() == ["a", "b"] and within["runs"].tolist() == [2, 1]
-    assert within["calibration_s"].tolist() == [1.15, 1.19] and not within["flagged"].any()  # medians per machine
+    assert within["calibration_s"].tolist() == [1.05, 1.19] and not within["flagged"].any()  # medians per machine
+    assert within["calibration_min_s"].tolist() == [1.0, 1.19] and within["calibration_max_s"].tolist() == [1.1, 1.19]
     beyond = machine_table(runs(("a", 1.0), ("b", 1.0 + CALIBRATION_TOLERANCE + 0.01)))
     assert beyond["flagged"].all()
+
+
+def test_a_machine_whose_processes_differ_by_more_than_the_tolerance_is_flagged():
+    """One median per model would hide it: two processes of one machine at 1.0 and 1.6 s (a 1.6x spread)."""
+    table = machine_table(runs(("a", 1.0), ("a", 1.6), ("b", 1.3)))
+    spread = table.set_index("machine_cpu")
+    assert spread.loc["a", ["calibration_min_s", "calibration_s", "calibration_max_s"]].tolist() == [1.0, 1.3, 1.6]
+    assert bool(spread.loc["a", "flagged"]) and not bool(spread.loc["b", "flagged"])
+
+
+def test_reference_seconds_convert_the_time_budget_too():
+    """A run's time budget is CPU seconds of its machine: in reference seconds it is divided like its cpu_s, so
+    that 'within the budget' means the same in both units."""
+    normalised = per_reference_seconds(runs(("fast", 0.5), ("slow", 1.0)).assign(time_budget_s=0.3))
+    assert normalised["time_budget_s"].tolist() == pytest.approx([0.6, 0.3])
 
 
 def test_runs_stored_without_a_machine_are_unknown_and_refused_in_reference_seconds():

@@ -115,3 +115,21 @@ def test_suite_report_counts_outcomes_and_ranks_on_the_suite(suite_folder):
     assert len(report.hits[report.hits["target"] == report.success.name]) == len(runs)  # failed runs too
     assert report.suites() == {"artificial", "real"}
     assert set(report.instances["instance"]) == {"q0", "q1", "q2"}
+
+
+def test_a_time_first_cell_ranks_by_success_within_its_budget_then_seconds():
+    """karto's case: 3 of 3 final poses right, but only 1 reached within the 0.3 s budget (its step overran it);
+    fast: 2 of 3 within it. Under the time budget fast ranks first; its ERT in seconds is by hand (0.1 + 0.2 +
+    0.3 capped) / 2 hits = 0.3 s, the overrunning one's (0.1 + 0.3 + 0.3) / 1 = 0.7 s."""
+    runs = _runs({"overruns": (3, 3, 1.0), "fast": (2, 3, 1.0)}).assign(time_budget_s=0.3)
+    runs["hit_cpu_s_success"] = [0.1, 0.5, 0.9, 0.1, 0.2, np.nan]
+    runs["cpu_s"] = [0.6, 0.6, 0.95, 0.15, 0.25, 0.31]
+    table = ranking_table(runs, _erts(["overruns", "fast"], {"overruns": 50.0, "fast": 80.0})).set_index("algorithm")
+    assert table.loc["fast", "rank"] == 1 and table.loc["overruns", "rank"] == 2
+    assert table["successes"].to_dict() == {"fast": 2, "overruns": 1}
+    assert table["successes_final"].to_dict() == {"fast": 2, "overruns": 3}
+    assert table.loc["fast", "ert_s"] == pytest.approx(0.3) and table.loc["overruns", "ert_s"] == pytest.approx(0.7)
+    assert set(table["ranked_by"]) == {"time"}
+    # The same runs without a time budget: the final poses decide, as under the paper's currency.
+    plain = ranking_table(runs.drop(columns=["time_budget_s"]), _erts(["overruns", "fast"], {}))
+    assert list(plain["algorithm"]) == ["overruns", "fast"] and set(plain["ranked_by"]) == {"evaluations"}

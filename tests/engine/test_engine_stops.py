@@ -33,3 +33,29 @@ def test_each_end_is_named(make_grid, doubles, grid, expected):
 
 def test_a_time_budget_is_named(make_grid, doubles, fake_clock):
     assert stop_of(make_grid, algorithms=["engine-walk"], generations=None, time_budget_s=1.1) == "time"
+
+
+@pytest.mark.parametrize(
+    ("algorithm", "budget"),
+    [("de", 150), ("csm", 150), ({"name": "bnb", "seeds": [0]}, 150), ("icp", 3000), ("engine-walk", 12)],
+    ids=["de", "csm", "bnb", "icp", "walk"],
+)
+def test_a_run_ended_by_its_budget_says_so_and_the_inference_agrees(make_grid, doubles, algorithm, budget):
+    """de plans its iterations from the budget and csm and bnb stop when the next step would overrun it: their
+    ends coincide with the grid's limit, so the run is cut there (`budget`, censored), not done; ICP converges
+    long before. The stop inferred from a row without one (analysis.anytime.run_stops) is the stored one."""
+    import pandas as pd
+
+    from slambench.analysis.anytime import run_stops
+
+    grid = load_grid(make_grid(problems=["local", "global"], algorithms=[algorithm], generations=None, budget=budget))
+    rows = pd.DataFrame([run_one(spec).run for spec in expand(grid)[:4]])
+    stored = rows["stop"]
+    assert set(stored) <= {"budget", "finished"}
+    assert (stored == "budget").equals(rows["evaluations"] >= rows["budget"]) or algorithm != "icp"
+    if algorithm == "icp":
+        assert set(stored) == {"finished"}
+    else:
+        assert set(stored) == {"budget"}, rows[["problem", "evaluations", "stop"]]
+    inferred = run_stops(rows.drop(columns=["stop"]))
+    assert list(inferred) == list(stored)

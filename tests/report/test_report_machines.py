@@ -31,17 +31,20 @@ def test_the_report_names_each_cells_machines_and_flags_different_speeds(results
     machines = pd.read_csv(results_folder / MACHINES_FILE)
     assert set(machines["machine_cpu"]) == {"fast cpu", "slow cpu"} and machines["flagged"].all()
     assert "- artificial, global: fast cpu (2 cores, calibration 0.1 s, " in text
-    assert "**flagged: calibrations differ by more than 20%**" in text
+    assert "**flagged: calibrations (between machines, or between processes of one) differ by more than 20%**" in text
 
 
 def test_reference_seconds_make_the_two_machines_runs_equal(results_folder):
     on_two_machines(results_folder)
     report_folder(results_folder)
+    before = (results_folder / "summary.md").read_text()
     seconds = pd.read_csv(results_folder / "summary.csv")
-    report_folder(results_folder, per_reference_second=True)
-    reference = pd.read_csv(results_folder / "summary.csv")
+    text = report_folder(results_folder, per_reference_second=True)
+    reference = pd.read_csv(results_folder / "summary-ref.csv")  # its own files: the CPU-seconds ones stay
+    assert (results_folder / "summary.md").read_text() == before and (results_folder / "summary-ref.md").exists()
     assert set(seconds["cpu_median_s"].dropna()) != {30.0}  # 3 s and 6 s runs: their medians vary by cell
     assert set(reference["cpu_median_s"].dropna()) == {30.0}  # every run: 30 reference seconds
+    assert "| ERT (CPU ref. s) |" in text and "| CPU (ref. s) |" in text and "| ERT (CPU s) |" not in text
 
 
 def test_reference_seconds_of_runs_without_a_calibration_are_refused_in_one_line(results_folder):

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from slambench.geometry import compose, wrap_angle
-from slambench.search.problem import LOCAL_HALF_WIDTH
+from slambench.maps.priors import LOCAL_HALF_WIDTH, drawn_start
+from slambench.search.prior import Prior
 from slambench.search.sequence import SequenceWorld, relative_motion
 
 ROOM_SIZE = (12.0, 8.0)
@@ -56,9 +57,11 @@ class RoomSequence:
         fresh._problems = []
         return fresh
 
-    def tracking_box(self) -> tuple[np.ndarray, np.ndarray]:
-        """The tracking problem's box: the first truth +- the local half-width (0.3 m, 0.3 m, 30 degrees)."""
-        return self.truth[0] - LOCAL_HALF_WIDTH, self.truth[0] + LOCAL_HALF_WIDTH
+    def tracking_box(self) -> Prior:
+        """The tracking problem's prior as the engine gives it: +- the local half-width (0.3 m, 0.3 m, 30 degrees)
+        around a start the prior rule draws from the first truth (maps.priors), never the truth itself."""
+        start = drawn_start(self.truth[0])
+        return Prior.of_box(start - LOCAL_HALF_WIDTH, start + LOCAL_HALF_WIDTH, "drawn")
 
     def head(self, count: int) -> RoomSequence:
         """The first `count` scans (the same map and world)."""
