@@ -7,6 +7,7 @@ The deadline between steps is checked on a fake wall clock that only a step's sl
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 from types import SimpleNamespace
@@ -72,6 +73,18 @@ def test_outside_the_main_thread_the_deadline_is_checked_between_steps(make_grid
     assert result.run["status"] == "failed" and result.run["message"] == "timed out after 0.3 s"
     # Steps end at 0.125, 0.25, 0.375 s: stopped after the third, the first to cross the deadline.
     assert result.run["elapsed_s"] == 0.375
+    # Its three generations are kept, and what they reached: the run row's hits come from them.
+    generations = result.generations.to_pandas()
+    assert generations["generation"].tolist() == [1, 2, 3] and result.run["generations_run"] == 3
+    assert result.run["evaluations"] == generations["evaluations"].iloc[-1] and result.run["success"] is False
+    from slambench.store.targets import hit_columns
+
+    column = hit_columns("success").evaluations
+    met = generations[
+        (generations["translation_error_m"] <= 0.2) & (generations["rotation_error_rad"] <= math.radians(2))
+    ]
+    expected = None if met.empty else int(met["evaluations"].iloc[0])
+    assert result.run[column] == expected
 
 
 def test_a_run_within_its_timeout_is_unchanged(make_grid, doubles):
