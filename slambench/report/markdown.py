@@ -14,6 +14,7 @@ from slambench.analysis.ranking import OUTCOME_COLUMNS
 from slambench.analysis.tables import Report
 from slambench.errors import ResultsError
 from slambench.report.ceiling_tables import CEILING_HEADERS, CEILING_NOTES, REACH_HEADERS, ceiling_rows, reach_rows
+from slambench.report.provenance import provenance_lines
 from slambench.store.folder import ResultsFolder
 
 MARKDOWN_NOTES = """\
@@ -326,6 +327,7 @@ def to_markdown(report: Report, comparisons: dict | None = None) -> str:
         MARKDOWN_NOTES.format(thresholds=_success_thresholds(results.folder)),
     ]
     lines += truth_lines(runs)
+    lines += provenance_lines(runs, results.folder.name)
     lines += ["## Machines", ""] + machines_markdown(report.machines) + [""]
     if report.per_reference_second:
         lines += [
