@@ -12,19 +12,24 @@ and where to judge.
       sweep_points: 5                 # the sensitivity sweep: values of each of the two most important numbers
 
 `train` and `test` replace the grid's `maps`, `seeds` or `problems` (nothing else: a verdict is only comparable
-under the grid's one budget). Their instances must be disjoint: an instance (the same scan of the same source, or
-the same query pose) in both is refused, with the first ones named; a split of one suite is `query_skip` (the
-suite of N after the rule's first K). `slambench run` on the file runs the grid as written, without this section.
+under the grid's one budget). Their instances must be disjoint by source identity (a log's content digest and
+scan index, a scene's options and query pose, a file map's contents: whatever options their entries carry), and
+no training instance may lie within `min_separation_m` (5 m) of a test instance of the same source; either is
+refused, with the first ones named; a split of one suite is `query_skip` (the suite of N after the rule's first
+K, whose instances the rule keeps 5 m apart). `slambench run` on the file runs the grid as written, without this
+section.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -58,6 +63,9 @@ class TuningSection(BaseModel):
     startup_trials: int = Field(5, ge=1)
     steps: int = Field(5, ge=1)
     sweep_points: int = Field(5, ge=0)
+    # No training instance within this distance of a test instance of the same log or scene (metres): the suite
+    # rule keeps a suite's instances 5 m apart, so a query_skip split passes; a closer pair sees the same place.
+    min_separation_m: float = Field(5.0, ge=0.0)
 
 
 @dataclass(frozen=True)
@@ -100,7 +108,7 @@ def load_tuning(path: str | Path) -> TuningPlan:
     base = {key: value for key, value in data.items() if key != TUNING_KEY}
     train = _split_grid(base, root, section.train, "train", path)
     test = _split_grid(base, root, section.test, "test", path)
-    _check_disjoint(train, test, path, root)
+    _check_disjoint(train, test, section, path, root)
     spaces = _spaces(train, section, path, root)
     return TuningPlan(path, str(base.get("name")), train, test, section, spaces)
 
@@ -129,22 +137,49 @@ def _merged_node(root: yaml.Node | None, override: dict[str, Any], part: str) ->
     return yaml.MappingNode(root.tag, values, root.start_mark, root.end_mark)
 
 
-def instance_keys(grid: Grid) -> dict[str, str]:
-    """Each instance of the grid by what makes it that instance (its own entry, without the suite's keys), with
-    a name a person reads (map/instance)."""
-    from slambench.answers.truth import CheckedTruth
-    from slambench.maps.suites import instances
+def source_identities(grid: Grid) -> dict[str, tuple[str, np.ndarray, str]]:
+    """Each instance of the grid by its source identity, with its name (map/instance) and its truth's position.
 
-    found = {}
+    The identity is what the instance *is*, whatever options its entry carries: a log's scan is its log's
+    content digest and the scan's index (so that `{name: real, queries: 5, exclude: 11}` and `{name: real,
+    queries: 30}` share the scans they both pick); a scene query is the scene's options and its pose; any other
+    entry its map and scan files' contents."""
+    from slambench.answers.truth import CheckedTruth
+    from slambench.engine.grid_maps import map_contents
+    from slambench.maps import parse_entry
+    from slambench.maps.suites import instances
+    from slambench.search.problem import load_problem
+
+    found: dict[str, tuple[str, np.ndarray, str]] = {}
     for entry in grid.maps:
         for instance in instances(entry, grid.base_dir, CheckedTruth()):
-            found[json.dumps(instance.entry, sort_keys=True, default=str)] = f"{entry['name']}/{instance.id}"
+            parsed = parse_entry(instance.entry)
+            # Positions in the source's own frame (a log's, the scene's), where instances of one source compare.
+            if parsed.is_log:
+                _, raw = parsed.log_source(Path(grid.base_dir))
+                scan = int(instance.entry["scan"])
+                identity: Any = ["log", raw.digest, scan]
+                position = np.asarray(raw.graph().scans.pose[scan][:2], dtype=float)
+            elif parsed.kind == "scene":
+                options = {k: v for k, v in parsed.scene_options().items() if k != "query"}
+                identity = ["scene", options, instance.entry.get("query")]
+                position = np.asarray(instance.entry["query"][:2], dtype=float)
+            else:
+                identity = ["files", {k: v for k, v in map_contents(instance.entry).items() if k != "name"}]
+                truth = load_problem(instance.entry, "global", objective="exact", base_dir=grid.base_dir).truth
+                position = np.asarray(truth[:2], dtype=float)
+            key = json.dumps(identity, sort_keys=True, default=str)
+            source = json.dumps(identity[:2], sort_keys=True, default=str)
+            found[key] = (f"{entry['name']}/{instance.id}", position, source)
     return found
 
 
-def _check_disjoint(train: Grid, test: Grid, path: Path, root: yaml.Node | None) -> None:
-    train_keys, test_keys = instance_keys(train), instance_keys(test)
-    shared = [train_keys[key] for key in train_keys if key in test_keys]
+def _check_disjoint(train: Grid, test: Grid, section: TuningSection, path: Path, root: yaml.Node | None) -> None:
+    """Train and test share no instance (by source identity), and no training instance lies within
+    `min_separation_m` of a test instance of the same source (a scan a few metres from a test scan sees much of
+    what it sees)."""
+    train_keys, test_keys = source_identities(train), source_identities(test)
+    shared = [train_keys[key][0] for key in train_keys if key in test_keys]
     if shared:
         names = ", ".join(shared[:SHOWN_OVERLAPS]) + (", ..." if len(shared) > SHOWN_OVERLAPS else "")
         message = (
@@ -152,6 +187,30 @@ def _check_disjoint(train: Grid, test: Grid, path: Path, root: yaml.Node | None)
             " the two from different maps"
         )
         raise _error(message, path, root, "train")
+    close = []
+    for name, position, source in train_keys.values():
+        same = [p for _, p, s in test_keys.values() if s == source]
+        if same:
+            distance = float(np.min(np.hypot(*(np.array(same) - position).T)))
+            if distance < section.min_separation_m:
+                close.append(f"{name} ({distance:.1f} m)")
+    if close:
+        names = ", ".join(close[:SHOWN_OVERLAPS]) + (", ..." if len(close) > SHOWN_OVERLAPS else "")
+        message = (
+            f"{len(close)} training instances lie within min_separation_m = {section.min_separation_m:g} m of a "
+            f"test instance of the same log or scene ({names}); draw them farther apart or lower min_separation_m"
+        )
+        raise _error(message, path, root, "train")
+
+
+def separations(train: Grid, test: Grid) -> list[float]:
+    """Each training instance's distance to the nearest test instance of the same source (inf: none), metres."""
+    train_keys, test_keys = source_identities(train), source_identities(test)
+    result = []
+    for _, position, source in train_keys.values():
+        same = [p for _, p, s in test_keys.values() if s == source]
+        result.append(float(np.min(np.hypot(*(np.array(same) - position).T))) if same else math.inf)
+    return result
 
 
 def _spaces(train: Grid, section: TuningSection, path: Path, root: yaml.Node | None) -> dict[str, dict]:

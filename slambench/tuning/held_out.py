@@ -4,8 +4,10 @@ The test grid (the tuning file's `test:`) runs the method's entry as written (it
 (label LABEL-tuned) into `OUT/LABEL/test-<digest>/`, a results folder named by the tuned parameters, so that a new
 tuning never mixes with an old one's runs; `slambench report` reads it like any folder. When tuning kept the
 defaults the tuned entry is the default one: it is not run twice, and the table says so. `held_out.md` in OUT
-gathers every tuned method's rows: per (map, problem) the two success rates, Fisher's exact test and the two ERTs,
-and, when the test grid has several maps, the counts pooled over them per problem.
+gathers every tuned method's rows: per (map, problem), and pooled over the maps per problem, the two success
+rates and the difference at the instance level (seeds nested in instances: analysis.paired) with its interval,
+sign-flip test and Holm correction over the table; then the tuned methods against each other (the probability of
+first place, bootstrapped over instances).
 """
 
 from __future__ import annotations
@@ -50,75 +52,133 @@ def run_held_out(tuning: MethodTuning, outcome: TuningOutcome) -> Path:
 
 
 def held_out_rows(label: str, folder: Path, improved: bool) -> list[dict]:
-    """Per (map, problem) of a method's test folder: default and tuned success, Fisher's p, the two ERTs."""
-    from slambench.analysis.stats import fisher_p
+    """Per (map, problem) of a method's test folder, and pooled over its maps per problem when it has several:
+    default and tuned success (runs and instances), the paired difference at the instance level with its interval
+    and sign-flip p (analysis.paired), and the two ERTs (per map only)."""
+    from slambench.analysis.load import load_results
     from slambench.analysis.tables import build_report
 
     summary = build_report(folder).summary
+    runs = load_results(folder, generations=False).runs
+    tuned_label = label + "-tuned" if improved else label
     rows = []
     for (map_name, problem), cell in summary.groupby(["map", "problem"], sort=False):
         by_label = cell.set_index("algorithm")
-        default = by_label.loc[label]
-        tuned = by_label.loc[label + "-tuned"] if improved else default
-        p = fisher_p(int(tuned["successes"]), int(tuned["runs"]), int(default["successes"]), int(default["runs"]))
-        rows.append(
-            {
-                "algorithm": label, "map": map_name, "problem": problem, "tuned": improved,
-                "default_successes": int(default["successes"]), "default_runs": int(default["runs"]),
-                "tuned_successes": int(tuned["successes"]), "tuned_runs": int(tuned["runs"]),
-                "fisher_p": p if improved else math.nan, "default_ert": float(default["ert"]),
-                "tuned_ert": float(tuned["ert"]),
-            }
-        )  # fmt: skip
+        part = runs[(runs["map"] == map_name) & (runs["problem"] == problem)]
+        row = _paired_row(label, str(map_name), problem, improved, part, tuned_label)
+        row |= {"default_ert": float(by_label.loc[label, "ert"]), "tuned_ert": float(by_label.loc[tuned_label, "ert"])}
+        rows.append(row)
+    if len(set(summary["map"])) > 1:
+        for problem in dict.fromkeys(summary["problem"]):
+            part = runs[runs["problem"] == problem]
+            maps = part["map"].nunique()
+            row = _paired_row(label, f"all {maps} maps", problem, improved, part, tuned_label)
+            rows.insert(0, row | {"default_ert": math.nan, "tuned_ert": math.nan})
     return rows
 
 
+def _paired_row(label: str, map_name: str, problem: str, improved: bool, runs: pd.DataFrame, tuned: str) -> dict:
+    from slambench.analysis.paired import instance_rates, paired_difference
+
+    default_rates, tuned_rates = instance_rates(runs, label), instance_rates(runs, tuned)
+    paired = paired_difference(tuned_rates, default_rates)
+
+    def count(name: str) -> tuple[int, int]:
+        own = runs[runs["algorithm"] == name]
+        return int(((own["status"] == "ok") & own["success"].fillna(False).astype(bool)).sum()), len(own)
+
+    (default_successes, default_runs), (tuned_successes, tuned_runs) = count(label), count(tuned)
+    return {
+        "algorithm": label, "map": map_name, "problem": problem, "tuned": improved,
+        "default_successes": default_successes, "default_runs": default_runs,
+        "tuned_successes": tuned_successes, "tuned_runs": tuned_runs, "instances": paired.instances,
+        "difference": paired.difference if improved else math.nan,
+        "difference_low": paired.low if improved else math.nan,
+        "difference_high": paired.high if improved else math.nan,
+        "paired_p": paired.p if improved else math.nan,
+    }  # fmt: skip
+
+
 def write_held_out(out: Path, folders: dict[str, tuple[Path, bool]]) -> pd.DataFrame:
-    """held_out.md and held_out.csv in `out`, over every tuned method (label -> (test folder, improved))."""
-    rows = []
-    for label, (folder, improved) in folders.items():
-        cells = held_out_rows(label, folder, improved)
-        rows += _pooled(cells) + cells if len({row["map"] for row in cells}) > 1 else cells
+    """held_out.md and held_out.csv in `out`, over every tuned method (label -> (test folder, improved)).
+
+    The family: every row of the table whose method was tuned (each map and problem, and the pooled rows); its
+    sign-flip p-values are Holm-corrected over the whole family (`holm_p`), and `differs` says holm_p < 0.05."""
+    from slambench.analysis.stats import holm
+
+    rows = [row for label, (folder, improved) in folders.items() for row in held_out_rows(label, folder, improved)]
     table = pd.DataFrame(rows)
+    if not table.empty:
+        family = table["tuned"].astype(bool) & table["paired_p"].notna()
+        table["holm_p"] = math.nan
+        table.loc[family, "holm_p"] = holm(table.loc[family, "paired_p"].to_numpy(dtype=float))
     lines = [
-        "| method | map | problem | default: success | tuned: success | Fisher p | default: ERT | tuned: ERT |",
-        "|---|---|---|---:|---:|---:|---:|---:|",
+        "| method | map | problem | default: success | tuned: success | tuned - default, per instance (95% CI) "
+        "| sign-flip p | Holm p | default: ERT | tuned: ERT |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for row in rows:
-        tuned = f"{row['tuned_successes']}/{row['tuned_runs']}" if row["tuned"] else "(defaults kept)"
-        p = f"{row['fisher_p']:.2g}" + (" differs" if row["fisher_p"] < 0.05 else "") if row["tuned"] else "-"
+    for row in table.to_dict("records"):
+        default = f"{row['default_successes']}/{row['default_runs']}"
+        if row["tuned"]:
+            tuned = f"{row['tuned_successes']}/{row['tuned_runs']}"
+            change = (
+                f"{100 * row['difference']:+.0f} pts ({100 * row['difference_low']:+.0f} to "
+                f"{100 * row['difference_high']:+.0f}), {row['instances']} instances"
+            )
+            p = f"{row['paired_p']:.2g}"
+            holm_p = f"{row['holm_p']:.2g}" + (" differs" if row["holm_p"] < 0.05 else "")
+        else:
+            tuned, change, p, holm_p = "(defaults kept)", "-", "-", "-"
+        tuned_ert = _number(row["tuned_ert"]) if row["tuned"] else "-"
         lines.append(
-            f"| {row['algorithm']} | {row['map']} | {row['problem']} | {row['default_successes']}/{row['default_runs']}"
-            f" | {tuned} | {p} | {_number(row['default_ert'])} | {_number(row['tuned_ert']) if row['tuned'] else '-'} |"
+            f"| {row['algorithm']} | {row['map']} | {row['problem']} | {default} | {tuned} | {change} | {p} "
+            f"| {holm_p} | {_number(row['default_ert'])} | {tuned_ert} |"
         )
     lines += [
         "",
-        "Held-out instances (the tuning file's `test:`); success k/n; Fisher's exact test of the two rates (`differs`:"
-        " p < 0.05); ERT to the success target in evaluations (inf: no success). Each method's entry: "
+        "Held-out instances (the tuning file's `test:`); success k/n runs. The unit of every test is the instance: "
+        "each instance's success rate over its seeds, tuned minus default, averaged over the instances (pts: "
+        "percentage points), with its 95% percentile bootstrap interval over instances and a two-sided sign-flip "
+        "permutation test (analysis.paired); Holm-corrected over every comparison of this table (`differs`: Holm "
+        "p < 0.05). ERT to the success target in evaluations (inf: no success). Each method's entry: "
         f"OUT/LABEL/{TUNED_FILE}.",
+        "",
     ]
+    lines += _first_place_lines(folders)
     write_text_atomically(out / HELD_OUT_FILE, "\n".join(lines) + "\n")
     write_text_atomically(out / HELD_OUT_CSV, table.to_csv(index=False))
     return table
 
 
-def _pooled(cells: list[dict]) -> list[dict]:
-    """One row per problem over every map of a method's test grid: the summed counts and their Fisher test (ERTs
-    are per cell: pooled rows leave them out)."""
-    from slambench.analysis.stats import fisher_p
+def _first_place_lines(folders: dict[str, tuple[Path, bool]]) -> list[str]:
+    """Tuned against tuned: per problem, on the instances every tuned method ran, each one's bootstrap
+    probability of the highest mean success rate (analysis.paired.rank_probabilities)."""
+    from slambench.analysis.load import load_results
+    from slambench.analysis.paired import instance_rates, rank_probabilities
 
-    rows = []
-    for problem in dict.fromkeys(row["problem"] for row in cells):
-        part = [row for row in cells if row["problem"] == problem]
-        sums = {key: sum(row[key] for row in part) for key in ("default_successes", "default_runs", "tuned_successes",
-                                                                "tuned_runs")}  # fmt: skip
-        improved = part[0]["tuned"]
-        p = fisher_p(sums["tuned_successes"], sums["tuned_runs"], sums["default_successes"], sums["default_runs"])
-        rows.append(
-            {"algorithm": part[0]["algorithm"], "map": f"all {len(part)} maps", "problem": problem, "tuned": improved,
-             **sums, "fisher_p": p if improved else math.nan, "default_ert": math.nan, "tuned_ert": math.nan}
-        )  # fmt: skip
-    return rows
+    if len(folders) < 2:
+        return []
+    columns: dict[str, dict[str, pd.Series]] = {}
+    for label, (folder, improved) in folders.items():
+        runs = load_results(folder, generations=False).runs
+        for problem, part in runs.groupby("problem", sort=False):
+            columns.setdefault(str(problem), {})[label] = instance_rates(part, label + "-tuned" if improved else label)
+    lines = [
+        "Tuned against tuned (each method's tuned entry, or its defaults where they were kept): the probability, "
+        "bootstrapped over the instances all of them ran, that each has the highest mean success rate.",
+        "",
+        "| problem | instances | " + " | ".join(folders) + " |",
+        "|---|---:|" + "---:|" * len(folders),
+    ]
+    for problem, by_label in columns.items():
+        rates = pd.DataFrame(by_label).dropna()
+        shares = rank_probabilities(rates)
+        lines.append(
+            f"| {problem} | {len(rates)} | "
+            + " | ".join(f"{shares.get(label, math.nan):.2f}" for label in folders)
+            + " |"
+        )
+    return lines + [""]
 
 
 def _number(value: float) -> str:

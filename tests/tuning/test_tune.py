@@ -82,7 +82,8 @@ def test_tune_writes_trials_a_tuned_entry_that_runs_as_written_and_the_held_out_
         assert {spec.run_id for spec in expand(pasted)} == set(tuned_runs["run_id"])
     else:  # the defaults kept: the entry is the defaults, which the held-out folder runs once
         assert entry["params"] == {} and set(stored["algorithm"]) == {"pso"}
-    assert (out / "held_out.md").read_text().count("| pso |") == 1
+    held_out = (out / "held_out.md").read_text()
+    assert held_out.count("| pso |") == 1 and "sign-flip p | Holm p" in held_out  # judged per instance
     importances = pd.read_csv(folder / "importances.csv")
     assert set(importances["parameter"]) == {"c1", "c2"} and importances["importance"].sum() == pytest.approx(1.0)
     sweep = pd.read_csv(folder / "sweep.csv")
@@ -133,24 +134,3 @@ def test_a_killed_tuning_resumes_with_the_interrupted_trial_and_keeps_its_runs(w
     assert len(after) == 3
     assert executed and not set(before.index) & set(executed)  # the stored runs were not run again
     pd.testing.assert_frame_equal(before, after.loc[before.index])
-
-
-def test_pooled_held_out_rows_sum_the_counts_of_every_map_and_test_them():
-    from scipy.stats import fisher_exact
-
-    from slambench.tuning.held_out import _pooled
-
-    cells = [
-        {"algorithm": "pso", "map": m, "problem": "local", "tuned": True, "default_successes": d, "default_runs": 9,
-         "tuned_successes": t, "tuned_runs": 9, "fisher_p": 1.0, "default_ert": 10.0, "tuned_ert": 5.0}
-        for m, d, t in (("a", 2, 7), ("b", 3, 8))
-    ]  # fmt: skip
-    [row] = _pooled(cells)
-    assert (row["map"], row["default_successes"], row["tuned_successes"], row["tuned_runs"]) == (
-        "all 2 maps",
-        5,
-        15,
-        18,
-    )
-    assert row["fisher_p"] == pytest.approx(fisher_exact([[15, 3], [5, 13]])[1])
-    assert math.isnan(row["default_ert"])

@@ -11,16 +11,17 @@ from typer.testing import CliRunner
 from slambench.cli import app
 from slambench.engine.grid_file import load_grid
 from slambench.errors import InputError
-from slambench.tuning.config import instance_keys, load_tuning
+from slambench.tuning.config import load_tuning, separations, source_identities
 
 
 def test_train_and_test_replace_the_grids_maps_and_keep_the_rest(write_tuning):
     plan = load_tuning(write_tuning())
     assert plan.train.budget == plan.test.budget == 90
     assert [entry.label for entry in plan.train.algorithms] == ["pso", "qiga"]
-    train, test = instance_keys(plan.train), instance_keys(plan.test)
-    assert sorted(train.values()) == ["artificial/q02", "artificial/q03", "artificial/q04"]
-    assert sorted(test.values()) == ["artificial/q00", "artificial/q01"]
+    train, test = source_identities(plan.train), source_identities(plan.test)
+    assert sorted(name for name, _, _ in train.values()) == ["artificial/q02", "artificial/q03", "artificial/q04"]
+    assert sorted(name for name, _, _ in test.values()) == ["artificial/q00", "artificial/q01"]
+    assert min(separations(plan.train, plan.test)) >= plan.section.min_separation_m
     assert set(plan.spaces) == {"pso", "qiga"}
 
 
@@ -48,6 +49,23 @@ def test_overlapping_train_and_test_are_refused_naming_the_shared_instances(writ
     line = _refused(path)
     assert "tuning.yaml" in line and "tuning.train" in line
     assert "share 2 instances (artificial/q00, artificial/q01)" in line
+
+
+def test_the_same_scans_under_other_options_are_the_same_instances(write_tuning):
+    """Five Killian scans with another `exclude` are the scans the test's 30 pick: their entries differ, their
+    source identity (the log's digest and the scan) does not."""
+    train = {"maps": [{"name": "real", "queries": 5, "query_seed": 0, "exclude": 11}]}
+    line = _refused(write_tuning(train=train, test={"maps": [{"name": "real", "queries": 30, "query_seed": 0}]}))
+    assert "tuning.train" in line and "share 5 instances (real/scan-" in line
+
+
+def test_a_training_instance_close_to_a_test_one_is_refused(write_tuning):
+    """A scene query 3 m from a test query sees the same street: refused under the 5 m default, accepted at 2 m."""
+    test = {"maps": [{"name": "artificial", "query": [18.06, -0.84, 2.21]}]}
+    train = {"maps": [{"name": "artificial", "query": [18.06, 2.16, 1.0]}]}
+    line = _refused(write_tuning(train=train, test=test))
+    assert "1 training instances lie within min_separation_m = 5 m" in line and "(3.0 m)" in line
+    assert load_tuning(write_tuning(train=train, test=test, min_separation_m=2.0)).section.min_separation_m == 2.0
 
 
 @pytest.mark.parametrize(
