@@ -36,7 +36,7 @@ import pandas as pd
 import yaml
 
 from slambench.algorithms.base import algorithm_class, validate_params
-from slambench.algorithms.space import Choice, Dimension, NumberRange
+from slambench.algorithms.space import Choice, Dimension, NumberRange, default_params
 from slambench.engine.grid import Grid, RunSpec
 from slambench.engine.identity import canonical_json, expand
 from slambench.engine.runner import run_grid
@@ -156,6 +156,9 @@ class MethodTuning:
         self.log(f"{self.label}: defaults on the training instances: {default.describe()}")
         study = self.study()
         self._requeue_interrupted(study)
+        if not study.trials:  # the defaults are the first trial: a tuned result must beat them inside the study too
+            defaults = {k: v for k, v in default_params(self.cls, self.space).items() if v is not None}
+            study.enqueue_trial(defaults, skip_if_exists=True)
         while (done := _finished(study)) < trials:
             trial = study.ask()
             tuned = {name: _suggest(trial, name, dimension) for name, dimension in self.space.items()}

@@ -58,6 +58,11 @@ def test_tune_writes_trials_a_tuned_entry_that_runs_as_written_and_the_held_out_
     trials = pd.read_csv(folder / "trials.csv")
     assert len(trials) == 3 and set(trials["state"]) <= {"COMPLETE", "PRUNED"}
     assert outcome.trials + outcome.pruned == 3
+    from slambench.algorithms.base import create
+
+    defaults = create("pso").config
+    first = trials.iloc[0]  # the defaults are the first trial
+    assert (first["param_c1"], first["param_c2"]) == pytest.approx((defaults.c1, defaults.c2))
     complete = trials[trials["state"] == "COMPLETE"]
     assert (complete["runs"] == 3).all() and (complete["steps"] == 3).all()  # three training instances, one seed
     # the score of each trial is its verdict's, read back from its own results folder
