@@ -187,13 +187,11 @@ def _check_disjoint(train: Grid, test: Grid, section: TuningSection, path: Path,
             " the two from different maps"
         )
         raise _error(message, path, root, "train")
-    close = []
-    for name, position, source in train_keys.values():
-        same = [p for _, p, s in test_keys.values() if s == source]
-        if same:
-            distance = float(np.min(np.hypot(*(np.array(same) - position).T)))
-            if distance < section.min_separation_m:
-                close.append(f"{name} ({distance:.1f} m)")
+    close = [
+        f"{name} ({distance:.1f} m)"
+        for name, distance in nearest_test(train_keys, test_keys)
+        if distance < section.min_separation_m
+    ]
     if close:
         names = ", ".join(close[:SHOWN_OVERLAPS]) + (", ..." if len(close) > SHOWN_OVERLAPS else "")
         message = (
@@ -205,11 +203,16 @@ def _check_disjoint(train: Grid, test: Grid, section: TuningSection, path: Path,
 
 def separations(train: Grid, test: Grid) -> list[float]:
     """Each training instance's distance to the nearest test instance of the same source (inf: none), metres."""
-    train_keys, test_keys = source_identities(train), source_identities(test)
+    return [distance for _, distance in nearest_test(source_identities(train), source_identities(test))]
+
+
+def nearest_test(train_keys: dict, test_keys: dict) -> list[tuple[str, float]]:
+    """(name, metres to the nearest test instance of the same source, inf without one) of each training instance
+    (source_identities of both grids)."""
     result = []
-    for _, position, source in train_keys.values():
+    for name, position, source in train_keys.values():
         same = [p for _, p, s in test_keys.values() if s == source]
-        result.append(float(np.min(np.hypot(*(np.array(same) - position).T))) if same else math.inf)
+        result.append((name, float(np.min(np.hypot(*(np.array(same) - position).T))) if same else math.inf))
     return result
 
 
