@@ -81,13 +81,25 @@ def sensitivity_figure(method: Path) -> Figure:
 def _importance_panel(axis, importances: pd.DataFrame | None, label: str) -> None:
     axis.set_title("parameter importance (fANOVA)")
     if importances is None or importances.empty:
-        axis.text(0.5, 0.5, "fewer than two completed trials", ha="center", va="center", transform=axis.transAxes)
+        message = "not computed: too few completed trials\nper parameter, or no variation in their scores"
+        axis.text(0.5, 0.5, message, ha="center", va="center", transform=axis.transAxes)
         axis.set_axis_off()
         return
     ordered = importances.iloc[::-1]
-    axis.barh(ordered["parameter"], ordered["importance"], color=algorithm_color(label))
+    color = algorithm_color(label)
+    if {"importance_low", "importance_high", "null_95"} <= set(ordered.columns):
+        # The bootstrap interval as an error bar; the shuffled-score null's 95th percentile as a tick: a bar that
+        # does not pass its tick is what noise alone gives.
+        errors = np.vstack([ordered["importance"] - ordered["importance_low"],
+                            ordered["importance_high"] - ordered["importance"]]).clip(min=0)  # fmt: skip
+        axis.barh(ordered["parameter"], ordered["importance"], color=color, xerr=errors, capsize=3)
+        axis.scatter(ordered["null_95"], ordered["parameter"], marker="|", s=200, color="black", zorder=3,
+                     label="95% of shuffled scores")  # fmt: skip
+        axis.legend(loc="lower right", fontsize="small")
+    else:
+        axis.barh(ordered["parameter"], ordered["importance"], color=color)
     axis.set_xlim(0, 1)
-    axis.set_xlabel("share of the score's variance")
+    axis.set_xlabel("share of the score's variance (bootstrap 95%)")
 
 
 def _sweep_panel(axis, sweep: pd.DataFrame, trials: pd.DataFrame, name: str, space, label: str) -> None:

@@ -66,6 +66,9 @@ class TuningSection(BaseModel):
     # No training instance within this distance of a test instance of the same log or scene (metres): the suite
     # rule keeps a suite's instances 5 m apart, so a query_skip split passes; a closer pair sees the same place.
     min_separation_m: float = Field(5.0, ge=0.0)
+    # Fewer completed trials than this per parameter of the space: no importances (a forest on 12 trials of nine
+    # parameters is noise).
+    min_trials_per_dimension: int = Field(4, ge=1)
 
 
 @dataclass(frozen=True)

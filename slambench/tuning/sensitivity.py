@@ -1,10 +1,12 @@
 """Which parameters matter: fANOVA importances over the completed trials, and a sweep of the two most important.
 
-`importances.csv` (parameter, importance): Optuna's FanovaImportanceEvaluator (Hutter et al.'s functional ANOVA
-on a random forest fitted to the trials' scores; seeded), the share of the score's variance each parameter
-explains alone. With one parameter it explains everything; with fewer than two completed trials, or every
-completed trial scored the same (no variance to explain: fANOVA's forest is undefined there), nothing is known
-and the file is not written.
+`importances.csv` (parameter, importance, seed_spread, importance_low, importance_high, null_95, above_null):
+Optuna's FanovaImportanceEvaluator (Hutter et al.'s functional ANOVA on a random forest fitted to the trials'
+scores), the share of the score's variance each parameter explains alone, with its uncertainty (`importances`:
+several forest seeds, a bootstrap over the trials, a shuffled-score null). With one parameter it explains
+everything; with fewer than `min_trials_per_dimension` (4) completed trials per parameter, or every completed
+trial scored the same (no variance to explain: fANOVA's forest is undefined there), nothing is known and the file
+is not written. The sweep takes the two parameters of the averaged ranking.
 
 `space.csv` (parameter, kind, low, high, log, default, tuned): the space searched, for the figure.
 
@@ -29,21 +31,72 @@ from slambench.tuning.study import MethodTuning, TuningOutcome
 SWEPT_PARAMETERS = 2
 
 
+FOREST_SEEDS = 5  # fANOVA's forest differs with its seed: the importance is the mean over these
+BOOTSTRAPS = 20  # resamples of the completed trials: the importance's interval
+NULL_SHUFFLES = 20  # the scores shuffled among the trials: what importance noise alone gives
+
+
 def importances(tuning: MethodTuning, study) -> pd.DataFrame | None:
+    """importances.csv: per parameter the fANOVA importance (the mean over FOREST_SEEDS forests, normalised: it
+    sums to 1), its spread over those seeds, its 95% interval over BOOTSTRAPS resamples of the trials, and the 95th
+    percentile of a null (the scores shuffled among the trials, NULL_SHUFFLES times) with `above_null` where the
+    importance exceeds it. Not written (None) with fewer than `min_trials_per_dimension` completed trials per
+    parameter of the space, or when every completed trial scored the same (nothing to explain)."""
     import optuna
-    from optuna.importance import FanovaImportanceEvaluator, get_param_importances
 
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    if len(complete) < 2 or len({trial.value for trial in complete}) < 2:
+    needed = tuning.plan.section.min_trials_per_dimension * len(tuning.space)
+    if len(complete) < max(2, needed) or len({trial.value for trial in complete}) < 2:
+        tuning.log(
+            f"{tuning.label}: importances not computed ({len(complete)} completed trials, {needed} needed for "
+            f"{len(tuning.space)} parameters, {len({trial.value for trial in complete})} distinct scores)"
+        )
         return None
-    if len(tuning.space) == 1:
-        found = {next(iter(tuning.space)): 1.0}
+    names = list(tuning.space)
+    if len(names) == 1:
+        table = pd.DataFrame({"parameter": names, "importance": [1.0], "seed_spread": [0.0], "importance_low": [1.0],
+                              "importance_high": [1.0], "null_95": [1.0], "above_null": [False]})  # fmt: skip
     else:
-        found = get_param_importances(study, evaluator=FanovaImportanceEvaluator(seed=0), normalize=True)
-    table = pd.DataFrame({"parameter": list(found), "importance": [float(value) for value in found.values()]})
+        rng = np.random.default_rng(0)
+        values = np.array([trial.value for trial in complete], dtype=float)
+        by_seed = np.array([_fanova(complete, values, names, seed) for seed in range(FOREST_SEEDS)])
+        boots = [_fanova(complete, values, names, k, rng.integers(0, len(complete), len(complete)))
+                 for k in range(BOOTSTRAPS)]  # fmt: skip
+        null = [_fanova(complete, rng.permutation(values), names, k) for k in range(NULL_SHUFFLES)]
+        boots = np.array([b for b in boots if b is not None])
+        null = np.array([n for n in null if n is not None])
+        mean = by_seed.mean(axis=0)
+        null_95 = np.percentile(null, 95, axis=0) if len(null) else np.full(len(names), np.nan)
+        table = pd.DataFrame({
+            "parameter": names, "importance": mean, "seed_spread": by_seed.max(axis=0) - by_seed.min(axis=0),
+            "importance_low": np.percentile(boots, 2.5, axis=0) if len(boots) else np.nan,
+            "importance_high": np.percentile(boots, 97.5, axis=0) if len(boots) else np.nan,
+            "null_95": null_95, "above_null": mean > null_95,
+        })  # fmt: skip
     table = table.sort_values("importance", ascending=False, kind="stable")
     write_text_atomically(tuning.folder / IMPORTANCES_FILE, table.to_csv(index=False))
     return table
+
+
+def _fanova(trials: list, values: np.ndarray, names: list[str], seed: int, rows: np.ndarray | None = None):
+    """fANOVA's normalised importances (in `names` order) of `trials` scored `values` (a resample: `rows`), with
+    the forest's `seed`; None where the scores do not vary (fANOVA is undefined there)."""
+    import optuna
+    from optuna.importance import FanovaImportanceEvaluator, get_param_importances
+
+    rows = np.arange(len(trials)) if rows is None else rows
+    if len({float(values[row]) for row in rows}) < 2:
+        return None
+    study = optuna.create_study(direction="maximize")
+    study.add_trials(
+        [
+            optuna.trial.create_trial(params=trials[row].params, distributions=trials[row].distributions,
+                                      value=float(values[row]))
+            for row in rows
+        ]
+    )  # fmt: skip
+    found = get_param_importances(study, evaluator=FanovaImportanceEvaluator(seed=seed), normalize=True)
+    return np.array([float(found.get(name, 0.0)) for name in names])
 
 
 def sweep_values(dimension: NumberRange | Choice, points: int) -> list:

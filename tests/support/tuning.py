@@ -17,6 +17,7 @@ def tuning_data(**section) -> dict:
             "trials": 3,
             "startup_trials": 2,
             "sweep_points": 2,
+            "min_trials_per_dimension": 1,
             "train": {"maps": [{"name": "artificial", "queries": 3, "query_skip": 2}]},
             "test": {"maps": [{"name": "artificial", "queries": 2}]},
             **section,
