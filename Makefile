@@ -137,6 +137,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/dask_overhead.py --repeat 1
 	$(BIN)/python bench/store.py --runs 4 20000 --direct 20000
 	$(BIN)/python bench/truth_offsets.py --logs real --queries 5 --out "$${TMPDIR:-/tmp}/slambench-truth-offsets.csv"
+	$(BIN)/python bench/prior_chance.py --configs configs/benchmark.yaml
 
 lint: $(STAMP)
 	$(BIN)/ruff check slambench tests bench
