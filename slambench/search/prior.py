@@ -47,6 +47,17 @@ class Prior:
     def centred_on_truth(self) -> bool:
         return self.source == "truth"
 
+    # A Prior unpacks and indexes as the (lower, upper) pair the sequential contract passed before it existed, so a
+    # method written against that contract (`lower, upper = box`, `box[0]`) reads it unchanged.
+    def __iter__(self):
+        return iter((self.lower, self.upper))
+
+    def __getitem__(self, index: int) -> np.ndarray:
+        return (self.lower, self.upper)[index]
+
+    def __len__(self) -> int:
+        return 2
+
 
 def refuse_truth_centred(prior: Prior, method: str, where: str) -> None:
     """Raise for a method that takes an initial estimate on a box centred on the truth (its estimate is the truth)."""

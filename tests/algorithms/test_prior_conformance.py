@@ -140,6 +140,8 @@ def test_a_sequential_method_is_reset_with_the_drawn_prior_and_no_truth(name: st
     world = short_room.world()
     prior = short_room.tracking_box()
     assert prior.source == "drawn" and not np.allclose(prior.estimate, short_room.truth[0])
+    lower, upper = prior  # it reads as the (lower, upper) pair of the contract before priors, for older methods
+    assert np.array_equal(lower, prior[0]) and np.array_equal(upper, prior.upper) and len(prior) == 2
     algorithm.reset(world, prior, np.random.default_rng(2))
     estimates = [algorithm.update(scan, delta) for scan, delta in zip(short_room.scans, short_room.deltas, strict=True)]
     assert np.all(np.isfinite(estimates))
