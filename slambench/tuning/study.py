@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -156,7 +157,11 @@ class MethodTuning:
         self.log(f"{self.label}: defaults on the training instances: {default.describe()}")
         study = self.study()
         self._requeue_interrupted(study)
-        if not study.trials:  # the defaults are the first trial: a tuned result must beat them inside the study too
+        points = finite_size(self.space)
+        if points is not None and points < trials:  # each point once: sampling a finite space twice is waste
+            self.log(f"{self.label}: its space has {points} points: each is one trial, {trials} asked")
+            trials = points
+        if not study.trials and points is None:  # the defaults first: a tuned result must beat them in the study too
             defaults = {k: v for k, v in default_params(self.cls, self.space).items() if v is not None}
             study.enqueue_trial(defaults, skip_if_exists=True)
         while (done := _finished(study)) < trials:
@@ -201,12 +206,17 @@ class MethodTuning:
 
         storage = JournalStorage(JournalFileBackend(str(self.folder / STUDY_FILE)))
         section = self.plan.section
+        if finite_size(self.space) is not None:  # every point once, in a seeded order (the defaults among them)
+            grid = {name: list(dimension.values) for name, dimension in self.space.items()}
+            sampler = optuna.samplers.GridSampler(grid, seed=section.sampler_seed)
+        else:
+            sampler = optuna.samplers.TPESampler(seed=section.sampler_seed, n_startup_trials=section.startup_trials)
         return optuna.create_study(
             study_name=self.label,
             storage=storage,
             load_if_exists=True,
             direction="maximize",
-            sampler=optuna.samplers.TPESampler(seed=section.sampler_seed, n_startup_trials=section.startup_trials),
+            sampler=sampler,
             pruner=optuna.pruners.MedianPruner(n_startup_trials=section.startup_trials, n_warmup_steps=1),
         )
 
@@ -292,6 +302,13 @@ def _finished(study) -> int:
 
     states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     return len(study.get_trials(deepcopy=False, states=states))
+
+
+def finite_size(space: dict[str, Dimension]) -> int | None:
+    """The number of points of a space of choices only (None for a space with a number range)."""
+    if not space or not all(isinstance(dimension, Choice) for dimension in space.values()):
+        return None
+    return math.prod(len(dimension.values) for dimension in space.values())
 
 
 def _suggest(trial, name: str, dimension: Dimension) -> Any:

@@ -139,3 +139,12 @@ def test_a_killed_tuning_resumes_with_the_interrupted_trial_and_keeps_its_runs(w
     assert len(after) == 3
     assert executed and not set(before.index) & set(executed)  # the stored runs were not run again
     pd.testing.assert_frame_equal(before, after.loc[before.index])
+
+
+def test_a_finite_space_is_enumerated_once_not_sampled(write_tuning, tmp_path):
+    """qiga's space is its two tables: two trials, one for each, whatever the trials asked (3 here)."""
+    plan = load_tuning(write_tuning())
+    [outcome] = tune(plan, ["qiga"], tmp_path / "out", workers=1)
+    trials = pd.read_csv(tmp_path / "out" / "qiga" / "trials.csv")
+    assert len(trials) == 2 and sorted(trials["param_table"]) == ["han2000", "qea2002"]
+    assert outcome.trials + outcome.pruned == 2
