@@ -26,6 +26,7 @@ training instances, else the defaults (said in `tuned.yaml`'s comment and in the
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 from collections.abc import Callable
@@ -33,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import yaml
 
@@ -158,12 +160,12 @@ class MethodTuning:
         study = self.study()
         self._requeue_interrupted(study)
         points = finite_size(self.space)
-        if points is not None and points < trials:  # each point once: sampling a finite space twice is waste
+        if points is not None and points < trials:  # each point once (_first_trials): sampling it twice is waste
             self.log(f"{self.label}: its space has {points} points: each is one trial, {trials} asked")
             trials = points
-        if not study.trials and points is None:  # the defaults first: a tuned result must beat them in the study too
-            defaults = {k: v for k, v in default_params(self.cls, self.space).items() if v is not None}
-            study.enqueue_trial(defaults, skip_if_exists=True)
+        if not study.trials:
+            for point in self._first_trials(points):
+                study.enqueue_trial(point, skip_if_exists=True)
         while (done := _finished(study)) < trials:
             trial = study.ask()
             tuned = {name: _suggest(trial, name, dimension) for name, dimension in self.space.items()}
@@ -199,6 +201,17 @@ class MethodTuning:
         self.write_tuned(outcome)
         return outcome
 
+    def _first_trials(self, points: int | None) -> list[dict[str, Any]]:
+        """What a new study tries first: every point of a finite space, in a seeded order (Optuna's GridSampler
+        cannot be driven by ask and tell: it stops the study from outside an optimize loop), else the defaults,
+        so that a tuned result must beat them inside the study too."""
+        if points is not None:
+            grid = [dict(zip(self.space, values, strict=True)) for values in
+                    itertools.product(*(dimension.values for dimension in self.space.values()))]  # fmt: skip
+            order = np.random.default_rng(self.plan.section.sampler_seed).permutation(len(grid))
+            return [grid[index] for index in order]
+        return [{k: v for k, v in default_params(self.cls, self.space).items() if v is not None}]
+
     def study(self):
         import optuna
         from optuna.storages import JournalStorage
@@ -206,17 +219,12 @@ class MethodTuning:
 
         storage = JournalStorage(JournalFileBackend(str(self.folder / STUDY_FILE)))
         section = self.plan.section
-        if finite_size(self.space) is not None:  # every point once, in a seeded order (the defaults among them)
-            grid = {name: list(dimension.values) for name, dimension in self.space.items()}
-            sampler = optuna.samplers.GridSampler(grid, seed=section.sampler_seed)
-        else:
-            sampler = optuna.samplers.TPESampler(seed=section.sampler_seed, n_startup_trials=section.startup_trials)
         return optuna.create_study(
             study_name=self.label,
             storage=storage,
             load_if_exists=True,
             direction="maximize",
-            sampler=sampler,
+            sampler=optuna.samplers.TPESampler(seed=section.sampler_seed, n_startup_trials=section.startup_trials),
             pruner=optuna.pruners.MedianPruner(n_startup_trials=section.startup_trials, n_warmup_steps=1),
         )
 
