@@ -32,7 +32,7 @@ import numpy as np
 from slambench.errors import InputError
 from slambench.maps.base import _SOURCES, COMMON_OPTIONS, MapData, MapSource, parse_box, register_source
 from slambench.maps.entries import MapEntry, _load_builtin_sources, parse_entry
-from slambench.maps.priors import prior_mode, prior_seed
+from slambench.maps.priors import prior_seed, prior_source
 from slambench.maps.sequences import SequenceData, load_window
 
 __all__ = [
@@ -88,19 +88,6 @@ def _with_common_options(data: MapData, entry: MapEntry) -> MapData:
         if start.shape != (3,) or not np.all(np.isfinite(start)):
             raise InputError("'start' must be three finite numbers [x, y, alpha]", key="maps.start")
         changes["start"] = start
-    changes["prior"] = _prior_source(entry)
+    changes["prior"] = prior_source(entry.entry)
     changes["prior_seed"] = prior_seed(entry.entry)
     return replace(data, **changes)
-
-
-def _prior_source(entry: MapEntry) -> str:
-    """Where the entry's local box comes from (MapData.prior): `truth` where the entry says its box is built around
-    the truth (`prior: truth`: centred on it, or the authors' own `local_box`), else its own box or start, else the
-    rule's drawn start."""
-    if prior_mode(entry.entry) == "truth":
-        return "truth"
-    if entry.local_box is not None:
-        return "box"
-    if entry.start is not None:
-        return "start"
-    return "drawn"

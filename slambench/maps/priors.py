@@ -64,9 +64,22 @@ def prior_seed(entry: Mapping[str, Any]) -> int:
     return seed
 
 
+def prior_source(entry: Mapping[str, Any]) -> str:
+    """Where the entry's local box comes from (MapData.prior): `truth` where the entry says its box is built around
+    the truth (`prior: truth`: centred on it, or the authors' own `local_box`), else `box` or `start` (its own),
+    else `drawn` (the rule's start)."""
+    if prior_mode(entry) == "truth":
+        return "truth"
+    if entry.get("local_box") is not None:
+        return "box"
+    if entry.get("start") is not None:
+        return "start"
+    return "drawn"
+
+
 def is_drawn(entry: Mapping[str, Any]) -> bool:
     """Whether the entry's local box is centred by the rule: `prior: drawn` and neither `start:` nor `local_box:`."""
-    return prior_mode(entry) == "drawn" and "start" not in entry and "local_box" not in entry
+    return prior_source(entry) == "drawn"
 
 
 def prior_identity(entry: Mapping[str, Any]) -> dict[str, Any] | None:
