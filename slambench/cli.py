@@ -397,7 +397,10 @@ def report(
         typer.Option(
             "--side-by-side",
             metavar="OURS,THEIRS",
-            help="Also two labels side by side per cell (success, Fisher's test, error, CPU; side_by_side.md).",
+            help=(
+                "Also two labels side by side per cell (success, their difference judged by instance with Holm over"
+                " the file, error, CPU; side_by_side.md)."
+            ),
         ),
     ] = None,
     per_reference_second: Annotated[

@@ -11,7 +11,9 @@
 - fixed_times.csv (analysis.anytime.fixed_time_table: success within fixed CPU times, censored runs apart) and
   anytime.csv (analysis.anytime.anytime_profile: success and E targets reached by t, t on a log grid from 1 ms);
 - machines.csv (analysis.machines.machine_table: the machines of each cell, their calibration, the flag);
-- side_by_side.md with `--side-by-side OURS,THEIRS` (report.side_by_side).
+- overview.md (report.overview: the success table with every cell as a column, and the fixed-time table of a
+  grid with a time budget: the verdicts a paper quotes, with the report's provenance);
+- side_by_side.md with `--side-by-side OURS,THEIRS` (report.side_by_side: judged by instance, Holm over the file).
 
 A sequential folder (problems tracking, kidnapped) gets report.sequences' files instead.
 """
@@ -27,6 +29,7 @@ from slambench.analysis.tables import build_report
 from slambench.errors import SlambenchError
 from slambench.report.comparisons import comparison_figures
 from slambench.report.markdown import to_markdown
+from slambench.report.overview import overview_markdown
 from slambench.report.side_by_side import side_by_side_markdown
 from slambench.report.style import save_figure
 from slambench.store.atomic import write_text_atomically
@@ -36,6 +39,7 @@ HTML_FILE = "report.html"
 CEILING_FILE = "ceiling.csv"
 PAIRWISE_FILE = "pairwise.csv"
 SIDE_BY_SIDE_FILE = "side_by_side.md"
+OVERVIEW_FILE = "overview.md"
 MACHINES_FILE = "machines.csv"
 FIXED_TIMES_FILE = "fixed_times.csv"
 ANYTIME_FILE = "anytime.csv"
@@ -67,7 +71,7 @@ def report_folder(
             )
         return report_sequences(Path(folder), fmt, per_reference_second=per_reference_second, replays=replays)
     report = build_report(Path(folder), per_reference_second=per_reference_second)
-    pairs = "\n".join(side_by_side_markdown(report.summary, ours, theirs) for ours, theirs in side_by_side)
+    pairs = side_by_side_markdown(report.results.runs, side_by_side) if side_by_side else ""
     comparisons = comparison_figures(report)
     plots = report.results.folder / PLOTS_DIR
     plots.mkdir(exist_ok=True)
@@ -85,6 +89,7 @@ def report_folder(
 
     for kind, text in texts.items():
         write(HTML_FILE if kind == "html" else f"summary.{kind}", text)
+    write(OVERVIEW_FILE, overview_markdown(report, report.results.folder.name))
     write(PAIRWISE_FILE, report.pairwise.to_csv(index=False))
     write(MACHINES_FILE, report.machines.to_csv(index=False))
     write(FIXED_TIMES_FILE, report.fixed_times.to_csv(index=False))
