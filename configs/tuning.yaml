@@ -1,7 +1,9 @@
 # The influence of parameters: the paper's five methods and the strongest references tuned with the same effort
-# (20 Optuna trials each, TPE, pruned by groups of instances) on ten Killian instances that are not the
-# benchmark's (the 10 the suite rule draws after the benchmark's 30: query_skip), then judged, tuned against
-# default, on the benchmark's 30 Killian instances and on 3 instances of each of the nine other buildings.
+# (320 training runs per method and sampler seed, three TPE seeds, trials pruned by groups of instances; the
+# defaults the first trial) on ten Killian instances that are not the benchmark's (the 10 the suite rule draws
+# after the benchmark's 30: query_skip), then judged, each seed's tuned entry against the defaults by instance, on
+# the benchmark's 30 Killian instances and on 3 instances of each of the nine other buildings, which the training
+# never saw.
 # The benchmark's rule: 3900 evaluations a run, success within 0.2 m and 2 degrees. Each method's parameter space is
 # the one its class declares (slambench.algorithms.space; `slambench tune --help`).
 #   SLAMBENCH_DATA=DIR (or `slambench data fetch all` once); make tuning   -> results/tuning/
@@ -26,11 +28,12 @@ algorithms:
   - {name: csm, seeds: [0]}
 success: {translation_m: 0.2, rotation_deg: 2.0}
 tuning:
-  trials: 20
+  trials: 60
+  training_runs: 320
   steps: 5
   startup_trials: 5
   sweep_points: 4
-  sampler_seed: 0
+  sampler_seeds: [0, 1, 2]
   train:
     maps: [{name: real, queries: 10, query_seed: 0, query_skip: 30}]
     seeds: [0, 1]

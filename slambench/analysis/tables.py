@@ -94,7 +94,7 @@ def build_report(folder: Path, *, per_reference_second: bool = False) -> Report:
     cannot give the runs' target columns (analysis.load_results' success: an ok run without generation rows while
     others have them). A folder whose ok runs have no generation rows to compute them from has no hitting times.
     per_reference_second: every CPU-seconds figure in units of the run's machine calibration (analysis.machines)."""
-    success = success_target(_grid(Path(folder)))
+    success = folder_success(folder)
     results = load_results(Path(folder), generations=False, success=success)
     machines = machine_table(results.runs)
     if per_reference_second:
@@ -126,6 +126,11 @@ def build_report(folder: Path, *, per_reference_second: bool = False) -> Report:
         fixed_times=fixed_time_table(runs), anytime=anytime_profile(runs), stops=stop_counts(runs),
         per_reference_second=per_reference_second,
     )  # fmt: skip
+
+
+def folder_success(folder: Path) -> PoseTarget:
+    """The success target of a folder's grid (the defaults where its grid cannot be read)."""
+    return success_target(_grid(Path(folder)))
 
 
 def _grid(folder: Path) -> dict | None:

@@ -161,6 +161,18 @@ def _cell_values(rows: pd.DataFrame, per_cell: pd.Series) -> np.ndarray:
     return per_cell.reindex(pd.MultiIndex.from_frame(rows[["map", "problem"]])).to_numpy(dtype=float)
 
 
+def final_success_hits(hits: pd.DataFrame) -> pd.DataFrame:
+    """hitting_times rows judged by the run's final pose, as the success rate is: a run that reached the target and
+    left it is not a hit, and its spend is all it ran (end_evaluations, end_cpu_s); a successful run spent up to its
+    first hit (all it ran where it stored none). An ERT over these rows and the success rate count the same runs as
+    successful."""
+    success, reached = hits["success"].astype(bool), hits["hit"].astype(bool) & hits["success"].astype(bool)
+    judged = hits.assign(hit=success, spent=hits["spent"].where(reached, hits["end_evaluations"]))
+    if "spent_s" in hits and "end_cpu_s" in hits:
+        judged["spent_s"] = hits["spent_s"].where(reached, hits["end_cpu_s"])
+    return judged
+
+
 def ert_of(group: pd.DataFrame, spent: str = "spent") -> tuple[float, float, float]:
     """ERT of a group of hitting_times rows on its `spent` column ("spent": evaluations, "spent_s": CPU
     seconds), and its 95% interval (stats.ert_interval): (ert, low, high)."""

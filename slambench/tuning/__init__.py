@@ -1,9 +1,10 @@
 """Tuning: each method's parameters searched with Optuna on training instances, judged on held-out ones.
 
 The layer above engine, analysis and report: it runs grids (engine), scores their folders (analysis) and reports
-the held-out grid (report). `tune(plan, labels, out)` is `slambench tune`: for each label, the study
-(tuning.study), the importances and the sweep (tuning.sensitivity), the held-out grid (tuning.held_out), and
-OUT/held_out.md over every method tuned into OUT so far.
+the held-out grid (report). `tune(plan, labels, out)` is `slambench tune`: for each label, one study per
+sampler seed (tuning.study), the seed chosen by its training score (`choose`: its entry is OUT/LABEL/tuned.yaml),
+the importances over every seed's trials and the sweep around the chosen entry (tuning.sensitivity), the held-out
+grid of every seed's entry (tuning.held_out), and OUT/held_out.md over every method tuned into OUT so far.
 
 May import: report, analysis, engine, answers, algorithms, search, maps, store (it is the top layer below cli).
 """
@@ -20,7 +21,8 @@ from slambench.tuning.study import MethodTuning, TuningOutcome
 
 __all__ = ["MethodTuning", "TuningOutcome", "TuningPlan", "load_tuning", "tune"]
 
-MANIFEST_FILE = "tuned.json"  # label -> its held-out folder and whether tuning changed the defaults
+# label -> each sampler seed's held-out folder, whether it changed the defaults, its training runs; the seed chosen
+MANIFEST_FILE = "tuned.json"
 
 
 def tune(
@@ -33,25 +35,90 @@ def tune(
     scheduler: str | None = None,
     log: Callable[[str], None] = lambda line: None,
 ) -> list[TuningOutcome]:
+    """Tune each label once per sampler seed; return the chosen outcome of each label (`choose`)."""
     from slambench.tuning.held_out import run_held_out, write_held_out
     from slambench.tuning.sensitivity import importances, sweep, write_space
 
-    tunings = [MethodTuning(plan, label, out, workers=workers, scheduler=scheduler, log=log) for label in labels]
-    outcomes = []
-    for tuning in tunings:  # every label checked (above) before the first runs
-        outcome = tuning.tune(trials or plan.section.trials)
-        write_space(tuning, outcome)
-        ranked = importances(tuning, tuning.study())
-        sweep(tuning, outcome, ranked, plan.section.sweep_points)
-        folder = run_held_out(tuning, outcome)
-        manifest = _manifest(out)
-        manifest[tuning.label] = {"folder": folder.name, "improved": outcome.improved}
-        write_text_atomically(out / MANIFEST_FILE, json.dumps(manifest, indent=1, sort_keys=True))
-        write_held_out(
-            out, {label: (out / label / item["folder"], item["improved"]) for label, item in manifest.items()}
+    def tuning_of(label: str, seed: int) -> MethodTuning:
+        return MethodTuning(plan, label, out, sampler_seed=seed, workers=workers, scheduler=scheduler, log=log)
+
+    tunings = {label: [tuning_of(label, seed) for seed in plan.section.seeds] for label in labels}
+    chosen_outcomes = []
+    for label, studies in tunings.items():  # every label checked (above) before the first runs
+        outcomes = [study.tune(trials or plan.section.trials) for study in studies]
+        index = choose(outcomes)
+        tuning, outcome = studies[index], outcomes[index]
+        note = (
+            f"chosen of {len(outcomes)} sampler seeds ({', '.join(str(o.sampler_seed) for o in outcomes)}) by the"
+            " training score"
+            if len(outcomes) > 1
+            else ""
         )
-        outcomes.append(outcome)
-    return outcomes
+        tuning.write_tuned(outcome, tuning.folder, note)
+        write_pooled_trials(studies)
+        write_space(tuning, outcome)
+        ranked = importances(tuning, [trial for study in studies for trial in completed_trials(study)])
+        sweep(tuning, outcome, ranked, plan.section.sweep_points)
+        folders = {o.sampler_seed: run_held_out(study, o) for study, o in zip(studies, outcomes, strict=True)}
+        manifest = _manifest(out)
+        manifest[label] = {
+            "chosen": outcome.sampler_seed,
+            "seeds": {str(o.sampler_seed): {"folder": folders[o.sampler_seed].name, "improved": o.improved,
+                                            "training_runs": o.training_runs} for o in outcomes},
+        }  # fmt: skip
+        write_text_atomically(out / MANIFEST_FILE, json.dumps(manifest, indent=1, sort_keys=True))
+        write_held_out(out, _held_out_folders(out, manifest), seen_maps=trained_maps(plan))
+        chosen_outcomes.append(outcome)
+    return chosen_outcomes
+
+
+def trained_maps(plan: TuningPlan) -> frozenset[str]:
+    """The test grid's map entries that the training grid also draws instances from (by entry name)."""
+    return frozenset(entry["name"] for entry in plan.train.maps) & frozenset(entry["name"] for entry in plan.test.maps)
+
+
+def choose(outcomes: list[TuningOutcome]) -> int:
+    """The sampler seed whose tuned entry is given as the method's: the best training score among the studies
+    that beat the defaults (the first seed's where none did). Chosen on training instances only: the held-out
+    verdict of every seed's entry is reported beside it."""
+    improved = [index for index, outcome in enumerate(outcomes) if outcome.improved and outcome.best is not None]
+    if not improved:
+        return 0
+    return max(improved, key=lambda index: (outcomes[index].best.score, -index))
+
+
+def completed_trials(tuning: MethodTuning) -> list:
+    import optuna
+
+    return tuning.study().get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+
+
+def write_pooled_trials(studies: list[MethodTuning]) -> None:
+    """LABEL/trials.csv: every sampler seed's trials.csv, one after the other, with a `sampler_seed` column."""
+    import pandas as pd
+
+    from slambench.report.sensitivity import TRIALS_FILE
+
+    tables = []
+    for study in studies:
+        path = study.seed_folder / TRIALS_FILE
+        if path.exists():
+            tables.append(pd.read_csv(path).assign(sampler_seed=study.seed))
+    if tables:
+        write_text_atomically(studies[0].folder / TRIALS_FILE, pd.concat(tables).to_csv(index=False))
+
+
+def _held_out_folders(out: Path, manifest: dict) -> dict[str, list[tuple[int, Path, bool, bool]]]:
+    """label -> [(sampler seed, its held-out folder, improved, chosen)] from the manifest."""
+    folders = {}
+    for label, item in manifest.items():
+        if "seeds" not in item:  # a manifest written before sampler seeds: one study, seed 0
+            item = {"chosen": 0, "seeds": {"0": item}}
+        folders[label] = [
+            (int(seed), out / label / entry["folder"], bool(entry["improved"]), int(seed) == int(item["chosen"]))
+            for seed, entry in sorted(item["seeds"].items(), key=lambda pair: int(pair[0]))
+        ]
+    return folders
 
 
 def _manifest(out: Path) -> dict:

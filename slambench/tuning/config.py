@@ -2,11 +2,12 @@
 and where to judge.
 
     tuning:
-      trials: 24                      # Optuna trials per method (slambench tune --trials overrides)
+      trials: 24                      # Optuna trials per method and sampler seed (slambench tune --trials overrides)
+      training_runs: 600              # optional: the effort, in training runs, every method and seed gets
       train: {maps: [{name: real, queries: 10, query_skip: 30}], seeds: [0]}   # grid keys replaced for training
       test: {maps: [{name: real, queries: 30}]}                                  # ... for the held-out verdict
       space: {pso: {c1: [0.5, 3.5]}}  # per label: ranges or choices in place of the class's (algorithms.space)
-      sampler_seed: 0                 # TPE's seed
+      sampler_seeds: [0, 1, 2]        # one study per TPE seed (or sampler_seed: 0 for one)
       startup_trials: 5               # TPE's random trials, and the trials the pruner waits for
       steps: 5                        # a trial's training instances in this many groups: the pruner's steps
       sweep_points: 5                 # the sensitivity sweep: values of each of the two most important numbers
@@ -18,6 +19,12 @@ no training instance may lie within `min_separation_m` (5 m) of a test instance 
 refused, with the first ones named; a split of one suite is `query_skip` (the suite of N after the rule's first
 K, whose instances the rule keeps 5 m apart). `slambench run` on the file runs the grid as written, without this
 section.
+
+Effort. A study ends after `trials` trials, or, where `training_runs` is given, as soon as its trials have run that
+many training runs (a pruned trial counts the runs it ran), whichever comes first: so every method gets the same
+effort in runs however its pruning and its space go. A finite space smaller than that is enumerated once (each
+point one trial) and says so. Each sampler seed is a study of its own, with the same effort; the held-out verdict
+is given for each seed's tuned entry (tuning.held_out), so that a gain one seed found is told from one all find.
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ from typing import Any
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from slambench.algorithms.base import algorithm_class
 from slambench.algorithms.space import Dimension, SpaceError, space_with
@@ -59,7 +66,9 @@ class TuningSection(BaseModel):
     train: dict[str, Any]
     test: dict[str, Any]
     space: dict[str, dict[str, Any]] = Field(default_factory=dict)
-    sampler_seed: int = Field(0, ge=0)
+    sampler_seed: int | None = Field(None, ge=0)  # one seed: the same as sampler_seeds: [seed]
+    sampler_seeds: list[int] | None = Field(None, min_length=1)
+    training_runs: int | None = Field(None, gt=0)
     startup_trials: int = Field(5, ge=1)
     steps: int = Field(5, ge=1)
     sweep_points: int = Field(5, ge=0)
@@ -69,6 +78,23 @@ class TuningSection(BaseModel):
     # Fewer completed trials than this per parameter of the space: no importances (a forest on 12 trials of nine
     # parameters is noise).
     min_trials_per_dimension: int = Field(4, ge=1)
+
+    @model_validator(mode="after")
+    def _one_way_to_give_seeds(self) -> TuningSection:
+        if self.sampler_seed is not None and self.sampler_seeds is not None:
+            raise ValueError("give sampler_seed or sampler_seeds, not both")
+        if self.sampler_seeds is not None and (
+            len(set(self.sampler_seeds)) != len(self.sampler_seeds) or min(self.sampler_seeds) < 0
+        ):
+            raise ValueError("sampler_seeds are distinct seeds >= 0")
+        return self
+
+    @property
+    def seeds(self) -> list[int]:
+        """The sampler seeds, one study each."""
+        if self.sampler_seeds is not None:
+            return list(self.sampler_seeds)
+        return [self.sampler_seed if self.sampler_seed is not None else 0]
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,15 @@
 The test grid (the tuning file's `test:`) runs the method's entry as written (its label) and the tuned entry
 (label LABEL-tuned) into `OUT/LABEL/test-<digest>/`, a results folder named by the tuned parameters, so that a new
 tuning never mixes with an old one's runs; `slambench report` reads it like any folder. When tuning kept the
-defaults the tuned entry is the default one: it is not run twice, and the table says so. `held_out.md` in OUT
-gathers every tuned method's rows: per (map, problem), and pooled over the maps per problem, the two success
-rates and the difference at the instance level (seeds nested in instances: analysis.paired) with its interval,
-sign-flip test and Holm correction over the table; then the tuned methods against each other (the probability of
-first place, bootstrapped over instances).
+defaults the tuned entry is the default one: it is not run twice, and the table says so. Each sampler seed's tuned
+entry has its folder (the same folder where two seeds found the same parameters). `held_out.md` in OUT gathers every
+tuned method's rows, for each sampler seed: per (map, problem), and pooled over the maps per problem (and over the
+maps the training never saw, where some test maps were also training maps: a claim about other buildings rests on
+those), the two success rates and the difference at the instance level (seeds nested in instances:
+analysis.paired) with its interval, sign-flip test and Holm correction over the table; then the tuned methods
+against each other (each one's chosen entry: the probability of first place, bootstrapped over instances). ERT
+counts a run as successful by the same criterion as the success rate (its final pose:
+analysis.targets.final_success_hits).
 """
 
 from __future__ import annotations
@@ -51,29 +55,38 @@ def run_held_out(tuning: MethodTuning, outcome: TuningOutcome) -> Path:
     return folder
 
 
-def held_out_rows(label: str, folder: Path, improved: bool) -> list[dict]:
-    """Per (map, problem) of a method's test folder, and pooled over its maps per problem when it has several:
+def held_out_rows(label: str, folder: Path, improved: bool, seen_maps: frozenset[str] = frozenset()) -> list[dict]:
+    """Per (map, problem) of a method's test folder, and pooled over its maps per problem when it has several
+    (over the unseen ones apart when some were seen: `seen_maps`, the test maps that training also drew from):
     default and tuned success (runs and instances), the paired difference at the instance level with its interval
-    and sign-flip p (analysis.paired), and the two ERTs (per map only)."""
+    and sign-flip p (analysis.paired), and the two ERTs (per map only; by final success)."""
     from slambench.analysis.load import load_results
-    from slambench.analysis.tables import build_report
+    from slambench.analysis.tables import folder_success
+    from slambench.analysis.targets import ert_of, final_success_hits, hitting_times
 
-    summary = build_report(folder).summary
-    runs = load_results(folder, generations=False).runs
+    target = folder_success(folder)
+    runs = load_results(folder, generations=False, success=target).runs
+    hits = final_success_hits(hitting_times(runs, (target,)))
     tuned_label = label + "-tuned" if improved else label
     rows = []
-    for (map_name, problem), cell in summary.groupby(["map", "problem"], sort=False):
-        by_label = cell.set_index("algorithm")
-        part = runs[(runs["map"] == map_name) & (runs["problem"] == problem)]
+    for (map_name, problem), part in runs.groupby(["map", "problem"], sort=False):
         row = _paired_row(label, str(map_name), problem, improved, part, tuned_label)
-        row |= {"default_ert": float(by_label.loc[label, "ert"]), "tuned_ert": float(by_label.loc[tuned_label, "ert"])}
-        rows.append(row)
-    if len(set(summary["map"])) > 1:
-        for problem in dict.fromkeys(summary["problem"]):
-            part = runs[runs["problem"] == problem]
-            maps = part["map"].nunique()
-            row = _paired_row(label, f"all {maps} maps", problem, improved, part, tuned_label)
-            rows.insert(0, row | {"default_ert": math.nan, "tuned_ert": math.nan})
+        cell = hits[(hits["map"] == map_name) & (hits["problem"] == problem)]
+        erts = {name: ert_of(cell[cell["algorithm"] == name])[0] for name in (label, tuned_label)}
+        row |= {"seen_in_training": str(map_name) in seen_maps}
+        rows.append(row | {"default_ert": float(erts[label]), "tuned_ert": float(erts[tuned_label])})
+    maps = list(dict.fromkeys(runs["map"].astype(str)))
+    pools = [("all", maps)] if len(maps) > 1 else []
+    unseen = [name for name in maps if name not in seen_maps]
+    if seen_maps & set(maps) and len(unseen) > 1:
+        pools.append(("unseen", unseen))
+    for kind, names in reversed(pools):
+        for problem in reversed(list(dict.fromkeys(runs["problem"]))):
+            part = runs[(runs["problem"] == problem) & runs["map"].astype(str).isin(names)]
+            title = f"all {len(names)} maps" if kind == "all" else f"the {len(names)} maps not trained on"
+            row = _paired_row(label, title, problem, improved, part, tuned_label)
+            rows.insert(0, row | {"seen_in_training": kind == "all" and bool(seen_maps & set(names)),
+                                  "default_ert": math.nan, "tuned_ert": math.nan})  # fmt: skip
     return rows
 
 
@@ -99,23 +112,31 @@ def _paired_row(label: str, map_name: str, problem: str, improved: bool, runs: p
     }  # fmt: skip
 
 
-def write_held_out(out: Path, folders: dict[str, tuple[Path, bool]]) -> pd.DataFrame:
-    """held_out.md and held_out.csv in `out`, over every tuned method (label -> (test folder, improved)).
+def write_held_out(
+    out: Path, folders: dict[str, list[tuple[int, Path, bool, bool]]], seen_maps: frozenset[str] = frozenset()
+) -> pd.DataFrame:
+    """held_out.md and held_out.csv in `out`, over every tuned method (label -> [(sampler seed, test folder,
+    improved, chosen)]); `seen_maps`: the test maps the training also drew instances from.
 
-    The family: every row of the table whose method was tuned (each map and problem, and the pooled rows); its
+    The family: every row of the table whose entry was tuned (each seed, map and problem, and the pooled rows); its
     sign-flip p-values are Holm-corrected over the whole family (`holm_p`), and `differs` says holm_p < 0.05."""
     from slambench.analysis.stats import holm
 
-    rows = [row for label, (folder, improved) in folders.items() for row in held_out_rows(label, folder, improved)]
+    rows = [
+        row | {"sampler_seed": seed, "chosen": chosen}
+        for label, seeds in folders.items()
+        for seed, folder, improved, chosen in seeds
+        for row in held_out_rows(label, folder, improved, seen_maps)
+    ]
     table = pd.DataFrame(rows)
     if not table.empty:
         family = table["tuned"].astype(bool) & table["paired_p"].notna()
         table["holm_p"] = math.nan
         table.loc[family, "holm_p"] = holm(table.loc[family, "paired_p"].to_numpy(dtype=float))
     lines = [
-        "| method | map | problem | default: success | tuned: success | tuned - default, per instance (95% CI) "
-        "| sign-flip p | Holm p | default: ERT | tuned: ERT |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| method | sampler seed | map | problem | default: success | tuned: success "
+        "| tuned - default, per instance (95% CI) | sign-flip p | Holm p | default: ERT | tuned: ERT |",
+        "|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in table.to_dict("records"):
         default = f"{row['default_successes']}/{row['default_runs']}"
@@ -130,8 +151,11 @@ def write_held_out(out: Path, folders: dict[str, tuple[Path, bool]]) -> pd.DataF
         else:
             tuned, change, p, holm_p = "(defaults kept)", "-", "-", "-"
         tuned_ert = _number(row["tuned_ert"]) if row["tuned"] else "-"
+        several = len(folders[row["algorithm"]]) > 1
+        seed = f"{row['sampler_seed']}" + (" (chosen)" if row["chosen"] and several else "")
+        place = row["map"] + (" (trained on)" if row.get("seen_in_training") else "")
         lines.append(
-            f"| {row['algorithm']} | {row['map']} | {row['problem']} | {default} | {tuned} | {change} | {p} "
+            f"| {row['algorithm']} | {seed} | {place} | {row['problem']} | {default} | {tuned} | {change} | {p} "
             f"| {holm_p} | {_number(row['default_ert'])} | {tuned_ert} |"
         )
     lines += [
@@ -140,8 +164,10 @@ def write_held_out(out: Path, folders: dict[str, tuple[Path, bool]]) -> pd.DataF
         "each instance's success rate over its seeds, tuned minus default, averaged over the instances (pts: "
         "percentage points), with its 95% percentile bootstrap interval over instances and a two-sided sign-flip "
         "permutation test (analysis.paired); Holm-corrected over every comparison of this table (`differs`: Holm "
-        "p < 0.05). ERT to the success target in evaluations (inf: no success). Each method's entry: "
-        f"OUT/LABEL/{TUNED_FILE}.",
+        "p < 0.05). ERT to the success target in evaluations, a run successful by its final pose as in the success "
+        "column (inf: no success). One study per sampler seed, each with its own tuned entry (OUT/LABEL/seed-S/"
+        f"{TUNED_FILE}); the chosen one, by training score, is OUT/LABEL/{TUNED_FILE}. `(trained on)`: a map the "
+        "training instances were also drawn from (its test instances are others, kept apart by min_separation_m).",
         "",
     ]
     lines += _first_place_lines(folders)
@@ -150,16 +176,18 @@ def write_held_out(out: Path, folders: dict[str, tuple[Path, bool]]) -> pd.DataF
     return table
 
 
-def _first_place_lines(folders: dict[str, tuple[Path, bool]]) -> list[str]:
+def _first_place_lines(folders: dict[str, list[tuple[int, Path, bool, bool]]]) -> list[str]:
     """Tuned against tuned: per problem, on the instances every tuned method ran, each one's bootstrap
-    probability of the highest mean success rate (analysis.paired.rank_probabilities)."""
+    probability of the highest mean success rate (analysis.paired.rank_probabilities), each method by its chosen
+    entry."""
     from slambench.analysis.load import load_results
     from slambench.analysis.paired import instance_rates, rank_probabilities
 
     if len(folders) < 2:
         return []
     columns: dict[str, dict[str, pd.Series]] = {}
-    for label, (folder, improved) in folders.items():
+    chosen = {label: next((item for item in seeds if item[3]), seeds[0]) for label, seeds in folders.items()}
+    for label, (_, folder, improved, _) in chosen.items():
         runs = load_results(folder, generations=False).runs
         for problem, part in runs.groupby("problem", sort=False):
             columns.setdefault(str(problem), {})[label] = instance_rates(part, label + "-tuned" if improved else label)

@@ -36,23 +36,21 @@ BOOTSTRAPS = 20  # resamples of the completed trials: the importance's interval
 NULL_SHUFFLES = 20  # the scores shuffled among the trials: what importance noise alone gives
 
 
-def importances(tuning: MethodTuning, study) -> pd.DataFrame | None:
+def importances(tuning: MethodTuning, complete: list) -> pd.DataFrame | None:
     """importances.csv: per parameter the fANOVA importance (the mean over FOREST_SEEDS forests, normalised: it
     sums to 1), its spread over those seeds, its 95% interval over BOOTSTRAPS resamples of the trials, and the 95th
     percentile of a null (the scores shuffled among the trials, NULL_SHUFFLES times) with `above_null` where the
     importance exceeds it. Not written (None) with fewer than `min_trials_per_dimension` completed trials per
-    parameter of the space, or when every completed trial scored the same (nothing to explain)."""
-    import optuna
-
-    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    needed = tuning.plan.section.min_trials_per_dimension * len(tuning.space)
+    parameter of the space, or when every completed trial scored the same (nothing to explain). `complete`: the
+    completed trials of every sampler seed's study (one space: they pool)."""
+    names = tuning.parameter_names
+    needed = tuning.plan.section.min_trials_per_dimension * len(names)
     if len(complete) < max(2, needed) or len({trial.value for trial in complete}) < 2:
         tuning.log(
             f"{tuning.label}: importances not computed ({len(complete)} completed trials, {needed} needed for "
-            f"{len(tuning.space)} parameters, {len({trial.value for trial in complete})} distinct scores)"
+            f"{len(names)} parameters, {len({trial.value for trial in complete})} distinct scores)"
         )
         return None
-    names = list(tuning.space)
     if len(names) == 1:
         table = pd.DataFrame({"parameter": names, "importance": [1.0], "seed_spread": [0.0], "importance_low": [1.0],
                               "importance_high": [1.0], "null_95": [1.0], "above_null": [False]})  # fmt: skip
@@ -117,7 +115,8 @@ def sweep(tuning: MethodTuning, outcome: TuningOutcome, ranked: pd.DataFrame, po
     defaults = {name: value for name, value in default_params(tuning.cls, tuning.space).items() if value is not None}
     centre = defaults | outcome.tuned_params  # the tuned entry's values (a default that follows from the problem: left)
     rows = []
-    for name in ranked["parameter"].head(SWEPT_PARAMETERS):
+    swept = ranked[ranked["parameter"].isin(list(tuning.space))]  # a NAME:derived choice is not a range to sweep
+    for name in swept["parameter"].head(SWEPT_PARAMETERS):
         for value in sweep_values(tuning.space[name], points):
             tuned = {**centre, name: value}
             try:

@@ -1,13 +1,14 @@
 """One method tuned with Optuna on the training instances: trials, pruning by instance, resume, the tuned entry.
 
-Folder `OUT/LABEL/`:
-- `study.journal`: the Optuna study (its journal storage: an append-only file, which a kill cannot leave half
-  written, and which several processes may share);
+Folder `OUT/LABEL/`, one study per sampler seed S in `seed-S/`:
+- `seed-S/study.journal`: the Optuna study (its journal storage: an append-only file, which a kill cannot leave
+  half written, and which several processes may share);
 - `trials/<digest>/`: one results folder per parameter set tried (the training grid with that one entry), so
   that a trial's runs are stored like any grid's, resumable, with the ids `slambench run` would give them, and a
-  parameter set proposed twice is run once; `trials/default/` holds the method's defaults;
-- `trials.csv` (every trial: state, score, successes, the step it reached, its parameters) and `tuned.yaml`
-  (the tuned entry, ready to paste into a grid's `algorithms:`).
+  parameter set proposed twice (by one study or by two seeds' studies) is run once; `trials/default/` holds the
+  method's defaults;
+- `seed-S/trials.csv` (every trial: state, score, successes, the runs and the step it reached, its parameters)
+  and `seed-S/tuned.yaml` (that study's tuned entry, ready to paste into a grid's `algorithms:`).
 
 A trial runs the training instances a group at a time (`steps` groups in the grid's order: Optuna's steps): after
 each, the score so far (tuning.verdict) is reported and the median pruner may stop the trial (after the first
@@ -18,6 +19,11 @@ Resume: a trial that was running when the process died is marked failed in the s
 first, with the same parameters, so that it continues in its folder from the runs stored there. The sampler's
 later proposals after a resume may differ from an uninterrupted study's (TPE's random state is not stored);
 every stored run and trial stays as it was.
+
+A study ends after its trials, or once its trials have run `training_runs` training runs (tuning.config). The
+first trial is the defaults (every point, for a finite space). A parameter whose default the method derives from
+the problem (csm's sigma_m and angular step: the default None) is proposed as a choice between that derived value
+(the trial parameter `NAME:derived` true) and a number of its range, so tuning can keep the derivation.
 
 The tuned entry is the best completed trial's parameters when its score beats the defaults' on the same
 training instances, else the defaults (said in `tuned.yaml`'s comment and in the outcome).
@@ -50,6 +56,8 @@ from slambench.tuning.config import TuningPlan
 from slambench.tuning.verdict import Verdict, verdict_of
 
 STUDY_FILE = "study.journal"
+SEED_DIR = "seed-{seed}"
+DERIVED = ":derived"  # the trial parameter that keeps a derived default (module docstring)
 TUNED_FILE = "tuned.yaml"
 TRIALS_DIR = "trials"
 DEFAULT_DIR = "default"
@@ -66,6 +74,8 @@ class TuningOutcome:
     improved: bool
     trials: int
     pruned: int
+    sampler_seed: int = 0
+    training_runs: int = 0  # the training runs the study's trials ran (a pruned trial's partial runs included)
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -82,11 +92,13 @@ class MethodTuning:
         label: str,
         out: Path,
         *,
+        sampler_seed: int | None = None,
         workers: int = 2,
         scheduler: str | None = None,
         log: Callable[[str], None] = lambda line: None,
     ) -> None:
         self.plan, self.label, self.log = plan, label, log
+        self.seed = plan.section.seeds[0] if sampler_seed is None else int(sampler_seed)
         self.entry = plan.entry(label)
         self.cls = algorithm_class(self.entry.name)
         self.space: dict[str, Dimension] = plan.spaces[label]
@@ -97,6 +109,11 @@ class MethodTuning:
                 source=plan.path,
             )
         self.folder = Path(out) / label
+        self.seed_folder = self.folder / SEED_DIR.format(seed=self.seed)
+        defaults = default_params(self.cls, self.space)
+        # Ranges whose default the method derives from the problem: proposed with a choice to keep the derivation.
+        self.derived = [name for name, dimension in self.space.items()
+                        if defaults.get(name) is None and isinstance(dimension, NumberRange)]  # fmt: skip
         self.workers, self.scheduler = workers, scheduler
         grid = self.grid_for({})
         self.success = grid.success
@@ -120,6 +137,23 @@ class MethodTuning:
 
     def trial_folder(self, tuned: dict[str, Any]) -> Path:
         return self.folder / TRIALS_DIR / (params_digest(tuned) if tuned else DEFAULT_DIR)
+
+    @property
+    def parameter_names(self) -> list[str]:
+        """A trial's parameters: the space's, and a `NAME:derived` choice for each derived default."""
+        return [*self.space, *(name + DERIVED for name in self.derived)]
+
+    def tuned_of(self, trial_params: dict[str, Any]) -> dict[str, Any]:
+        """A trial's parameters as the method's: a derived default kept is left out (the method derives it)."""
+        kept = {name for name in self.derived if trial_params.get(name + DERIVED)}
+        return {name: value for name, value in trial_params.items()
+                if name in self.space and name not in kept}  # fmt: skip
+
+    def suggest(self, trial) -> dict[str, Any]:
+        """Ask the trial for every parameter (module docstring); the method's parameters it gives."""
+        params = {name: _suggest(trial, name, dimension) for name, dimension in self.space.items()}
+        params |= {name + DERIVED: trial.suggest_categorical(name + DERIVED, [True, False]) for name in self.derived}
+        return self.tuned_of(params)
 
     def evaluate(self, tuned: dict[str, Any], report: Callable[[int, Verdict], None] | None = None) -> Verdict:
         """Run `tuned` (parameters beside the entry's own) on the training instances, one step per group;
@@ -154,22 +188,24 @@ class MethodTuning:
         import optuna
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
-        self.folder.mkdir(parents=True, exist_ok=True)
+        self.seed_folder.mkdir(parents=True, exist_ok=True)
         default = self.evaluate({})
-        self.log(f"{self.label}: defaults on the training instances: {default.describe()}")
+        name = f"{self.label} (sampler seed {self.seed})"
+        self.log(f"{name}: defaults on the training instances: {default.describe()}")
         study = self.study()
         self._requeue_interrupted(study)
         points = finite_size(self.space)
         if points is not None and points < trials:  # each point once (_first_trials): sampling it twice is waste
-            self.log(f"{self.label}: its space has {points} points: each is one trial, {trials} asked")
+            self.log(f"{name}: its space has {points} points: each is one trial, {trials} asked")
             trials = points
         if not study.trials:
             for point in self._first_trials(points):
                 study.enqueue_trial(point, skip_if_exists=True)
-        while (done := _finished(study)) < trials:
+        budget = self.plan.section.training_runs
+        while (done := _finished(study)) < trials and (budget is None or training_runs(study) < budget):
             trial = study.ask()
-            tuned = {name: _suggest(trial, name, dimension) for name, dimension in self.space.items()}
-            number = f"{self.label} trial {done + 1}/{trials}"
+            tuned = self.suggest(trial)
+            number = f"{name} trial {done + 1}/{trials}"
             try:
                 validate_params(self.cls, self.params_of(tuned))
             except SlambenchError as error:
@@ -197,8 +233,11 @@ class MethodTuning:
             study.tell(trial, verdict.score)
             self.log(f"{number}: {verdict.describe()} {json.dumps(tuned)}")
         outcome = self._outcome(study, default)
+        if budget is not None and outcome.training_runs < budget:
+            outcome.notes.append(f"{outcome.training_runs} of the {budget} training runs used: the space is exhausted")
+        self.log(f"{name}: {outcome.training_runs} training runs in {outcome.trials + outcome.pruned} trials")
         self.write_trials(study)
-        self.write_tuned(outcome)
+        self.write_tuned(outcome, self.seed_folder)
         return outcome
 
     def _first_trials(self, points: int | None) -> list[dict[str, Any]]:
@@ -208,23 +247,24 @@ class MethodTuning:
         if points is not None:
             grid = [dict(zip(self.space, values, strict=True)) for values in
                     itertools.product(*(dimension.values for dimension in self.space.values()))]  # fmt: skip
-            order = np.random.default_rng(self.plan.section.sampler_seed).permutation(len(grid))
+            order = np.random.default_rng(self.seed).permutation(len(grid))
             return [grid[index] for index in order]
-        return [{k: v for k, v in default_params(self.cls, self.space).items() if v is not None}]
+        defaults = {k: v for k, v in default_params(self.cls, self.space).items() if v is not None}
+        return [defaults | {name + DERIVED: True for name in self.derived}]
 
     def study(self):
         import optuna
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
 
-        storage = JournalStorage(JournalFileBackend(str(self.folder / STUDY_FILE)))
+        storage = JournalStorage(JournalFileBackend(str(self.seed_folder / STUDY_FILE)))
         section = self.plan.section
         return optuna.create_study(
             study_name=self.label,
             storage=storage,
             load_if_exists=True,
             direction="maximize",
-            sampler=optuna.samplers.TPESampler(seed=section.sampler_seed, n_startup_trials=section.startup_trials),
+            sampler=optuna.samplers.TPESampler(seed=self.seed, n_startup_trials=section.startup_trials),
             pruner=optuna.pruners.MedianPruner(n_startup_trials=section.startup_trials, n_warmup_steps=1),
         )
 
@@ -242,13 +282,15 @@ class MethodTuning:
         states = optuna.trial.TrialState
         complete = study.get_trials(deepcopy=False, states=(states.COMPLETE,))
         pruned = len(study.get_trials(deepcopy=False, states=(states.PRUNED,)))
+        spent = training_runs(study)
         if not complete:
-            return TuningOutcome(self.label, self.folder, default, None, {}, False, 0, pruned)
+            return TuningOutcome(self.label, self.folder, default, None, {}, False, 0, pruned, self.seed, spent)
         best = max(complete, key=lambda trial: (trial.value, -trial.number))
-        verdict = self._verdict(self.trial_folder(best.params), set().union(*self.steps))
+        params = self.tuned_of(best.params)
+        verdict = self._verdict(self.trial_folder(params), set().union(*self.steps))
         improved = verdict.score > default.score
         return TuningOutcome(
-            self.label, self.folder, default, verdict, dict(best.params), improved, len(complete), pruned
+            self.label, self.folder, default, verdict, params, improved, len(complete), pruned, self.seed, spent
         )
 
     def write_trials(self, study) -> pd.DataFrame:
@@ -259,7 +301,7 @@ class MethodTuning:
             row |= {f"param_{name}": value for name, value in trial.params.items()}
             rows.append(row)
         table = pd.DataFrame(rows)
-        write_text_atomically(self.folder / TRIALS_FILE, table.to_csv(index=False))
+        write_text_atomically(self.seed_folder / TRIALS_FILE, table.to_csv(index=False))
         return table
 
     def tuned_entry(self, outcome: TuningOutcome) -> dict[str, Any]:
@@ -273,17 +315,19 @@ class MethodTuning:
                 entry[key] = getattr(self.entry, key)
         return entry
 
-    def write_tuned(self, outcome: TuningOutcome) -> None:
+    def write_tuned(self, outcome: TuningOutcome, folder: Path, chosen_note: str = "") -> None:
+        """tuned.yaml in `folder`: the tuned entry, with a comment saying how it was chosen."""
         if outcome.improved:
             why = f"best of {outcome.trials} completed trials ({outcome.pruned} pruned): {outcome.best.describe()}"
         else:
             why = f"no trial of {outcome.trials} beat the defaults: the defaults kept"
         header = (
             f"# {self.label} tuned on {sum(map(len, self.steps))} training instances of {self.plan.path.name};"
-            f" defaults: {outcome.default.describe()}\n# {why}\n"
+            f" defaults: {outcome.default.describe()}\n# sampler seed {outcome.sampler_seed}, {outcome.training_runs}"
+            f" training runs: {why}\n" + (f"# {chosen_note}\n" if chosen_note else "")
         )
         text = header + yaml.safe_dump([self.tuned_entry(outcome)], sort_keys=False, default_flow_style=None)
-        write_text_atomically(self.folder / TUNED_FILE, text)
+        write_text_atomically(folder / TUNED_FILE, text)
 
 
 def params_digest(params: dict[str, Any]) -> str:
@@ -302,6 +346,14 @@ def _instance_steps(specs: list[RunSpec], steps: int) -> list[frozenset[tuple[st
     count = min(steps, len(keys))
     bounds = [round(index * len(keys) / count) for index in range(count + 1)]
     return [frozenset(keys[start:end]) for start, end in zip(bounds, bounds[1:], strict=False)]
+
+
+def training_runs(study) -> int:
+    """The training runs a study's ended trials ran (a pruned trial's: the steps it reached; a refused one: 0)."""
+    import optuna
+
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    return sum(int(trial.user_attrs.get("runs") or 0) for trial in study.get_trials(deepcopy=False, states=states))
 
 
 def _finished(study) -> int:

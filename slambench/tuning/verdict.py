@@ -2,7 +2,8 @@
 
 The benchmark ranks by success rate, then by ERT to the success target (analysis.ranking). One number that orders
 trials the same way: score = (successes + 1 / (1 + ERT / B)) / runs, with B the runs' budget (evaluations, or
-CPU seconds of a time-first grid) and ERT pooled over every run of the trial (COCO's: all spent, over the hits).
+CPU seconds of a time-first grid) and ERT pooled over every run of the trial (COCO's: all spent, over the hits), a
+run counted as a hit by its final pose, as the successes are (analysis.targets.final_success_hits).
 The ERT term lies in [0, 1), so one more success always outweighs any ERT, and among equal successes the lower
 ERT scores higher; without a success the score is 0. Failed runs count as unsuccessful runs, as in the report.
 """
@@ -14,7 +15,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from slambench.analysis.targets import PoseTarget, ert_of, hitting_times
+from slambench.analysis.targets import PoseTarget, ert_of, final_success_hits, hitting_times
 
 
 @dataclass(frozen=True)
@@ -46,7 +47,7 @@ def verdict_of(runs: pd.DataFrame, success: PoseTarget, scale: float, in_seconds
     """The verdict of `runs` (a loaded folder's runs, optional columns filled) against the success target."""
     if runs.empty:
         return Verdict(0, 0, math.inf, scale, in_seconds)
-    hits = hitting_times(runs, (success,))
+    hits = final_success_hits(hitting_times(runs, (success,)))
     ert, _, _ = ert_of(hits, "spent_s" if in_seconds else "spent")
     successes = int(((runs["status"] == "ok") & runs["success"].fillna(False).astype(bool)).sum())
     return Verdict(successes, len(runs), float(ert), scale, in_seconds)

@@ -7,7 +7,7 @@ def tuning_data(**section) -> dict:
     return {
         "name": "tiny-tuning",
         "seeds": 1,
-        "budget": 90,
+        "budget": 150,  # 5 generations: enough for trials to score differently
         "population": 30,
         "optimum": False,
         "problems": ["local"],

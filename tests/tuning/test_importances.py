@@ -13,7 +13,7 @@ from slambench.tuning.sensitivity import importances
 
 
 def study_of(scores, count: int, seed: int = 0):
-    """A study of `count` trials over x and y in [0, 1], scored scores(x, y)."""
+    """The completed trials of a study of `count` trials over x and y in [0, 1], scored scores(x, y)."""
     rng = np.random.default_rng(seed)
     distributions = {
         "x": optuna.distributions.FloatDistribution(0, 1),
@@ -24,13 +24,13 @@ def study_of(scores, count: int, seed: int = 0):
         study.add_trial(
             optuna.trial.create_trial(params={"x": x, "y": y}, distributions=distributions, value=scores(x, y))
         )
-    return study
+    return study.get_trials(deepcopy=False)
 
 
 def tuning_at(folder, min_trials: int = 4):
     return SimpleNamespace(
         plan=SimpleNamespace(section=SimpleNamespace(min_trials_per_dimension=min_trials)),
-        space={"x": None, "y": None}, folder=folder, label="m", log=lambda message: None,
+        space={"x": None, "y": None}, parameter_names=["x", "y"], folder=folder, label="m", log=lambda message: None,
     )  # fmt: skip
 
 

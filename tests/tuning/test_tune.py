@@ -148,3 +148,54 @@ def test_a_finite_space_is_enumerated_once_not_sampled(write_tuning, tmp_path):
     trials = pd.read_csv(tmp_path / "out" / "qiga" / "trials.csv")
     assert len(trials) == 2 and sorted(trials["param_table"]) == ["han2000", "qea2002"]
     assert outcome.trials + outcome.pruned == 2
+
+
+def test_every_study_stops_at_the_same_effort_in_training_runs(write_tuning, tmp_path):
+    """training_runs 5 with three training runs a full trial: the defaults' trial (3 runs) and one more (6 >= 5)."""
+    plan = load_tuning(write_tuning(trials=10, training_runs=5, sweep_points=0))
+    [outcome] = tune(plan, ["pso"], tmp_path / "out", workers=1)
+    trials = pd.read_csv(tmp_path / "out" / "pso" / "seed-0" / "trials.csv")
+    assert outcome.training_runs == int(trials["runs"].sum()) >= 5
+    assert outcome.training_runs - int(trials["runs"].iloc[-1]) < 5  # the last trial was the one that reached it
+    assert outcome.trials + outcome.pruned == len(trials) < 10
+
+
+def test_each_sampler_seed_is_a_study_with_its_own_entry_judged_on_held_out_instances(write_tuning, tmp_path):
+    plan = load_tuning(write_tuning(trials=3, sampler_seeds=[0, 1], sweep_points=0))
+    out = tmp_path / "out"
+    [chosen] = tune(plan, ["pso"], out, workers=1)
+    folder = out / "pso"
+    per_seed = [pd.read_csv(folder / f"seed-{seed}" / "trials.csv") for seed in (0, 1)]
+    assert all(len(table) == 3 for table in per_seed)
+    assert per_seed[0].iloc[0].filter(like="param_").equals(per_seed[1].iloc[0].filter(like="param_"))  # defaults
+    pooled = pd.read_csv(folder / "trials.csv")
+    assert sorted(set(pooled["sampler_seed"])) == [0, 1] and len(pooled) == 6
+    # a parameter set two studies propose (the defaults first) is one trial folder, run once
+    assert len(list((folder / "trials").iterdir())) < 1 + 6
+    for seed in (0, 1):
+        assert (folder / f"seed-{seed}" / "tuned.yaml").exists()
+    assert (folder / "tuned.yaml").read_text().splitlines()[2].startswith("# chosen of 2 sampler seeds")
+    held_out = pd.read_csv(out / "held_out.csv")
+    assert sorted(set(held_out["sampler_seed"])) == [0, 1]
+    assert held_out.loc[held_out["chosen"], "sampler_seed"].unique().tolist() == [chosen.sampler_seed]
+    text = (out / "held_out.md").read_text()
+    assert "(chosen)" in text and "artificial (trained on)" in text
+
+
+def test_a_derived_default_is_a_choice_the_study_can_keep(write_tuning, tmp_path):
+    """csm derives sigma_m and its angular step from the problem (default None): a trial may keep either."""
+    import optuna
+
+    data = yaml.safe_load(write_tuning().read_text())
+    data["algorithms"] = ["csm"]
+    plan = load_tuning(write_tuning(data))
+    tuning = MethodTuning(plan, "csm", tmp_path / "out", workers=1)
+    assert set(tuning.derived) == {"sigma_m", "angular_step_deg"}
+    assert {"sigma_m:derived", "angular_step_deg:derived"} <= set(tuning.parameter_names)
+    [first] = tuning._first_trials(None)
+    assert first["sigma_m:derived"] is True and "sigma_m" not in first  # the defaults: the derivations kept
+    values = {"resolution_m": 0.05, "levels": 5, "sigma_m": 0.1, "angular_step_deg": 1.0, "refine_evaluations": 10}
+    keeps = optuna.trial.FixedTrial(values | {"sigma_m:derived": True, "angular_step_deg:derived": False})
+    assert tuning.suggest(keeps) == {k: v for k, v in values.items() if k != "sigma_m"}
+    sets = optuna.trial.FixedTrial(values | {"sigma_m:derived": False, "angular_step_deg:derived": False})
+    assert tuning.suggest(sets) == values

@@ -16,7 +16,7 @@ from slambench.tuning.config import load_tuning, separations, source_identities
 
 def test_train_and_test_replace_the_grids_maps_and_keep_the_rest(write_tuning):
     plan = load_tuning(write_tuning())
-    assert plan.train.budget == plan.test.budget == 90
+    assert plan.train.budget == plan.test.budget == 150
     assert [entry.label for entry in plan.train.algorithms] == ["pso", "qiga"]
     train, test = source_identities(plan.train), source_identities(plan.test)
     assert sorted(name for name, _, _ in train.values()) == ["artificial/q02", "artificial/q03", "artificial/q04"]
@@ -101,3 +101,12 @@ def test_a_parameter_both_given_and_tuned_is_refused(write_tuning):
     data["algorithms"] = [{"name": "pso", "params": {"c1": 1.0}}]
     with pytest.raises(InputError, match="pso sets c1 in its params: a parameter is either given or tuned"):
         load_tuning(write_tuning(data))
+
+
+def test_sampler_seeds_given_twice_or_repeated_are_refused(write_tuning):
+    line = _refused(write_tuning(sampler_seed=0, sampler_seeds=[0, 1]))
+    assert "tuning.yaml" in line and "sampler_seed or sampler_seeds" in line
+    line = _refused(write_tuning(sampler_seeds=[1, 1]))
+    assert "distinct" in line
+    assert load_tuning(write_tuning(sampler_seeds=[2, 0])).section.seeds == [2, 0]
+    assert load_tuning(write_tuning()).section.seeds == [0]
