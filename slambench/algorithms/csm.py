@@ -250,9 +250,11 @@ class CorrelativeScanMatcher(Algorithm):
         simplex = np.clip(np.vstack([start, start + np.diag(steps)]), self.lower, self.upper)
         from scipy.optimize import minimize  # imported on use: `slambench status` imports every algorithm
 
+        # The answer may lie on a wrapped angle just past the box (a global search's last angular step): SciPy
+        # clips its start into the bounds anyway, and warns; it is clipped here, the same start, without the warning.
         result = minimize(
             cost,
-            start,
+            np.clip(start, self.lower, self.upper),
             method="Nelder-Mead",
             bounds=list(zip(self.lower, self.upper, strict=True)),
             options={"initial_simplex": simplex, "maxfev": limit, "xatol": 1e-5, "fatol": 1e-9},

@@ -2,11 +2,13 @@
 matter, and success against the two that matter most.
 
 It reads the files `slambench tune` writes in a method's folder (the names are defined here, once):
-trials.csv (each trial's state, success rate and parameters), importances.csv (fANOVA) and sweep.csv (each of
-the two most important parameters moved alone, on every training instance), and space.csv (each parameter's
-range, default and tuned value). Left: the importances. Then one panel per swept parameter: the sweep's success
-rate with its Wilson 95% band, each completed trial's success rate as a grey dot, the default and the tuned value
-as vertical lines. Given a tuning folder (OUT, which holds one folder per method), one figure per method.
+trials.csv (each trial's state, success rate and parameters), importances.csv (fANOVA), interactions.csv (H^2 of
+the top pairs), sweep.csv (each of the two most important parameters moved alone, on every training instance), and
+space.csv (each parameter's range, default and tuned value). Left: the importances. Then one panel per swept
+parameter: the sweep's success rate with its Wilson 95% band, each completed trial's success rate as a grey dot,
+the default and the tuned value as vertical lines. Last, where interactions were computed, the pair with the
+largest H^2: each completed trial at its two values, coloured by its score. Given a tuning folder (OUT, which holds
+one folder per method), one figure per method.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ TRIALS_FILE = "trials.csv"
 IMPORTANCES_FILE = "importances.csv"
 SWEEP_FILE = "sweep.csv"
 SPACE_FILE = "space.csv"
+INTERACTIONS_FILE = "interactions.csv"
 FIGURE_STEM = "sensitivity"
 PANEL_SIZE_IN = (4.2, 3.6)
 
@@ -60,8 +63,9 @@ def sensitivity_figure(method: Path) -> Figure:
     importances = _read(method / IMPORTANCES_FILE)
     sweep = _read(method / SWEEP_FILE)
     space = _read(method / SPACE_FILE)
+    pairs = _read(method / INTERACTIONS_FILE)
     swept = [] if sweep is None else list(dict.fromkeys(sweep["parameter"]))
-    panels = 1 + len(swept)
+    panels = 1 + len(swept) + (pairs is not None and not pairs.empty)
     figure = Figure(figsize=(PANEL_SIZE_IN[0] * panels, PANEL_SIZE_IN[1]), dpi=DPI, layout="constrained")
     axes = figure.subplots(1, panels, squeeze=False)[0]
     _importance_panel(axes[0], importances, label)
@@ -69,6 +73,8 @@ def sensitivity_figure(method: Path) -> Figure:
     complete = trials[trials["state"] == "COMPLETE"] if trials is not None else pd.DataFrame()
     for axis, name in zip(axes[1:], swept, strict=True):
         _sweep_panel(axis, sweep[sweep["parameter"] == name], complete, name, space_rows.get(name), label)
+    if pairs is not None and not pairs.empty:
+        _interaction_panel(axes[-1], pairs.iloc[0], complete, figure)
     if swept:  # one legend for the sweep panels, below them: the panels keep their data in view
         handles, labels = axes[1].get_legend_handles_labels()
         figure.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize="small")
@@ -100,6 +106,29 @@ def _importance_panel(axis, importances: pd.DataFrame | None, label: str) -> Non
         axis.barh(ordered["parameter"], ordered["importance"], color=color)
     axis.set_xlim(0, 1)
     axis.set_xlabel("share of the score's variance (bootstrap 95%)")
+
+
+def _interaction_panel(axis, pair: pd.Series, trials: pd.DataFrame, figure: Figure) -> None:
+    a, b = str(pair["parameter_a"]), str(pair["parameter_b"])
+    verdict = "above" if bool(pair["above_null"]) else "not above"
+    axis.set_title(f"{a} with {b}: H² {pair['h2']:.2f} ({verdict} shuffled {pair['null_95']:.2f})", fontsize="small")
+    columns = [f"param_{a}", f"param_{b}"]
+    if not set(columns) <= set(trials.columns) or trials.empty:
+        axis.set_axis_off()
+        return
+    xs, ys = (_as_positions(trials[column]) for column in columns)
+    points = axis.scatter(xs, ys, c=trials["score"], cmap="viridis", vmin=0, vmax=max(1e-9, trials["score"].max()),
+                          edgecolors="black", linewidths=0.3)  # fmt: skip
+    figure.colorbar(points, ax=axis, label="trial score")
+    axis.set_xlabel(a)
+    axis.set_ylabel(b)
+
+
+def _as_positions(values: pd.Series) -> np.ndarray:
+    if all(_is_number(value) for value in values):
+        return values.astype(float).to_numpy()
+    order = {text: index for index, text in enumerate(sorted(set(values.astype(str))))}
+    return values.astype(str).map(order).to_numpy(dtype=float)
 
 
 def _sweep_panel(axis, sweep: pd.DataFrame, trials: pd.DataFrame, name: str, space, label: str) -> None:

@@ -37,7 +37,7 @@ def tune(
 ) -> list[TuningOutcome]:
     """Tune each label once per sampler seed; return the chosen outcome of each label (`choose`)."""
     from slambench.tuning.held_out import run_held_out, write_held_out
-    from slambench.tuning.sensitivity import importances, sweep, write_space
+    from slambench.tuning.sensitivity import importances, interactions, sweep, write_space
 
     def tuning_of(label: str, seed: int) -> MethodTuning:
         return MethodTuning(plan, label, out, sampler_seed=seed, workers=workers, scheduler=scheduler, log=log)
@@ -57,7 +57,9 @@ def tune(
         tuning.write_tuned(outcome, tuning.folder, note)
         write_pooled_trials(studies)
         write_space(tuning, outcome)
-        ranked = importances(tuning, [trial for study in studies for trial in completed_trials(study)])
+        complete = [trial for study in studies for trial in completed_trials(study)]
+        ranked = importances(tuning, complete)
+        interactions(tuning, complete, ranked)
         sweep(tuning, outcome, ranked, plan.section.sweep_points)
         folders = {o.sampler_seed: run_held_out(study, o) for study, o in zip(studies, outcomes, strict=True)}
         manifest = _manifest(out)

@@ -8,6 +8,13 @@ everything; with fewer than `min_trials_per_dimension` (4) completed trials per 
 trial scored the same (no variance to explain: fANOVA's forest is undefined there), nothing is known and the file
 is not written. The sweep takes the two parameters of the averaged ranking.
 
+`interactions.csv` (parameter_a, parameter_b, h2, null_95, above_null): where two parameters act together, which
+main effects miss (csm's pyramid levels against its resolution: the search only fits the budget in some pairs of
+them). For each pair of the INTERACTION_PARAMETERS most important parameters, Friedman and Popescu's H^2 (the share
+of the pair's joint partial dependence that the sum of its two main effects does not explain) of a random forest
+fitted to the completed trials' scores (scikit-learn's, seeded), beside the 95th percentile of the same statistic
+with the scores shuffled among the trials. Written under the importances' own conditions.
+
 `space.csv` (parameter, kind, low, high, log, default, tuned): the space searched, for the figure.
 
 `sweep.csv` (parameter, value, successes, runs, success_rate, score): each of the two most important parameters
@@ -18,19 +25,22 @@ figure (`slambench plot OUT/LABEL --kind sensitivity`, report.sensitivity) draws
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pandas as pd
 
 from slambench.algorithms.base import validate_params
 from slambench.algorithms.space import Choice, NumberRange, default_params
 from slambench.errors import SlambenchError
-from slambench.report.sensitivity import IMPORTANCES_FILE, SPACE_FILE, SWEEP_FILE
+from slambench.report.sensitivity import IMPORTANCES_FILE, INTERACTIONS_FILE, SPACE_FILE, SWEEP_FILE
 from slambench.store.atomic import write_text_atomically
 from slambench.tuning.study import MethodTuning, TuningOutcome
 
 SWEPT_PARAMETERS = 2
 
 
+INTERACTION_PARAMETERS = 3  # the pairs among this many most important parameters
 FOREST_SEEDS = 5  # fANOVA's forest differs with its seed: the importance is the mean over these
 BOOTSTRAPS = 20  # resamples of the completed trials: the importance's interval
 NULL_SHUFFLES = 20  # the scores shuffled among the trials: what importance noise alone gives
@@ -95,6 +105,63 @@ def _fanova(trials: list, values: np.ndarray, names: list[str], seed: int, rows:
     )  # fmt: skip
     found = get_param_importances(study, evaluator=FanovaImportanceEvaluator(seed=seed), normalize=True)
     return np.array([float(found.get(name, 0.0)) for name in names])
+
+
+def interactions(tuning: MethodTuning, complete: list, ranked: pd.DataFrame | None) -> pd.DataFrame | None:
+    """interactions.csv (module docstring) over the completed trials of every seed's study; None where the
+    importances were not computed or fewer than two parameters rank."""
+    if ranked is None or len(ranked) < 2:
+        return None
+    names = [name for name in ranked["parameter"].head(INTERACTION_PARAMETERS)]
+    features = _encoded(complete, names)
+    scores = np.array([trial.value for trial in complete], dtype=float)
+    rng = np.random.default_rng(0)
+    nulls = [rng.permutation(scores) for _ in range(NULL_SHUFFLES)]
+    rows = []
+    for a, b in itertools.combinations(range(len(names)), 2):
+        h2 = friedman_h2(features, scores, a, b)
+        null = [friedman_h2(features, shuffled, a, b) for shuffled in nulls]
+        null_95 = float(np.percentile(null, 95))
+        rows.append({"parameter_a": names[a], "parameter_b": names[b], "h2": h2, "null_95": null_95,
+                     "above_null": h2 > null_95})  # fmt: skip
+    table = pd.DataFrame(rows).sort_values("h2", ascending=False, kind="stable")
+    write_text_atomically(tuning.folder / INTERACTIONS_FILE, table.to_csv(index=False))
+    return table
+
+
+def _encoded(trials: list, names: list[str]) -> np.ndarray:
+    """The trials' parameters as numbers: a number as itself, a bool as 0/1, any other choice by its rank among
+    the values seen."""
+    columns = []
+    for name in names:
+        values = [trial.params[name] for trial in trials]
+        if all(isinstance(value, (int, float)) for value in values):  # bools are ints
+            columns.append(np.asarray(values, dtype=float))
+        else:
+            order = {value: index for index, value in enumerate(sorted({str(value) for value in values}))}
+            columns.append(np.array([order[str(value)] for value in values], dtype=float))
+    return np.column_stack(columns)
+
+
+def friedman_h2(features: np.ndarray, scores: np.ndarray, a: int, b: int, seed: int = 0) -> float:
+    """Friedman and Popescu's H^2 of features a and b for a random forest fitted to (features, scores): the
+    centred partial dependences at the data points, sum (PD_ab - PD_a - PD_b)^2 / sum PD_ab^2 (0: additive, 1:
+    pure interaction; 0 where the pair's joint effect is flat)."""
+    from sklearn.ensemble import RandomForestRegressor
+
+    forest = RandomForestRegressor(n_estimators=100, random_state=seed, min_samples_leaf=2).fit(features, scores)
+
+    def dependence(columns: list[int]) -> np.ndarray:
+        # PD at each data point's values of `columns`: the forest's mean over the data with those columns set
+        n = len(features)
+        grid = np.repeat(features[None, :, :], n, axis=0)  # (point, data row, feature)
+        grid[:, :, columns] = features[:, None, columns]
+        values = forest.predict(grid.reshape(n * n, -1)).reshape(n, n).mean(axis=1)
+        return values - values.mean()
+
+    joint, first, second = dependence([a, b]), dependence([a]), dependence([b])
+    total = float(np.sum(joint**2))
+    return float(np.sum((joint - first - second) ** 2) / total) if total > 1e-18 else 0.0
 
 
 def sweep_values(dimension: NumberRange | Choice, points: int) -> list:
