@@ -3,10 +3,11 @@ code so that no number is copied by hand.
 
 - Success: one row per method, one column per cell, "k/n (rate, [Wilson 95%]) #rank" with the cell's rank of
   summary.csv (success first, then ERT; a time-first grid by success within its budget, then ERT in seconds).
-  Methods in the order of their mean rank over the cells they ran in.
+  Methods in the order of their mean rank over the cells they ran in. A grid of several maps adds, first, one
+  column per problem pooled over its maps ("all N maps": the runs summed, no rank).
 - Within fixed CPU times (grids with a time budget): one row per cell and t of fixed_times.csv, one column per
   method, the share of the runs that reached the success target by t; where runs were censored before t, the
-  bounds (every censored run failed, every one succeeded) follow.
+  bounds (every censored run failed, every one succeeded) follow. Several maps: the pooled rows first.
 - The comparisons asked for with --side-by-side are in side_by_side.md (report.side_by_side), judged by instance
   with Holm over that file; the report's provenance closes the page.
 """
@@ -17,6 +18,7 @@ import math
 
 import pandas as pd
 
+from slambench.analysis.stats import wilson_interval
 from slambench.analysis.tables import Report
 from slambench.report.provenance import provenance_lines
 
@@ -28,12 +30,15 @@ def overview_markdown(report: Report, folder_name: str) -> str:
     order = _method_order(summary)
     lines = [f"# {folder_name}: the verdicts at a glance", ""]
     lines += ["## Success", "", _success_note(summary), ""]
-    lines += _table(["algorithm", *[", ".join(cell) for cell in cells]], _success_rows(summary, cells, order))
+    pooled = _pooled_success(summary, order)
+    headers = ["algorithm", *pooled.columns, *[", ".join(cell) for cell in cells]]
+    rows = [[row[0], *pooled.loc[row[0]].tolist(), *row[1:]] for row in _success_rows(summary, cells, order)]
+    lines += _table(headers, rows)
     times = report.fixed_times
     if _has_time_budget(report.results.runs) and len(times):
         unit = "ref. s" if report.per_reference_second else "s"
         lines += ["## Within fixed CPU times", "", _time_note(unit), ""]
-        lines += _table([f"within ({unit})", *order], _time_rows(times, order, unit))
+        lines += _table([f"within ({unit})", *order], _time_rows(_with_pooled_times(times), order, unit))
     lines += provenance_lines(report.results.runs, folder_name)
     return "\n".join(lines)
 
@@ -74,6 +79,46 @@ def _success_rows(summary: pd.DataFrame, cells: list[tuple[str, ...]], order: li
             )
         rows.append(row)
     return rows
+
+
+def _pooled_success(summary: pd.DataFrame, order: list[str]) -> pd.DataFrame:
+    """Per method, one column per problem pooled over the maps ("all N maps, problem"), where it has several
+    maps (under several kernels, per problem and kernel); empty otherwise."""
+    maps = summary["map"].astype(str).unique()
+    if len(maps) < 2:
+        return pd.DataFrame(index=order)
+    keys = ["problem"] + (["kernel"] if "kernel" in summary else [])
+    columns = {}
+    for key, part in summary.groupby(keys, sort=False):
+        key = key if isinstance(key, tuple) else (key,)
+        if part["map"].nunique() < 2:
+            continue  # one map: its own column says it
+        title = ", ".join([f"all {part['map'].nunique()} maps", *map(str, key)])
+        totals = part.groupby("algorithm")[["successes", "runs"]].sum()
+        column = {}
+        for algorithm in order:
+            if algorithm not in totals.index:
+                column[algorithm] = "-"
+                continue
+            k, n = (int(value) for value in totals.loc[algorithm])
+            low, high = wilson_interval(k, n)
+            column[algorithm] = f"{k}/{n} ({100.0 * k / n:.0f}%, [{low:.2f}, {high:.2f}])"
+        columns[title] = column
+    return pd.DataFrame(columns).reindex(order)
+
+
+def _with_pooled_times(times: pd.DataFrame) -> pd.DataFrame:
+    """fixed_times.csv's rows with, for several maps, rows pooled over the maps per (problem, algorithm, t) first
+    (map "all N maps": the counts summed; bounds from the sums)."""
+    maps = times["map"].astype(str).unique()
+    if len(maps) < 2:
+        return times
+    counts = ["runs", "successes", "stopped", "censored", "running"]
+    pooled = times.groupby(["problem", "algorithm", "t_s"], sort=False)[counts].sum().reset_index()
+    pooled["map"] = f"all {len(maps)} maps"
+    pooled["success_low"] = pooled["successes"] / pooled["runs"]
+    pooled["success_high"] = (pooled["successes"] + pooled["censored"]) / pooled["runs"]
+    return pd.concat([pooled, times], ignore_index=True)
 
 
 def _time_rows(times: pd.DataFrame, order: list[str], unit: str) -> list[list[str]]:

@@ -23,12 +23,18 @@ def test_the_success_table_is_the_summarys_counts_and_ranks_in_mean_rank_order(r
     text = (results_folder / OVERVIEW_FILE).read_text()
     summary = pd.read_csv(results_folder / "summary.csv")
     header, *rows = table_rows(text, "Success")
-    cells = [tuple(name.split(", ")) for name in header[1:]]
+    maps_per_problem = summary.groupby("problem", sort=False)["map"].nunique()
+    problems = [problem for problem, count in maps_per_problem.items() if count > 1]
+    assert header[1 : 1 + len(problems)] == [f"all {maps_per_problem[p]} maps, {p}" for p in problems]  # pooled first
+    cells = [tuple(name.split(", ")) for name in header[1 + len(problems) :]]
     assert set(cells) == set(summary[["map", "problem"]].itertuples(index=False, name=None))
     mean_rank = summary.groupby("algorithm")["rank"].mean()
     assert [row[0] for row in rows] == sorted(mean_rank.index, key=lambda name: (mean_rank[name], name))
     for row in rows:
-        for (map_name, problem), entry in zip(cells, row[1:], strict=True):
+        for problem, entry in zip(problems, row[1:], strict=False):
+            own = summary[(summary["problem"] == problem) & (summary["algorithm"] == row[0])]
+            assert entry.startswith(f"{own['successes'].sum()}/{own['runs'].sum()} (") and "#" not in entry
+        for (map_name, problem), entry in zip(cells, row[1 + len(problems) :], strict=True):
             match = summary[(summary["map"] == map_name) & (summary["problem"] == problem)]
             match = match[match["algorithm"] == row[0]]
             if match.empty:
@@ -60,3 +66,24 @@ def test_a_time_budgeted_folder_adds_the_fixed_time_table_with_censored_bounds(r
     assert first[0] == "real local, 0.1 s" and first[column] == "40%"
     assert second[0] == "real local, 1 s" and second[column] == "60% (60-90%)"
     assert header.index("icp") and first[header.index("icp")] == "-"
+
+
+def test_several_maps_add_columns_and_rows_pooled_over_them():
+    from slambench.report.overview import _pooled_success, _with_pooled_times
+
+    summary = pd.DataFrame(
+        {"map": ["a", "b", "a", "b", "c"], "problem": ["local"] * 4 + ["global"],
+         "algorithm": ["m", "m", "n", "n", "m"], "successes": [3, 5, 0, 2, 1], "runs": [10, 10, 10, 10, 4]}
+    )  # fmt: skip
+    pooled = _pooled_success(summary, ["m", "n"])
+    assert list(pooled.columns) == ["all 2 maps, local"]  # global has one map: its own column says it
+    assert pooled.loc["m", "all 2 maps, local"].startswith("8/20 (40%, [0.22, 0.61])")
+    assert pooled.loc["n", "all 2 maps, local"].startswith("2/20 (10%")
+    times = pd.DataFrame(
+        {"map": ["a", "b"], "problem": ["local", "local"], "algorithm": ["m", "m"], "t_s": [1.0, 1.0],
+         "runs": [10, 10], "successes": [3, 5], "stopped": [1, 1], "censored": [2, 0], "running": [4, 4],
+         "success_low": [0.3, 0.5], "success_high": [0.5, 0.5]}
+    )  # fmt: skip
+    first = _with_pooled_times(times).iloc[0]
+    assert first["map"] == "all 2 maps" and (first["successes"], first["runs"], first["censored"]) == (8, 20, 2)
+    assert (first["success_low"], first["success_high"]) == (0.4, 0.5)
