@@ -199,3 +199,28 @@ def test_a_derived_default_is_a_choice_the_study_can_keep(write_tuning, tmp_path
     assert tuning.suggest(keeps) == {k: v for k, v in values.items() if k != "sigma_m"}
     sets = optuna.trial.FixedTrial(values | {"sigma_m:derived": False, "angular_step_deg:derived": False})
     assert tuning.suggest(sets) == values
+
+
+@pytest.mark.parametrize(
+    "section, label, why",
+    [
+        ({"trials": 1}, "pso", "one trial"),
+        ({"space": {"qiga": {"table": ["han2000"]}}}, "qiga", "a space of one point"),
+        ({"train": {"maps": [{"name": "artificial", "queries": 3, "query_skip": 2}], "problems": ["global"]},
+          "trials": 3}, "pso", "nothing localised: every score 0"),
+    ],
+)  # fmt: skip
+def test_a_tuning_that_learns_nothing_ends_normally_and_says_so(write_tuning, tmp_path, section, label, why):
+    from typer.testing import CliRunner
+
+    from slambench.cli import app
+
+    path = write_tuning(sweep_points=2, **section)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["tune", str(path), "--algorithm", label, "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0, (why, result.output)
+    assert "importances not computed" in result.output, why
+    assert not (out / label / "importances.csv").exists() and (out / label / "tuned.yaml").exists()
+    assert (out / "held_out.md").exists()
+    [path] = plot_folder(out, kind="sensitivity")  # the figure says so instead of pretending
+    assert path.stat().st_size > 5_000
