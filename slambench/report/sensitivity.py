@@ -71,7 +71,7 @@ def sensitivity_figure(method: Path) -> Figure:
     _importance_panel(axes[0], importances, label)
     space_rows = {} if space is None else {row["parameter"]: row for _, row in space.iterrows()}
     complete = trials[trials["state"] == "COMPLETE"] if trials is not None else pd.DataFrame()
-    for axis, name in zip(axes[1:], swept, strict=True):
+    for axis, name in zip(axes[1 : 1 + len(swept)], swept, strict=True):
         _sweep_panel(axis, sweep[sweep["parameter"] == name], complete, name, space_rows.get(name), label)
     if pairs is not None and not pairs.empty:
         _interaction_panel(axes[-1], pairs.iloc[0], complete, figure)
