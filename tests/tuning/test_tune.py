@@ -96,9 +96,11 @@ def test_tune_writes_trials_a_tuned_entry_that_runs_as_written_and_the_held_out_
     [path] = plot_folder(out, kind="sensitivity")  # from the tuning folder: one figure per tuned method
     assert path == folder / "plots" / "sensitivity.png" and path.stat().st_size > 10_000
     figure = sensitivity_figure(folder)
-    titles = [axis.get_title() for axis in figure.axes]
-    assert titles[0] == "parameter importance (fANOVA)" and len(titles) == 3
-    assert {title.removeprefix("success against ") for title in titles[1:]} == {"c1", "c2"}
+    titles = [axis.get_title() for axis in figure.axes if axis.get_title()]  # the colour bar has none
+    assert titles[0] == "parameter importance (fANOVA)" and len(titles) == 4
+    assert {title.removeprefix("success against ") for title in titles[1:3]} == {"c1", "c2"}
+    pair = pd.read_csv(folder / "interactions.csv").iloc[0]  # the last panel: the strongest pair
+    assert titles[3].startswith(f"{pair['parameter_a']} with {pair['parameter_b']}: H²")
 
 
 def test_a_killed_tuning_resumes_with_the_interrupted_trial_and_keeps_its_runs(write_tuning, tmp_path, monkeypatch):
