@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from slambench.analysis.load import CELL
+from slambench.analysis.load import CELL, run_succeeded
 from slambench.analysis.stats import holm
 
 ALPHA = 0.05
@@ -59,7 +59,7 @@ def nemenyi_q(k: int, alpha: float = ALPHA) -> float:
 def instance_scores(runs: pd.DataFrame) -> pd.DataFrame:
     """Per (map, problem, instance, algorithm): success rate over all runs, median exact final E of the ok runs."""
     frame = runs.assign(
-        _success=(runs["status"] == "ok") & runs["success"].fillna(False).astype(bool),
+        _success=run_succeeded(runs),
         _error=runs["exact_best_error"].where(runs["status"] == "ok") if "exact_best_error" in runs else np.nan,
     )
     grouped = frame.groupby([*CELL, "instance", "algorithm"], sort=True)

@@ -93,6 +93,12 @@ def load_results(
     return Results(folder=folder, runs=runs, generations=table)
 
 
+def run_succeeded(runs: pd.DataFrame) -> pd.Series:
+    """Per run, whether it succeeded: an ok run whose final pose met the success target; a failed run (a timeout
+    included) is an unsuccessful one, as every table of the report counts it."""
+    return (runs["status"] == "ok") & runs["success"].fillna(False).astype(bool)
+
+
 def with_optional_columns(runs: pd.DataFrame) -> pd.DataFrame:
     """The runs table with every OPTIONAL_RUN_COLUMNS column present (nulls where unknown, NaN in a number), and
     `instance` and `kernel` as text (ResultsFolder.read_runs(current_meaning=True) filled them)."""

@@ -20,6 +20,8 @@ import numpy as np
 import pandas as pd
 from scipy.stats import bootstrap, permutation_test
 
+from slambench.analysis.load import run_succeeded
+
 PAIRED_SEED = 20_261_225
 EXACT_FLIPS = 16  # up to 2^16 sign patterns are enumerated
 RANDOM_FLIPS = 20_000
@@ -38,7 +40,7 @@ class PairedDifference:
 def instance_rates(runs: pd.DataFrame, label: str) -> pd.Series:
     """One method's success rate per instance ((map, instance) -> rate over its seeds); a failed run fails."""
     own = runs[runs["algorithm"] == label]
-    success = (own["status"] == "ok") & own["success"].fillna(False).astype(bool)
+    success = run_succeeded(own)
     return success.groupby([own["map"], own["instance"]]).mean().astype(float)
 
 

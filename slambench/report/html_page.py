@@ -11,7 +11,7 @@ import re
 import pandas as pd
 from matplotlib.figure import Figure
 
-from slambench.analysis.load import CELL
+from slambench.analysis.load import CELL, run_succeeded
 from slambench.analysis.tables import Report
 from slambench.report.ceiling_tables import CEILING_HEADERS, CEILING_NOTES, REACH_HEADERS, ceiling_rows, reach_rows
 from slambench.report.markdown import (
@@ -177,7 +177,7 @@ def worst_solved_instances(runs) -> tuple:
     """Which ok runs' pose figures the page shows: those of the POSES_SHOWN instances of each (map, problem) with
     the lowest success rate over all their runs (ties: by instance id); and per cell the file stems of the
     others' pose figures (report.poses' names, which `slambench plot --kind poses` writes under plots/)."""
-    rate = runs.assign(_success=(runs["status"] == "ok") & runs["success"].fillna(False).astype(bool))
+    rate = runs.assign(_success=run_succeeded(runs))
     rates = rate.groupby(["map", "problem", "instance"], sort=True)["_success"].mean().reset_index()
     rates = rates.sort_values(["map", "problem", "_success", "instance"], kind="stable")
     chosen = rates.groupby(["map", "problem"], sort=False).head(POSES_SHOWN)

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from slambench.analysis.load import CELL
+from slambench.analysis.load import CELL, run_succeeded
 from slambench.analysis.paired import instance_rates, paired_difference
 from slambench.analysis.stats import holm, wilson_interval
 from slambench.errors import ResultsError
@@ -62,7 +62,7 @@ def side_by_side_rows(runs: pd.DataFrame, pairs: Sequence[tuple[str, str]]) -> l
 def _outcome(runs: pd.DataFrame) -> dict[str, float]:
     """Success k/n of all runs (a failed run is unsuccessful), and the medians over the ok ones."""
     ok = runs[runs["status"] == "ok"]
-    successes = int((ok["success"].fillna(False).astype(bool)).sum())
+    successes = int(run_succeeded(runs).sum())
     low, high = wilson_interval(successes, len(runs))
     return {"successes": successes, "runs": len(runs), "low": low, "high": high,
             "translation_m": _median(ok, "translation_error_m"), "cpu_s": _median(ok, "cpu_s")}  # fmt: skip

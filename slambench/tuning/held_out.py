@@ -91,6 +91,7 @@ def held_out_rows(label: str, folder: Path, improved: bool, seen_maps: frozenset
 
 
 def _paired_row(label: str, map_name: str, problem: str, improved: bool, runs: pd.DataFrame, tuned: str) -> dict:
+    from slambench.analysis.load import run_succeeded
     from slambench.analysis.paired import instance_rates, paired_difference
 
     default_rates, tuned_rates = instance_rates(runs, label), instance_rates(runs, tuned)
@@ -98,7 +99,7 @@ def _paired_row(label: str, map_name: str, problem: str, improved: bool, runs: p
 
     def count(name: str) -> tuple[int, int]:
         own = runs[runs["algorithm"] == name]
-        return int(((own["status"] == "ok") & own["success"].fillna(False).astype(bool)).sum()), len(own)
+        return int(run_succeeded(own).sum()), len(own)
 
     (default_successes, default_runs), (tuned_successes, tuned_runs) = count(label), count(tuned)
     return {

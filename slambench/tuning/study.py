@@ -234,7 +234,9 @@ class MethodTuning:
             self.log(f"{number}: {verdict.describe()} {json.dumps(tuned)}")
         outcome = self._outcome(study, default)
         if budget is not None and outcome.training_runs < budget:
-            outcome.notes.append(f"{outcome.training_runs} of the {budget} training runs used: the space is exhausted")
+            outcome.notes.append(
+                f"{outcome.training_runs} of the {budget} training runs used: the trials or the space ended first"
+            )
         self.log(f"{name}: {outcome.training_runs} training runs in {outcome.trials + outcome.pruned} trials")
         self.write_trials(study)
         self.write_tuned(outcome, self.seed_folder)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
+from slambench.analysis.load import run_succeeded
 from slambench.analysis.targets import PoseTarget, ert_of, final_success_hits, hitting_times
 
 
@@ -49,5 +50,5 @@ def verdict_of(runs: pd.DataFrame, success: PoseTarget, scale: float, in_seconds
         return Verdict(0, 0, math.inf, scale, in_seconds)
     hits = final_success_hits(hitting_times(runs, (success,)))
     ert, _, _ = ert_of(hits, "spent_s" if in_seconds else "spent")
-    successes = int(((runs["status"] == "ok") & runs["success"].fillna(False).astype(bool)).sum())
+    successes = int(run_succeeded(runs).sum())
     return Verdict(successes, len(runs), float(ert), scale, in_seconds)
